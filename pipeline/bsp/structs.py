@@ -1,0 +1,124 @@
+"""On-disk BSP structs as numpy structured dtypes (VBSP versions 19 to 21).
+
+Every dtype here is packed and describes the little-endian PC layout; :func:`swapped` gives the
+big-endian twin for Xbox 360 files. Field names follow Valve's ``bspfile.h``.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+import numpy as np
+
+HEADER_LUMPS: Final = 64
+HEADER_SIZE: Final = 1036  # ident 4 + version 4 + 64 * 16 lump entries + map revision 4
+
+# Lump indices used by leafcube.
+LUMP_ENTITIES: Final = 0
+LUMP_PLANES: Final = 1
+LUMP_NODES: Final = 5
+LUMP_LIGHTING: Final = 8
+LUMP_LEAFS: Final = 10
+LUMP_MODELS: Final = 14
+LUMP_LEAF_AMBIENT_INDEX_HDR: Final = 51
+LUMP_LEAF_AMBIENT_INDEX: Final = 52
+LUMP_LIGHTING_HDR: Final = 53
+LUMP_LEAF_AMBIENT_LIGHTING_HDR: Final = 55
+LUMP_LEAF_AMBIENT_LIGHTING: Final = 56
+
+LUMP_NAMES: Final[dict[int, str]] = {
+    LUMP_ENTITIES: "entities",
+    LUMP_PLANES: "planes",
+    LUMP_NODES: "nodes",
+    LUMP_LIGHTING: "lighting",
+    LUMP_LEAFS: "leafs",
+    LUMP_MODELS: "models",
+    LUMP_LEAF_AMBIENT_INDEX_HDR: "leaf_ambient_index_hdr",
+    LUMP_LEAF_AMBIENT_INDEX: "leaf_ambient_index",
+    LUMP_LIGHTING_HDR: "lighting_hdr",
+    LUMP_LEAF_AMBIENT_LIGHTING_HDR: "leaf_ambient_lighting_hdr",
+    LUMP_LEAF_AMBIENT_LIGHTING: "leaf_ambient_lighting",
+}
+
+
+def lump_name(index: int) -> str:
+    """The lump's name as used in messages, e.g. ``lump 5 (nodes)``."""
+    name = LUMP_NAMES.get(index)
+    return f"lump {index} ({name})" if name else f"lump {index}"
+
+
+# lump_t in the standard order and in Left 4 Dead 2's order.
+LUMP_T: Final = np.dtype([("fileofs", "<i4"), ("filelen", "<i4"), ("version", "<i4"), ("fourCC", "<i4")])
+LUMP_T_L4D2: Final = np.dtype([("version", "<i4"), ("fileofs", "<i4"), ("filelen", "<i4"), ("fourCC", "<i4")])
+
+DPLANE_T: Final = np.dtype([("normal", "<f4", (3,)), ("dist", "<f4"), ("type", "<i4")])  # 20 bytes
+
+DNODE_T: Final = np.dtype(
+    [
+        ("planenum", "<i4"),
+        ("children", "<i4", (2,)),
+        ("mins", "<i2", (3,)),
+        ("maxs", "<i2", (3,)),
+        ("firstface", "<u2"),
+        ("numfaces", "<u2"),
+        ("area", "<i2"),
+        ("pad", "<i2"),
+    ]
+)  # 32 bytes
+
+# ColorRGBExp32: r, g, b bytes and a signed exponent; a cube is six of them, faces +X -X +Y -Y +Z -Z.
+COLOR_RGB_EXP32: Final = np.dtype([("rgb", "u1", (3,)), ("exponent", "i1")])
+COMPRESSED_LIGHT_CUBE: Final = np.dtype([("color", COLOR_RGB_EXP32, (6,))])  # 24 bytes
+
+_LEAF_HEAD: Final = [
+    ("contents", "<i4"),
+    ("cluster", "<i2"),
+    ("area_flags", "<i2"),  # area: low 9 bits, flags: high 7 bits
+    ("mins", "<i2", (3,)),
+    ("maxs", "<i2", (3,)),
+    ("firstleafface", "<u2"),
+    ("numleaffaces", "<u2"),
+    ("firstleafbrush", "<u2"),
+    ("numleafbrushes", "<u2"),
+    ("leafWaterDataID", "<i2"),
+]
+DLEAF_T: Final = np.dtype([*_LEAF_HEAD, ("pad", "<i2")])  # lump version 1: 32 bytes
+DLEAF_V0_T: Final = np.dtype([*_LEAF_HEAD, ("ambient", COMPRESSED_LIGHT_CUBE), ("pad", "<i2")])  # 56 bytes
+
+DMODEL_T: Final = np.dtype(
+    [
+        ("mins", "<f4", (3,)),
+        ("maxs", "<f4", (3,)),
+        ("origin", "<f4", (3,)),
+        ("headnode", "<i4"),
+        ("firstface", "<i4"),
+        ("numfaces", "<i4"),
+    ]
+)  # 48 bytes
+
+DLEAF_AMBIENT_INDEX_T: Final = np.dtype([("ambientSampleCount", "<u2"), ("firstAmbientSample", "<u2")])
+DLEAF_AMBIENT_LIGHTING_T: Final = np.dtype(
+    [("cube", COMPRESSED_LIGHT_CUBE), ("x", "u1"), ("y", "u1"), ("z", "u1"), ("pad", "u1")]
+)  # 28 bytes
+
+LZMA_HEADER_SIZE: Final = 17  # "LZMA", uint32 actualSize, uint32 lzmaSize, 5 property bytes
+
+
+def swapped(dtype: np.dtype) -> np.dtype:
+    """The same struct with every multi-byte field big-endian (Xbox 360 files)."""
+    return dtype.newbyteorder(">")
+
+
+_EXPECTED_SIZES: Final = {
+    "lump_t": (LUMP_T, 16),
+    "dplane_t": (DPLANE_T, 20),
+    "dnode_t": (DNODE_T, 32),
+    "dleaf_t": (DLEAF_T, 32),
+    "dleaf_version_0_t": (DLEAF_V0_T, 56),
+    "dmodel_t": (DMODEL_T, 48),
+    "dleafambientindex_t": (DLEAF_AMBIENT_INDEX_T, 4),
+    "dleafambientlighting_t": (DLEAF_AMBIENT_LIGHTING_T, 28),
+    "CompressedLightCube": (COMPRESSED_LIGHT_CUBE, 24),
+}
+for _name, (_dtype, _size) in _EXPECTED_SIZES.items():
+    assert _dtype.itemsize == _size, f"{_name} is {_dtype.itemsize} bytes, expected {_size}"

@@ -1,0 +1,178 @@
+"""Everything leafcube needs from one BSP: the world tree, the leafs and one flavour's ambient data."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from pipeline.bsp.ambient import LIGHTMAP_LUMP, AmbientSide, Flavour, read_inline_side, read_side
+from pipeline.bsp.entities import entity_origins, parse_entities
+from pipeline.bsp.header import BspHeader
+from pipeline.bsp.lumps import BspFile
+from pipeline.bsp.structs import (
+    DLEAF_T,
+    DLEAF_V0_T,
+    DMODEL_T,
+    DNODE_T,
+    DPLANE_T,
+    LUMP_ENTITIES,
+    LUMP_LEAFS,
+    LUMP_MODELS,
+    LUMP_NODES,
+    LUMP_PLANES,
+)
+from pipeline.errors import BspFormatError, FlavourError
+
+FlavourChoice = Literal["auto", "hdr", "ldr"]
+FLAVOUR_CHOICES: tuple[FlavourChoice, ...] = ("auto", "hdr", "ldr")
+
+
+@dataclass(frozen=True)
+class SourceInfo:
+    """What identifies the source BSP: recorded in every sidecar."""
+
+    file_name: str
+    byte_length: int
+    sha256: str
+    bsp_version: int
+    map_revision: int
+    lump_order: str
+    byte_order: str
+
+
+@dataclass(frozen=True)
+class World:
+    """The world model's tree, every leaf, and the chosen flavour's ambient side (None: unlit)."""
+
+    source: SourceInfo
+    header: BspHeader
+    planes: np.ndarray  # DPLANE_T [P]
+    nodes: np.ndarray  # DNODE_T [N]
+    leaf_bounds: np.ndarray  # int16 [L, 6]: mins xyz, maxs xyz
+    head_node: int
+    world_mins: np.ndarray  # float32 [3]
+    world_maxs: np.ndarray
+    leaf_lump_version: int
+    sides: dict[Flavour, AmbientSide]  # every side the map has
+    lightmaps: dict[Flavour, bool]  # whether lump 8 (LDR) / 53 (HDR) is non-empty
+    ambient: AmbientSide | None  # the chosen side
+    lumps_used: tuple[int, ...]
+    bytes_read: int
+    warnings: tuple[str, ...] = field(default=())
+
+    @property
+    def flavour(self) -> Flavour | None:
+        return self.ambient.flavour if self.ambient is not None else None
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """sha256 of a file, streamed in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def choose_flavour(
+    sides: dict[Flavour, AmbientSide], lightmaps: dict[Flavour, bool], choice: FlavourChoice, file_name: str
+) -> tuple[AmbientSide | None, list[str]]:
+    """Pick the ambient side to build.
+
+    auto: HDR when the HDR lightmap lump is non-empty and a real (non-placeholder) HDR side
+    exists, else a real LDR side, else a real HDR side (HDR data without HDR lightmaps), else
+    none: the map is unlit. auto never picks a placeholder side. An explicit choice takes that side
+    if it exists (warning when it is a placeholder) and raises FlavourError otherwise.
+    """
+    warnings: list[str] = []
+    if choice == "auto":
+        hdr, ldr = sides.get("hdr"), sides.get("ldr")
+        if hdr is not None and not hdr.placeholder and lightmaps["hdr"]:
+            return hdr, warnings
+        if ldr is not None and not ldr.placeholder:
+            return ldr, warnings
+        if hdr is not None and not hdr.placeholder:
+            warnings.append(f"{file_name}: HDR ambient data without HDR lightmaps (lump 53); using it")
+            return hdr, warnings
+        return None, warnings
+    side = sides.get(choice)
+    if side is None:
+        present = ", ".join(sorted(sides)) or "none"
+        raise FlavourError(f"{file_name}: no {choice.upper()} ambient lighting in this map (flavours present: {present})")
+    if side.placeholder:
+        warnings.append(
+            f"{file_name}: the {choice.upper()} side is a placeholder (one all-zero sample per leaf): "
+            "VRAD did not compute it"
+        )
+    return side, warnings
+
+
+def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") -> World:
+    """Read the lumps leafcube needs from the BSP at ``path`` and choose the ambient flavour."""
+    with BspFile(path) as bsp:
+        planes = bsp.lump_array(LUMP_PLANES, DPLANE_T)
+        nodes = bsp.lump_array(LUMP_NODES, DNODE_T)
+        leaf_entry = bsp.entry(LUMP_LEAFS)
+        if leaf_entry.version not in (0, 1):
+            raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected lump version 0 or 1, found {leaf_entry.version}")
+        leafs = bsp.lump_array(LUMP_LEAFS, DLEAF_V0_T if leaf_entry.version == 0 else DLEAF_T)
+        models = bsp.lump_array(LUMP_MODELS, DMODEL_T)
+        if len(models) == 0:
+            raise BspFormatError(f"{bsp.where(LUMP_MODELS)}: expected at least the world model, found none")
+        if len(leafs) == 0:
+            raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected at least one leaf, found none")
+        head_node = int(models[0]["headnode"])
+        if not 0 <= head_node < len(nodes):
+            raise BspFormatError(
+                f"{bsp.where(LUMP_MODELS)}: world head node {head_node} is out of range (0..{len(nodes) - 1})"
+            )
+        sides: dict[Flavour, AmbientSide] = {}
+        if leaf_entry.version == 0:
+            sides["ldr"] = read_inline_side(bsp, leafs, LUMP_LEAFS)
+        else:
+            for name in ("hdr", "ldr"):
+                side = read_side(bsp, name, len(leafs))
+                if side is not None:
+                    sides[name] = side
+        lightmaps: dict[Flavour, bool] = {name: bsp.stored_length(LIGHTMAP_LUMP[name]) > 0 for name in ("hdr", "ldr")}
+        chosen, warnings = choose_flavour(sides, lightmaps, flavour, bsp.name)
+        leaf_bounds = np.concatenate([leafs["mins"], leafs["maxs"]], axis=1).astype(np.int16)
+        used = [LUMP_PLANES, LUMP_NODES, LUMP_LEAFS, LUMP_MODELS, *LIGHTMAP_LUMP.values()]
+        if chosen is not None:
+            used.extend(chosen.lumps)
+        source = SourceInfo(
+            file_name=bsp.name,
+            byte_length=bsp.size,
+            sha256=file_sha256(bsp.path),
+            bsp_version=bsp.header.version,
+            map_revision=bsp.header.map_revision,
+            lump_order=bsp.header.lump_order,
+            byte_order=bsp.header.byte_order,
+        )
+        return World(
+            source=source,
+            header=bsp.header,
+            planes=planes,
+            nodes=nodes,
+            leaf_bounds=leaf_bounds,
+            head_node=head_node,
+            world_mins=models[0]["mins"].copy(),
+            world_maxs=models[0]["maxs"].copy(),
+            leaf_lump_version=leaf_entry.version,
+            sides=sides,
+            lightmaps=lightmaps,
+            ambient=chosen,
+            lumps_used=tuple(sorted(set(used))),
+            bytes_read=bsp.bytes_read,
+            warnings=tuple(warnings),
+        )
+
+
+def read_entity_origins(path: str | os.PathLike[str]) -> np.ndarray:
+    """Every entity origin in the map's entity lump, float64 [N, 3] Source units."""
+    with BspFile(path) as bsp:
+        return entity_origins(parse_entities(bsp.lump_bytes(LUMP_ENTITIES)))

@@ -1,0 +1,180 @@
+"""The ``leafcube`` command line: the only place that prints or exits.
+
+Every LeafcubeError ends as one line on stderr and exit code 2; a batch goes on past a bad map
+and exits 1 when any map failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import __version__
+from pipeline.bsp.world import FLAVOUR_CHOICES
+from pipeline.errors import LeafcubeError
+from pipeline.sidecar.write import DEFAULT_ZSTD_LEVEL
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def _err(message: str) -> None:
+    print(f"leafcube: {message}", file=sys.stderr)
+
+
+def _add_build(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "build",
+        help="turn BSP maps into sidecars",
+        description="Build the sidecar (manifest.json + arrays) of one or more BSP maps.",
+        epilog="One map: leafcube build MAP.bsp -o DIR. Many: leafcube build A.bsp B.bsp --out-root DIR "
+        "(writes DIR/<map name>/).",
+    )
+    p.add_argument("bsp", nargs="+", type=Path, help="compiled Source map(s), VBSP v19-21")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("-o", "--output", type=Path, help="the sidecar folder (one map only)")
+    where.add_argument("--out-root", type=Path, help="write each map's sidecar to OUT_ROOT/<map name>/")
+    p.add_argument("--flavour", choices=FLAVOUR_CHOICES, default="auto",
+                   help="ambient lighting to build: auto (default: HDR if compiled, else LDR), hdr or ldr")
+    p.add_argument("--compress", choices=("none", "zstd"), default="none",
+                   help="store the arrays as one zstd frame (decoded in JS by the client); default none")
+    p.add_argument("--zstd-level", type=int, default=DEFAULT_ZSTD_LEVEL, help=f"default {DEFAULT_ZSTD_LEVEL}")
+    p.add_argument("--check", action="store_true",
+                   help="write nothing; exit 1 when an existing sidecar differs from a fresh build")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+
+
+def _cmd_build(args: argparse.Namespace) -> int:
+    from pipeline.build import build, check
+
+    maps: list[Path] = args.bsp
+    if args.output is not None and len(maps) > 1:
+        _err("build: -o takes one map; use --out-root DIR for several")
+        return EXIT_USAGE
+    failures: list[tuple[Path, str]] = []
+    total = len(maps)
+    start = time.perf_counter()
+    for n, bsp in enumerate(maps, 1):
+        out = args.output if args.output is not None else args.out_root / bsp.stem
+        t0 = time.perf_counter()
+        try:
+            if args.check:
+                result, problems = check(bsp, out, flavour=args.flavour, compression=args.compress,
+                                         zstd_level=args.zstd_level)
+                if problems:
+                    raise LeafcubeError(f"{bsp.name}: stale sidecar: " + "; ".join(problems))
+                status = "up to date"
+            else:
+                result = build(bsp, out, flavour=args.flavour, compression=args.compress,
+                               zstd_level=args.zstd_level)
+                m = result.files.manifest
+                status = (f"{m.lighting.flavour or 'unlit'}, {m.counts['nodes']} nodes, {m.counts['leafs']} leafs, "
+                          f"{m.counts['samples']} samples, {m.buffer.stored_byte_length:,} bytes")
+        except LeafcubeError as exc:
+            failures.append((bsp, str(exc)))
+            if total == 1:
+                _err(str(exc))
+                return EXIT_USAGE
+            if not args.quiet:
+                print(f"[{n}/{total}] FAILED {exc}", file=sys.stderr)
+            continue
+        for warning in result.warnings:
+            print(f"leafcube: warning: {warning}", file=sys.stderr)
+        if not args.quiet:
+            print(f"[{n}/{total}] {bsp.name} -> {out} ({status}) {time.perf_counter() - t0:.2f}s", file=sys.stderr)
+    if total > 1:
+        print(f"built {total - len(failures)} of {total} maps in {time.perf_counter() - start:.1f}s"
+              + (f"; {len(failures)} failed:" if failures else ""), file=sys.stderr)
+        for bsp, reason in failures:
+            print(f"  {bsp}: {reason}", file=sys.stderr)
+    return EXIT_FAILED if failures else EXIT_OK
+
+
+def _cmd_lookup(args: argparse.Namespace) -> int:
+    from pipeline.lookup import lookup
+    from pipeline.sidecar.read import read_sidecar
+
+    sidecar = read_sidecar(args.sidecar)
+    try:
+        points = np.load(args.points, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise LeafcubeError(f"{args.points}: cannot read a .npy array: {exc}") from None
+    if points.ndim != 2 or points.shape[1] != 3 or not np.issubdtype(points.dtype, np.number):
+        raise LeafcubeError(f"{args.points}: expected an (N, 3) numeric array, found {points.dtype} {points.shape}")
+    result = lookup(sidecar.arrays, points.astype(np.float64))
+    if not sidecar.lit:
+        result_lit = np.zeros(len(points), dtype=bool)
+    else:
+        result_lit = result.lit
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(args.output, leaf=result.leaf.astype(np.int32), lit=result_lit, cube=result.cube.astype(np.float32))
+    print(f"{len(points):,} lookups: {int(result_lit.sum()):,} lit, -> {args.output}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from pipeline.inspect import format_summary, inspect_path
+
+    info = inspect_path(args.path)
+    print(json.dumps(info, indent=2) if args.json else format_summary(info))
+    return EXIT_OK
+
+
+def _cmd_sample(args: argparse.Namespace) -> int:
+    from pipeline.sample import SAMPLE_MAP_NAME, sample_map_bytes
+
+    out: Path = args.output if args.output is not None else Path(SAMPLE_MAP_NAME)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    data = sample_map_bytes()
+    if not (out.is_file() and out.read_bytes() == data):  # keep the mtime for make when unchanged
+        out.write_bytes(data)
+    print(f"sample map: {out} ({len(data):,} bytes)", file=sys.stderr)
+    return EXIT_OK
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="leafcube",
+        description="Flatten Source-engine BSP trees and leaf ambient cubes into web-ready sidecars.",
+    )
+    parser.add_argument("--version", action="version", version=f"leafcube {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_build(sub)
+    p = sub.add_parser("lookup", help="leaf, lit flag and ambient cube for points, from a sidecar",
+                       description="Look points up in a sidecar. POINTS.npy: (N, 3) float64, Source units. "
+                       "OUT.npz: leaf (N,) int32, lit (N,) bool, cube (N, 6, 3) float32 linear RGB, "
+                       "faces +X -X +Y -Y +Z -Z (zeros where unlit).")
+    p.add_argument("sidecar", type=Path, help="a sidecar folder")
+    p.add_argument("points", type=Path, help="POINTS.npy")
+    p.add_argument("-o", "--output", type=Path, required=True, help="OUT.npz")
+    p = sub.add_parser("inspect", help="summary of a BSP or a sidecar",
+                       description="Version, lump order, lumps used, counts, flavours, sizes.")
+    p.add_argument("path", type=Path, help="MAP.bsp or a sidecar folder")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p = sub.add_parser("sample", help="write the built-in sample map (a BSP made by leafcube's own builder)")
+    p.add_argument("-o", "--output", type=Path, help="where to write it (default ./leafcube_sample.bsp)")
+    return parser
+
+
+COMMANDS = {"build": _cmd_build, "lookup": _cmd_lookup, "inspect": _cmd_inspect, "sample": _cmd_sample}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except LeafcubeError as exc:
+        _err(str(exc))
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

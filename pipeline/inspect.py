@@ -1,0 +1,137 @@
+"""Summaries of a BSP or a sidecar for people (``leafcube inspect``) and machines (``--json``)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from pipeline.bsp.lumps import BspFile
+from pipeline.bsp.structs import LUMP_NAMES
+from pipeline.bsp.world import read_world
+from pipeline.sidecar import MANIFEST_NAME
+from pipeline.sidecar.flatten import flatten
+from pipeline.sidecar.read import read_sidecar
+
+
+def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Version, lump order, lumps used, counts, flavours present and chosen, and sizes of a BSP."""
+    world = read_world(path)
+    arrays, warnings = flatten(world)
+    with BspFile(path) as bsp:
+        lumps = {
+            LUMP_NAMES[i]: {
+                "index": i,
+                "storedBytes": bsp.entry(i).length,
+                "compressed": bsp.entry(i).compressed,
+                "version": bsp.entry(i).version,
+            }
+            for i in world.lumps_used
+        }
+    return {
+        "kind": "bsp",
+        "file": world.source.file_name,
+        "byteLength": world.source.byte_length,
+        "bspVersion": world.source.bsp_version,
+        "mapRevision": world.source.map_revision,
+        "lumpOrder": world.source.lump_order,
+        "byteOrder": world.source.byte_order,
+        "leafLumpVersion": world.leaf_lump_version,
+        "lumpsUsed": lumps,
+        "bytesRead": world.bytes_read,
+        "counts": {
+            "planes": len(world.planes),
+            "nodes": len(world.nodes),
+            "leafs": len(world.leaf_bounds),
+            "worldNodes": len(arrays.nodes),
+            "worldPlanes": len(arrays.planes),
+        },
+        "flavours": {
+            name: {
+                "layout": side.layout,
+                "samples": len(side.samples),
+                "placeholder": side.placeholder,
+                "lightmaps": world.lightmaps[name],
+            }
+            for name, side in sorted(world.sides.items())
+        },
+        "autoFlavour": world.flavour,
+        "warnings": list(world.warnings + warnings),
+    }
+
+
+def inspect_sidecar(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Source, flavour, counts, sizes and compression ratio of a sidecar directory."""
+    sidecar = read_sidecar(path)
+    m = sidecar.manifest
+    return {
+        "kind": "sidecar",
+        "path": str(path),
+        "formatVersion": m.format_version,
+        "generator": m.generator,
+        "source": m.source.to_dict(),
+        "lighting": m.lighting.to_dict(),
+        "counts": dict(m.counts),
+        "compression": m.buffer.compression,
+        "bufferBytes": m.buffer.byte_length,
+        "storedBytes": m.buffer.stored_byte_length,
+        "compressionRatio": round(m.buffer.byte_length / max(1, m.buffer.stored_byte_length), 3),
+        "fractionOfBsp": round(m.buffer.stored_byte_length / max(1, m.source.byte_length), 5),
+        "manifestSha256": sidecar.manifest_sha256,
+        "arrays": {name: {"dtype": a.dtype, "shape": list(a.shape), "bytes": a.byte_length}
+                   for name, a in m.arrays.items()},
+    }
+
+
+def inspect_path(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Inspect a sidecar directory or a BSP file, whichever ``path`` is."""
+    p = Path(path)
+    if p.is_dir() or p.name == MANIFEST_NAME:
+        return inspect_sidecar(p if p.is_dir() else p.parent)
+    return inspect_bsp(p)
+
+
+def format_summary(info: dict[str, Any]) -> str:
+    """The human-readable form of :func:`inspect_path`'s result."""
+    lines: list[str] = []
+    if info["kind"] == "bsp":
+        lines.append(
+            f"{info['file']}: VBSP v{info['bspVersion']} ({info['lumpOrder']} lump order, {info['byteOrder']}-endian), "
+            f"map revision {info['mapRevision']}, {info['byteLength']:,} bytes"
+        )
+        c = info["counts"]
+        lines.append(
+            f"  {c['planes']:,} planes, {c['nodes']:,} nodes, {c['leafs']:,} leafs (leaf lump v{info['leafLumpVersion']}); "
+            f"world tree: {c['worldNodes']:,} nodes, {c['worldPlanes']:,} planes"
+        )
+        for name, f in info["flavours"].items():
+            lines.append(
+                f"  {name.upper()}: {f['layout']} layout, {f['samples']:,} samples"
+                f"{', placeholder' if f['placeholder'] else ''}, lightmaps {'yes' if f['lightmaps'] else 'no'}"
+            )
+        if not info["flavours"]:
+            lines.append("  no ambient lighting (VRAD did not run)")
+        lines.append(f"  auto flavour: {info['autoFlavour'] or 'none (unlit)'}")
+        lines.append(f"  lumps used (read {info['bytesRead']:,} of {info['byteLength']:,} bytes):")
+        for name, lump in info["lumpsUsed"].items():
+            lines.append(
+                f"    {lump['index']:>2} {name:<26} {lump['storedBytes']:>10,} bytes"
+                f"{'  LZMA' if lump['compressed'] else ''}"
+            )
+    else:
+        src, light, c = info["source"], info["lighting"], info["counts"]
+        lines.append(f"{info['path']}: leafcube sidecar {info['formatVersion']} ({info['generator']})")
+        lines.append(f"  from {src['fileName']} (v{src['bspVersion']}, revision {src['mapRevision']}, sha256 {src['sha256'][:12]}...)")
+        lines.append(
+            f"  flavour: {light['flavour'] or 'none (unlit)'}"
+            f"{' from ' + light['layout'] + ' layout' if light['layout'] else ''}"
+            f"{' (placeholder)' if light['placeholder'] else ''}; present: {', '.join(light['flavoursPresent']) or 'none'}"
+        )
+        lines.append(f"  {c['planes']:,} planes, {c['nodes']:,} nodes, {c['leafs']:,} leafs, {c['samples']:,} samples")
+        lines.append(
+            f"  buffer {info['bufferBytes']:,} bytes, stored {info['storedBytes']:,} ({info['compression']}, "
+            f"ratio {info['compressionRatio']}), {100 * info['fractionOfBsp']:.2f}% of the BSP"
+        )
+    for warning in info.get("warnings", []):
+        lines.append(f"  warning: {warning}")
+    return "\n".join(lines)

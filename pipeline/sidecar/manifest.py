@@ -1,0 +1,295 @@
+"""The sidecar manifest (``manifest.json``) as frozen metadata classes.
+
+Each class has ``from_dict`` and ``to_dict``; ``from_dict`` parses one field at a time so that an
+error names the field (``manifest.arrays.nodes.byteOffset: expected ...``). The format name and
+version are checked before anything else.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any, Final
+
+from pipeline.errors import SidecarError
+from pipeline.sidecar import FORMAT_NAME, FORMAT_VERSION
+
+FORMAT_MAJOR: Final = int(FORMAT_VERSION.split(".")[0])
+CUBE_FACE_ORDER: Final = ("+x", "-x", "+y", "-y", "+z", "-z")
+DTYPES: Final = ("float32", "int32", "int16", "uint8", "int8")
+COMPRESSIONS: Final = ("none", "zstd")
+
+
+def _field(data: Any, key: str, path: str) -> Any:
+    if not isinstance(data, dict):
+        raise SidecarError(f"{path}: expected an object, found {type(data).__name__}")
+    if key not in data:
+        raise SidecarError(f"{path}.{key}: missing")
+    return data[key]
+
+
+def _str(data: Any, key: str, path: str, choices: tuple[str, ...] | None = None) -> str:
+    value = _field(data, key, path)
+    if not isinstance(value, str):
+        raise SidecarError(f"{path}.{key}: expected a string, found {value!r}")
+    if choices is not None and value not in choices:
+        raise SidecarError(f"{path}.{key}: expected one of {', '.join(choices)}, found {value!r}")
+    return value
+
+
+def _int(data: Any, key: str, path: str, minimum: int = 0) -> int:
+    value = _field(data, key, path)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise SidecarError(f"{path}.{key}: expected an integer >= {minimum}, found {value!r}")
+    return value
+
+
+def _bool(data: Any, key: str, path: str) -> bool:
+    value = _field(data, key, path)
+    if not isinstance(value, bool):
+        raise SidecarError(f"{path}.{key}: expected true or false, found {value!r}")
+    return value
+
+
+def _sha256(data: Any, key: str, path: str) -> str:
+    value = _str(data, key, path)
+    if len(value) != 64 or any(c not in "0123456789abcdef" for c in value):
+        raise SidecarError(f"{path}.{key}: expected 64 lowercase hex digits, found {value!r}")
+    return value
+
+
+def check_format_version(data: Any, path: str = "manifest") -> str:
+    """Check ``format`` and ``formatVersion`` first; a different major version is refused."""
+    name = _str(data, "format", path)
+    if name != FORMAT_NAME:
+        raise SidecarError(f"{path}.format: expected {FORMAT_NAME!r}, found {name!r}")
+    version = _str(data, "formatVersion", path)
+    major, dot, minor = version.partition(".")
+    if not (dot and major.isdigit() and minor.isdigit()):
+        raise SidecarError(f"{path}.formatVersion: expected \"major.minor\", found {version!r}")
+    if int(major) != FORMAT_MAJOR:
+        raise SidecarError(
+            f"{path}.formatVersion: this reader reads {FORMAT_MAJOR}.x, found {version!r}"
+        )
+    return version
+
+
+@dataclass(frozen=True)
+class SourceBsp:
+    """The BSP a sidecar was built from."""
+
+    file_name: str
+    byte_length: int
+    sha256: str
+    bsp_version: int
+    map_revision: int
+    lump_order: str
+    byte_order: str
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str = "manifest.source") -> SourceBsp:
+        return cls(
+            file_name=_str(data, "fileName", path),
+            byte_length=_int(data, "byteLength", path),
+            sha256=_sha256(data, "sha256", path),
+            bsp_version=_int(data, "bspVersion", path),
+            map_revision=_int(data, "mapRevision", path, minimum=-(2**31)),
+            lump_order=_str(data, "lumpOrder", path, ("standard", "l4d2")),
+            byte_order=_str(data, "byteOrder", path, ("little", "big")),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "fileName": self.file_name,
+            "byteLength": self.byte_length,
+            "sha256": self.sha256,
+            "bspVersion": self.bsp_version,
+            "mapRevision": self.map_revision,
+            "lumpOrder": self.lump_order,
+            "byteOrder": self.byte_order,
+        }
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """Which ambient flavour was built, from which layout; ``flavour`` None means unlit."""
+
+    flavour: str | None
+    has_ambient: bool
+    layout: str | None
+    placeholder: bool
+    flavours_present: tuple[str, ...]
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str = "manifest.lighting") -> Lighting:
+        flavour = _field(data, "flavour", path)
+        if flavour not in ("hdr", "ldr", None):
+            raise SidecarError(f"{path}.flavour: expected \"hdr\", \"ldr\" or null, found {flavour!r}")
+        layout = _field(data, "layout", path)
+        if layout not in ("inline", "per-leaf", "indexed", None):
+            raise SidecarError(f"{path}.layout: expected \"inline\", \"per-leaf\", \"indexed\" or null, found {layout!r}")
+        present = _field(data, "flavoursPresent", path)
+        if not isinstance(present, list) or any(p not in ("hdr", "ldr") for p in present):
+            raise SidecarError(f"{path}.flavoursPresent: expected a list of \"hdr\"/\"ldr\", found {present!r}")
+        return cls(flavour, _bool(data, "hasAmbient", path), layout, _bool(data, "placeholder", path), tuple(present))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "flavour": self.flavour,
+            "hasAmbient": self.has_ambient,
+            "layout": self.layout,
+            "placeholder": self.placeholder,
+            "flavoursPresent": list(self.flavours_present),
+        }
+
+
+@dataclass(frozen=True)
+class BufferInfo:
+    """The one binary file: its name, compression, and lengths and hashes stored and decoded."""
+
+    uri: str
+    compression: str
+    byte_length: int
+    stored_byte_length: int
+    sha256: str
+    stored_sha256: str
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str = "manifest.buffer") -> BufferInfo:
+        uri = _str(data, "uri", path)
+        if "/" in uri or "\\" in uri or uri in ("", ".", ".."):
+            raise SidecarError(f"{path}.uri: expected a file name inside the sidecar folder, found {uri!r}")
+        return cls(
+            uri=uri,
+            compression=_str(data, "compression", path, COMPRESSIONS),
+            byte_length=_int(data, "byteLength", path),
+            stored_byte_length=_int(data, "storedByteLength", path),
+            sha256=_sha256(data, "sha256", path),
+            stored_sha256=_sha256(data, "storedSha256", path),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "uri": self.uri,
+            "compression": self.compression,
+            "byteLength": self.byte_length,
+            "storedByteLength": self.stored_byte_length,
+            "sha256": self.sha256,
+            "storedSha256": self.stored_sha256,
+        }
+
+
+@dataclass(frozen=True)
+class ArrayInfo:
+    """One array's place in the decoded buffer: dtype, shape, element count, offset, length, sha256."""
+
+    dtype: str
+    shape: tuple[int, ...]
+    count: int
+    byte_offset: int
+    byte_length: int
+    sha256: str
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str) -> ArrayInfo:
+        shape = _field(data, "shape", path)
+        if not isinstance(shape, list) or not shape or any(
+            isinstance(n, bool) or not isinstance(n, int) or n < 0 for n in shape
+        ):
+            raise SidecarError(f"{path}.shape: expected a list of integers >= 0, found {shape!r}")
+        return cls(
+            dtype=_str(data, "dtype", path, DTYPES),
+            shape=tuple(shape),
+            count=_int(data, "count", path),
+            byte_offset=_int(data, "byteOffset", path),
+            byte_length=_int(data, "byteLength", path),
+            sha256=_sha256(data, "sha256", path),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "dtype": self.dtype,
+            "shape": list(self.shape),
+            "count": self.count,
+            "byteOffset": self.byte_offset,
+            "byteLength": self.byte_length,
+            "sha256": self.sha256,
+        }
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """A whole ``manifest.json`` (format ``leafcube.sidecar``)."""
+
+    format_version: str
+    generator: str
+    source: SourceBsp
+    lighting: Lighting
+    counts: dict[str, int]
+    buffer: BufferInfo
+    arrays: dict[str, ArrayInfo]
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str = "manifest") -> Manifest:
+        version = check_format_version(data, path)
+        byte_order = _str(data, "byteOrder", path)
+        if byte_order != "little":
+            raise SidecarError(f"{path}.byteOrder: expected \"little\", found {byte_order!r}")
+        coordinates = _field(data, "coordinates", path)
+        faces = _field(coordinates, "cubeFaceOrder", f"{path}.coordinates")
+        if faces != list(CUBE_FACE_ORDER):
+            raise SidecarError(f"{path}.coordinates.cubeFaceOrder: expected {list(CUBE_FACE_ORDER)}, found {faces!r}")
+        for key, expected in (("units", "source"), ("upAxis", "+z"), ("colour", "linear")):
+            if _str(coordinates, key, f"{path}.coordinates") != expected:
+                raise SidecarError(f"{path}.coordinates.{key}: expected {expected!r}")
+        counts_data = _field(data, "counts", path)
+        counts = {key: _int(counts_data, key, f"{path}.counts") for key in ("planes", "nodes", "leafs", "samples")}
+        arrays_data = _field(data, "arrays", path)
+        if not isinstance(arrays_data, dict):
+            raise SidecarError(f"{path}.arrays: expected an object, found {type(arrays_data).__name__}")
+        arrays = {name: ArrayInfo.from_dict(info, f"{path}.arrays.{name}") for name, info in arrays_data.items()}
+        return cls(
+            format_version=version,
+            generator=_str(data, "generator", path),
+            source=SourceBsp.from_dict(_field(data, "source", path)),
+            lighting=Lighting.from_dict(_field(data, "lighting", path)),
+            counts=counts,
+            buffer=BufferInfo.from_dict(_field(data, "buffer", path)),
+            arrays=arrays,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT_NAME,
+            "formatVersion": self.format_version,
+            "byteOrder": "little",
+            "generator": self.generator,
+            "source": self.source.to_dict(),
+            "lighting": self.lighting.to_dict(),
+            "coordinates": {
+                "units": "source",
+                "upAxis": "+z",
+                "handedness": "right",
+                "cubeFaceOrder": list(CUBE_FACE_ORDER),
+                "colour": "linear",
+            },
+            "counts": dict(self.counts),
+            "buffer": self.buffer.to_dict(),
+            "arrays": {name: info.to_dict() for name, info in self.arrays.items()},
+        }
+
+    def to_json_bytes(self) -> bytes:
+        """The canonical bytes of ``manifest.json``: key order as written, two-space indent, final newline."""
+        return (json.dumps(self.to_dict(), indent=2, ensure_ascii=False) + "\n").encode("utf-8")
+
+
+def parse_manifest_bytes(data: bytes, where: str) -> Manifest:
+    """Parse ``manifest.json`` bytes; ``where`` names the file for messages."""
+    try:
+        obj = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SidecarError(f"{where}: not valid UTF-8 JSON: {exc}") from None
+    try:
+        return Manifest.from_dict(obj)
+    except SidecarError as exc:
+        raise SidecarError(f"{where}: {exc}") from None

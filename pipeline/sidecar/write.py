@@ -1,0 +1,176 @@
+"""Encode sidecar arrays into ``manifest.json`` + one buffer, and write them atomically.
+
+Output is deterministic: the same arrays, source and options give byte-identical files (no
+timestamps; zstd single-threaded at a fixed level, with content size and checksum).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+import zstandard
+
+from pipeline import __version__
+from pipeline.bsp.world import World
+from pipeline.errors import LeafcubeError, SidecarError
+from pipeline.sidecar import ALIGNMENT, BUFFER_NAME, BUFFER_NAME_ZSTD, FORMAT_VERSION, MANIFEST_NAME
+from pipeline.sidecar.flatten import SidecarArrays
+from pipeline.sidecar.manifest import ArrayInfo, BufferInfo, Lighting, Manifest, SourceBsp
+
+DEFAULT_ZSTD_LEVEL: Final = 19
+
+
+@dataclass(frozen=True)
+class SidecarFiles:
+    """The encoded sidecar: file name to bytes, plus the parsed manifest."""
+
+    manifest: Manifest
+    files: dict[str, bytes]
+
+    @property
+    def manifest_bytes(self) -> bytes:
+        return self.files[MANIFEST_NAME]
+
+
+def layout_buffer(arrays: SidecarArrays) -> tuple[bytes, dict[str, ArrayInfo]]:
+    """Lay the arrays out little-endian, each at a multiple of ALIGNMENT, zero-filled gaps."""
+    parts: list[bytes] = []
+    infos: dict[str, ArrayInfo] = {}
+    offset = 0
+    for name, array in arrays.items():
+        pad = -offset % ALIGNMENT
+        parts.append(b"\0" * pad)
+        offset += pad
+        data = np.ascontiguousarray(array, dtype=array.dtype.newbyteorder("<")).tobytes()
+        infos[name] = ArrayInfo(
+            dtype=array.dtype.name,
+            shape=tuple(int(n) for n in array.shape),
+            count=int(array.size),
+            byte_offset=offset,
+            byte_length=len(data),
+            sha256=hashlib.sha256(data).hexdigest(),
+        )
+        parts.append(data)
+        offset += len(data)
+    return b"".join(parts), infos
+
+
+def encode_sidecar(
+    world: World, arrays: SidecarArrays, *, compression: str = "none", zstd_level: int = DEFAULT_ZSTD_LEVEL
+) -> SidecarFiles:
+    """Encode a flattened world; ``compression`` is ``"none"`` or ``"zstd"``."""
+    buffer, infos = layout_buffer(arrays)
+    if compression == "zstd":
+        compressor = zstandard.ZstdCompressor(level=zstd_level, write_content_size=True, write_checksum=True)
+        stored = compressor.compress(buffer)
+        uri = BUFFER_NAME_ZSTD
+    elif compression == "none":
+        stored, uri = buffer, BUFFER_NAME
+    else:
+        raise LeafcubeError(f"compression: expected 'none' or 'zstd', found {compression!r}")
+    side = world.ambient
+    source = world.source
+    manifest = Manifest(
+        format_version=FORMAT_VERSION,
+        generator=f"leafcube {__version__}",
+        source=SourceBsp(
+            file_name=source.file_name,
+            byte_length=source.byte_length,
+            sha256=source.sha256,
+            bsp_version=source.bsp_version,
+            map_revision=source.map_revision,
+            lump_order=source.lump_order,
+            byte_order=source.byte_order,
+        ),
+        lighting=Lighting(
+            flavour=side.flavour if side else None,
+            has_ambient=side is not None,
+            layout=side.layout if side else None,
+            placeholder=side.placeholder if side else False,
+            flavours_present=tuple(sorted(world.sides)),
+        ),
+        counts={
+            "planes": len(arrays.planes),
+            "nodes": len(arrays.nodes),
+            "leafs": len(arrays.leafBounds),
+            "samples": len(arrays.samplePositions),
+        },
+        buffer=BufferInfo(
+            uri=uri,
+            compression=compression,
+            byte_length=len(buffer),
+            stored_byte_length=len(stored),
+            sha256=hashlib.sha256(buffer).hexdigest(),
+            stored_sha256=hashlib.sha256(stored).hexdigest(),
+        ),
+        arrays=infos,
+    )
+    return SidecarFiles(manifest, {MANIFEST_NAME: manifest.to_json_bytes(), uri: stored})
+
+
+def write_sidecar(files: SidecarFiles, out_dir: str | os.PathLike[str]) -> Path:
+    """Write the sidecar to ``out_dir`` atomically.
+
+    The files go to a fresh temporary folder beside ``out_dir``, which then replaces it by rename:
+    a reader sees the earlier sidecar or the new one, never a mix, and a failure leaves the earlier
+    one as it was. Parallel builds of different maps never share a temporary folder.
+    """
+    target = Path(out_dir)
+    parent = target.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        if target.exists() and not target.is_dir():
+            raise SidecarError(f"{target}: expected a sidecar folder, found a file")
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=parent))
+    except OSError as exc:
+        raise SidecarError(f"{target}: cannot create the output folder: {exc.strerror}") from None
+    try:
+        for name, data in files.files.items():
+            with open(tmp / name, "wb") as stream:
+                stream.write(data)
+                stream.flush()
+                os.fsync(stream.fileno())
+        os.chmod(tmp, 0o755)
+        if target.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=parent))
+            os.rename(target, old / target.name)
+            try:
+                os.rename(tmp, target)
+            except OSError:
+                os.rename(old / target.name, target)  # put the earlier sidecar back
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, target)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise SidecarError(f"{target}: writing the sidecar failed: {exc.strerror or exc}") from None
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return target
+
+
+def compare_sidecar(files: SidecarFiles, out_dir: str | os.PathLike[str]) -> list[str]:
+    """What differs between ``files`` and the sidecar on disk (empty: byte-identical). Writes nothing."""
+    target = Path(out_dir)
+    if not target.is_dir():
+        return [f"{target}: no sidecar there"]
+    problems = []
+    on_disk = sorted(p.name for p in target.iterdir())
+    for extra in sorted(set(on_disk) - set(files.files)):
+        problems.append(f"{target / extra}: not part of a fresh build")
+    for name, data in files.files.items():
+        path = target / name
+        if not path.is_file():
+            problems.append(f"{path}: missing")
+        elif path.read_bytes() != data:
+            problems.append(f"{path}: differs from a fresh build")
+    return problems
