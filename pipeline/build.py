@@ -8,7 +8,13 @@ from pathlib import Path
 
 from pipeline.bsp.world import FlavourChoice, World, read_world
 from pipeline.sidecar.flatten import SidecarArrays, flatten
-from pipeline.sidecar.write import DEFAULT_ZSTD_LEVEL, SidecarFiles, compare_sidecar, encode_sidecar, write_sidecar
+from pipeline.sidecar.write import (
+    DEFAULT_ZSTD_LEVEL,
+    SidecarFiles,
+    compare_sidecar,
+    encode_sidecar,
+    write_sidecar,
+)
 
 
 @dataclass(frozen=True)

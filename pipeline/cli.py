@@ -39,13 +39,24 @@ def _add_build(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("-o", "--output", type=Path, help="the sidecar folder (one map only)")
     where.add_argument("--out-root", type=Path, help="write each map's sidecar to OUT_ROOT/<map name>/")
-    p.add_argument("--flavour", choices=FLAVOUR_CHOICES, default="auto",
-                   help="ambient lighting to build: auto (default: HDR if compiled, else LDR), hdr or ldr")
-    p.add_argument("--compress", choices=("none", "zstd"), default="none",
-                   help="store the arrays as one zstd frame (decoded in JS by the client); default none")
+    p.add_argument(
+        "--flavour",
+        choices=FLAVOUR_CHOICES,
+        default="auto",
+        help="ambient lighting to build: auto (default: HDR if compiled, else LDR), hdr or ldr",
+    )
+    p.add_argument(
+        "--compress",
+        choices=("none", "zstd"),
+        default="none",
+        help="store the arrays as one zstd frame (decoded in JS by the client); default none",
+    )
     p.add_argument("--zstd-level", type=int, default=DEFAULT_ZSTD_LEVEL, help=f"default {DEFAULT_ZSTD_LEVEL}")
-    p.add_argument("--check", action="store_true",
-                   help="write nothing; exit 1 when an existing sidecar differs from a fresh build")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="write nothing; exit 1 when an existing sidecar differs from a fresh build",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
 
@@ -64,17 +75,21 @@ def _cmd_build(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         try:
             if args.check:
-                result, problems = check(bsp, out, flavour=args.flavour, compression=args.compress,
-                                         zstd_level=args.zstd_level)
+                result, problems = check(
+                    bsp, out, flavour=args.flavour, compression=args.compress, zstd_level=args.zstd_level
+                )
                 if problems:
                     raise LeafcubeError(f"{bsp.name}: stale sidecar: " + "; ".join(problems))
                 status = "up to date"
             else:
-                result = build(bsp, out, flavour=args.flavour, compression=args.compress,
-                               zstd_level=args.zstd_level)
+                result = build(
+                    bsp, out, flavour=args.flavour, compression=args.compress, zstd_level=args.zstd_level
+                )
                 m = result.files.manifest
-                status = (f"{m.lighting.flavour or 'unlit'}, {m.counts['nodes']} nodes, {m.counts['leafs']} leafs, "
-                          f"{m.counts['samples']} samples, {m.buffer.stored_byte_length:,} bytes")
+                status = (
+                    f"{m.lighting.flavour or 'unlit'}, {m.counts['nodes']} nodes, {m.counts['leafs']} leafs, "
+                    f"{m.counts['samples']} samples, {m.buffer.stored_byte_length:,} bytes"
+                )
         except LeafcubeError as exc:
             failures.append((bsp, str(exc)))
             if total == 1:
@@ -86,10 +101,16 @@ def _cmd_build(args: argparse.Namespace) -> int:
         for warning in result.warnings:
             print(f"leafcube: warning: {warning}", file=sys.stderr)
         if not args.quiet:
-            print(f"[{n}/{total}] {bsp.name} -> {out} ({status}) {time.perf_counter() - t0:.2f}s", file=sys.stderr)
+            print(
+                f"[{n}/{total}] {bsp.name} -> {out} ({status}) {time.perf_counter() - t0:.2f}s",
+                file=sys.stderr,
+            )
     if total > 1:
-        print(f"built {total - len(failures)} of {total} maps in {time.perf_counter() - start:.1f}s"
-              + (f"; {len(failures)} failed:" if failures else ""), file=sys.stderr)
+        print(
+            f"built {total - len(failures)} of {total} maps in {time.perf_counter() - start:.1f}s"
+            + (f"; {len(failures)} failed:" if failures else ""),
+            file=sys.stderr,
+        )
         for bsp, reason in failures:
             print(f"  {bsp}: {reason}", file=sys.stderr)
     return EXIT_FAILED if failures else EXIT_OK
@@ -105,15 +126,15 @@ def _cmd_lookup(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as exc:
         raise LeafcubeError(f"{args.points}: cannot read a .npy array: {exc}") from None
     if points.ndim != 2 or points.shape[1] != 3 or not np.issubdtype(points.dtype, np.number):
-        raise LeafcubeError(f"{args.points}: expected an (N, 3) numeric array, found {points.dtype} {points.shape}")
+        raise LeafcubeError(
+            f"{args.points}: expected an (N, 3) numeric array, found {points.dtype} {points.shape}"
+        )
     result = lookup(sidecar.arrays, points.astype(np.float64))
-    if not sidecar.lit:
-        result_lit = np.zeros(len(points), dtype=bool)
-    else:
-        result_lit = result.lit
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(args.output, leaf=result.leaf.astype(np.int32), lit=result_lit, cube=result.cube.astype(np.float32))
-    print(f"{len(points):,} lookups: {int(result_lit.sum()):,} lit, -> {args.output}", file=sys.stderr)
+    np.savez(
+        args.output, leaf=result.leaf.astype(np.int32), lit=result.lit, cube=result.cube.astype(np.float32)
+    )
+    print(f"{len(points):,} lookups: {int(result.lit.sum()):,} lit, -> {args.output}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -137,6 +158,15 @@ def _cmd_sample(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from pipeline.verify.replay import format_report, replay
+    from pipeline.verify.trace import read_trace
+
+    report = replay(args.bsp, read_trace(args.trace), flavour=args.flavour, limit=args.show)
+    print(json.dumps(report.to_dict(), indent=2) if args.json else format_report(report))
+    return EXIT_OK if report.ok else EXIT_FAILED
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="leafcube",
@@ -145,23 +175,52 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"leafcube {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_build(sub)
-    p = sub.add_parser("lookup", help="leaf, lit flag and ambient cube for points, from a sidecar",
-                       description="Look points up in a sidecar. POINTS.npy: (N, 3) float64, Source units. "
-                       "OUT.npz: leaf (N,) int32, lit (N,) bool, cube (N, 6, 3) float32 linear RGB, "
-                       "faces +X -X +Y -Y +Z -Z (zeros where unlit).")
+    p = sub.add_parser(
+        "lookup",
+        help="leaf, lit flag and ambient cube for points, from a sidecar",
+        description="Look points up in a sidecar. POINTS.npy: (N, 3) float64, Source units. "
+        "OUT.npz: leaf (N,) int32, lit (N,) bool, cube (N, 6, 3) float32 linear RGB, "
+        "faces +X -X +Y -Y +Z -Z (zeros where unlit).",
+    )
     p.add_argument("sidecar", type=Path, help="a sidecar folder")
     p.add_argument("points", type=Path, help="POINTS.npy")
     p.add_argument("-o", "--output", type=Path, required=True, help="OUT.npz")
-    p = sub.add_parser("inspect", help="summary of a BSP or a sidecar",
-                       description="Version, lump order, lumps used, counts, flavours, sizes.")
+    p = sub.add_parser(
+        "inspect",
+        help="summary of a BSP or a sidecar",
+        description="Version, lump order, lumps used, counts, flavours, sizes.",
+    )
     p.add_argument("path", type=Path, help="MAP.bsp or a sidecar folder")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    p = sub.add_parser(
+        "replay",
+        help="check a client's recorded lookups against the original BSP",
+        description="Recompute every lookup in TRACE.msgpack from MAP.bsp itself and compare: "
+        "leaf and lit exactly, cube to float32 precision. Exit 0 only when all match and the "
+        "trace's sidecar was built from this BSP.",
+    )
+    p.add_argument("bsp", type=Path, help="MAP.bsp the sidecar was built from")
+    p.add_argument("trace", type=Path, help="TRACE.msgpack written by the client's recorder")
+    p.add_argument(
+        "--flavour",
+        choices=FLAVOUR_CHOICES,
+        default=None,
+        help="force a flavour (default: the one of the sidecar the trace names)",
+    )
+    p.add_argument("--show", type=int, default=5, help="mismatches to show (default 5)")
+    p.add_argument("--json", action="store_true", help="machine-readable report")
     p = sub.add_parser("sample", help="write the built-in sample map (a BSP made by leafcube's own builder)")
     p.add_argument("-o", "--output", type=Path, help="where to write it (default ./leafcube_sample.bsp)")
     return parser
 
 
-COMMANDS = {"build": _cmd_build, "lookup": _cmd_lookup, "inspect": _cmd_inspect, "sample": _cmd_sample}
+COMMANDS = {
+    "build": _cmd_build,
+    "lookup": _cmd_lookup,
+    "inspect": _cmd_inspect,
+    "replay": _cmd_replay,
+    "sample": _cmd_sample,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -78,8 +78,9 @@ def inspect_sidecar(path: str | os.PathLike[str]) -> dict[str, Any]:
         "compressionRatio": round(m.buffer.byte_length / max(1, m.buffer.stored_byte_length), 3),
         "fractionOfBsp": round(m.buffer.stored_byte_length / max(1, m.source.byte_length), 5),
         "manifestSha256": sidecar.manifest_sha256,
-        "arrays": {name: {"dtype": a.dtype, "shape": list(a.shape), "bytes": a.byte_length}
-                   for name, a in m.arrays.items()},
+        "arrays": {
+            name: {"dtype": a.dtype, "shape": list(a.shape), "bytes": a.byte_length} for name, a in m.arrays.items()
+        },
     }
 
 
@@ -101,7 +102,8 @@ def format_summary(info: dict[str, Any]) -> str:
         )
         c = info["counts"]
         lines.append(
-            f"  {c['planes']:,} planes, {c['nodes']:,} nodes, {c['leafs']:,} leafs (leaf lump v{info['leafLumpVersion']}); "
+            f"  {c['planes']:,} planes, {c['nodes']:,} nodes, {c['leafs']:,} leafs "
+            f"(leaf lump v{info['leafLumpVersion']}); "
             f"world tree: {c['worldNodes']:,} nodes, {c['worldPlanes']:,} planes"
         )
         for name, f in info["flavours"].items():
@@ -121,11 +123,15 @@ def format_summary(info: dict[str, Any]) -> str:
     else:
         src, light, c = info["source"], info["lighting"], info["counts"]
         lines.append(f"{info['path']}: leafcube sidecar {info['formatVersion']} ({info['generator']})")
-        lines.append(f"  from {src['fileName']} (v{src['bspVersion']}, revision {src['mapRevision']}, sha256 {src['sha256'][:12]}...)")
+        lines.append(
+            f"  from {src['fileName']} (v{src['bspVersion']}, revision {src['mapRevision']}, "
+            f"sha256 {src['sha256'][:12]}...)"
+        )
         lines.append(
             f"  flavour: {light['flavour'] or 'none (unlit)'}"
             f"{' from ' + light['layout'] + ' layout' if light['layout'] else ''}"
-            f"{' (placeholder)' if light['placeholder'] else ''}; present: {', '.join(light['flavoursPresent']) or 'none'}"
+            f"{' (placeholder)' if light['placeholder'] else ''}; "
+            f"present: {', '.join(light['flavoursPresent']) or 'none'}"
         )
         lines.append(f"  {c['planes']:,} planes, {c['nodes']:,} nodes, {c['leafs']:,} leafs, {c['samples']:,} samples")
         lines.append(

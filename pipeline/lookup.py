@@ -50,7 +50,9 @@ def find_leaves(arrays: SidecarArrays, points: np.ndarray) -> np.ndarray:
     return (-1 - current).astype(np.int32)
 
 
-def sample_cubes(arrays: SidecarArrays, points: np.ndarray, leaves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def sample_cubes(
+    arrays: SidecarArrays, points: np.ndarray, leaves: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(lit bool [N], cube float32 [N, 6, 3]) for points already placed in ``leaves``.
 
     The inverse-squared-distance weighted average over every sample of the leaf's source leaf:

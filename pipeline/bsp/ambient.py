@@ -64,7 +64,9 @@ class AmbientSide:
     lumps: tuple[int, ...]
 
 
-def _one_sample_per_leaf(flavour: Flavour, layout: Layout, cubes: np.ndarray, lumps: tuple[int, ...]) -> AmbientSide:
+def _one_sample_per_leaf(
+    flavour: Flavour, layout: Layout, cubes: np.ndarray, lumps: tuple[int, ...]
+) -> AmbientSide:
     count = len(cubes)
     counts = np.ones(count, dtype=np.int64)
     firsts = np.arange(count, dtype=np.int64)
@@ -109,7 +111,13 @@ def read_side(bsp: BspFile, flavour: Flavour, leaf_count: int) -> AmbientSide | 
     counts = index["ambientSampleCount"].astype(np.int64)
     firsts = index["firstAmbientSample"].astype(np.int64)
     return AmbientSide(
-        flavour, "indexed", counts, firsts, samples, _is_placeholder(counts, samples), (index_lump, sample_lump)
+        flavour,
+        "indexed",
+        counts,
+        firsts,
+        samples,
+        _is_placeholder(counts, samples),
+        (index_lump, sample_lump),
     )
 
 
@@ -153,7 +161,9 @@ def resolve_borrowing(side: AmbientSide, where: str) -> ResolvedAmbient:
     out_of_range = np.flatnonzero(borrowing & (lender >= leaf_count))
     if out_of_range.size:
         i = int(out_of_range[0])
-        raise BspFormatError(f"{where}: leaf {i} borrows ambient light from leaf {lender[i]}, of {leaf_count}")
+        raise BspFormatError(
+            f"{where}: leaf {i} borrows ambient light from leaf {lender[i]}, of {leaf_count}"
+        )
     lender_in = np.where(borrowing, lender, leaves)
     chained = np.flatnonzero(borrowing & ~own[lender_in])
     if chained.size:

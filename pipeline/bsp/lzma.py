@@ -31,7 +31,9 @@ def decompress_lump(blob: bytes, *, where: str, expected_size: int | None = None
     actual_size, lzma_size = struct.unpack_from("<II", blob, 4)
     properties = blob[12:17]
     if actual_size > MAX_INFLATED_SIZE:
-        raise BspFormatError(f"{where}: LZMA header declares {actual_size} bytes, over the {MAX_INFLATED_SIZE} limit")
+        raise BspFormatError(
+            f"{where}: LZMA header declares {actual_size} bytes, over the {MAX_INFLATED_SIZE} limit"
+        )
     if expected_size is not None and expected_size != actual_size:
         raise BspFormatError(
             f"{where}: lump directory declares {expected_size} uncompressed bytes, LZMA header says {actual_size}"
@@ -43,10 +45,14 @@ def decompress_lump(blob: bytes, *, where: str, expected_size: int | None = None
         )
     decoder = lzma.LZMADecompressor(format=lzma.FORMAT_ALONE)
     try:
-        out = decoder.decompress(properties + struct.pack("<Q", actual_size) + payload, max_length=actual_size)
+        out = decoder.decompress(
+            properties + struct.pack("<Q", actual_size) + payload, max_length=actual_size
+        )
     except lzma.LZMAError as exc:
         raise BspFormatError(f"{where}: corrupt LZMA data: {exc}") from None
     # Decoding stops at the declared size (some encoders leave trailing bytes); short output is corrupt.
     if len(out) != actual_size:
-        raise BspFormatError(f"{where}: LZMA data inflates to {len(out)} bytes, header declares {actual_size}")
+        raise BspFormatError(
+            f"{where}: LZMA data inflates to {len(out)} bytes, header declares {actual_size}"
+        )
     return out

@@ -102,7 +102,9 @@ def choose_flavour(
     side = sides.get(choice)
     if side is None:
         present = ", ".join(sorted(sides)) or "none"
-        raise FlavourError(f"{file_name}: no {choice.upper()} ambient lighting in this map (flavours present: {present})")
+        raise FlavourError(
+            f"{file_name}: no {choice.upper()} ambient lighting in this map (flavours present: {present})"
+        )
     if side.placeholder:
         warnings.append(
             f"{file_name}: the {choice.upper()} side is a placeholder (one all-zero sample per leaf): "
@@ -118,7 +120,9 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
         nodes = bsp.lump_array(LUMP_NODES, DNODE_T)
         leaf_entry = bsp.entry(LUMP_LEAFS)
         if leaf_entry.version not in (0, 1):
-            raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected lump version 0 or 1, found {leaf_entry.version}")
+            raise BspFormatError(
+                f"{bsp.where(LUMP_LEAFS)}: expected lump version 0 or 1, found {leaf_entry.version}"
+            )
         leafs = bsp.lump_array(LUMP_LEAFS, DLEAF_V0_T if leaf_entry.version == 0 else DLEAF_T)
         models = bsp.lump_array(LUMP_MODELS, DMODEL_T)
         if len(models) == 0:
@@ -138,7 +142,9 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
                 side = read_side(bsp, name, len(leafs))
                 if side is not None:
                     sides[name] = side
-        lightmaps: dict[Flavour, bool] = {name: bsp.stored_length(LIGHTMAP_LUMP[name]) > 0 for name in ("hdr", "ldr")}
+        lightmaps: dict[Flavour, bool] = {
+            name: bsp.stored_length(LIGHTMAP_LUMP[name]) > 0 for name in ("hdr", "ldr")
+        }
         chosen, warnings = choose_flavour(sides, lightmaps, flavour, bsp.name)
         leaf_bounds = np.concatenate([leafs["mins"], leafs["maxs"]], axis=1).astype(np.int16)
         used = [LUMP_PLANES, LUMP_NODES, LUMP_LEAFS, LUMP_MODELS, *LIGHTMAP_LUMP.values()]

@@ -1,4 +1,4 @@
-'''The leafcube sidecar: a BSP's tree and leaf ambient cubes as zero-copy typed arrays.
+"""The leafcube sidecar: a BSP's tree and leaf ambient cubes as zero-copy typed arrays.
 
 Format version 1.0
 ==================
@@ -63,7 +63,7 @@ gets the same bits:
 4. ``cube[f][ch] = float32(acc[f][ch] / sumW)``: linear RGB, 1.0 about full brightness.
 
 Coordinates: Source units (16 per foot), right-handed, Z up. Cube faces +X, -X, +Y, -Y, +Z, -Z.
-'''
+"""
 
 FORMAT_NAME = "leafcube.sidecar"
 FORMAT_VERSION = "1.0"

@@ -26,11 +26,11 @@ class SidecarArrays:
 
     planes: np.ndarray  # float32 [P, 4]
     nodes: np.ndarray  # int32 [N, 3]
-    leafBounds: np.ndarray  # int16 [L, 6]  # noqa: N815 - named as in the manifest
-    leafAmbient: np.ndarray  # int32 [L, 3]  # noqa: N815
-    samplePositions: np.ndarray  # uint8 [S, 3]  # noqa: N815
-    sampleColors: np.ndarray  # uint8 [S, 6, 3]  # noqa: N815
-    sampleExponents: np.ndarray  # int8 [S, 6]  # noqa: N815
+    leafBounds: np.ndarray  # int16 [L, 6]
+    leafAmbient: np.ndarray  # int32 [L, 3]
+    samplePositions: np.ndarray  # uint8 [S, 3]
+    sampleColors: np.ndarray  # uint8 [S, 6, 3]
+    sampleExponents: np.ndarray  # int8 [S, 6]
 
     def items(self) -> list[tuple[str, np.ndarray]]:
         """(name, array) pairs in the order they are laid out in the buffer."""
@@ -62,7 +62,9 @@ def preorder_nodes(children: np.ndarray, head: int, leaf_count: int, where: str)
     while stack:
         node, depth = stack.pop()
         if seen[node]:
-            raise BspFormatError(f"{where}: node {node} is reached twice from the root (a cycle or shared subtree)")
+            raise BspFormatError(
+                f"{where}: node {node} is reached twice from the root (a cycle or shared subtree)"
+            )
         if depth > MAX_TREE_DEPTH:
             raise BspFormatError(f"{where}: the tree is deeper than {MAX_TREE_DEPTH} nodes")
         seen[node] = True

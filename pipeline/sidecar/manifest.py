@@ -66,11 +66,9 @@ def check_format_version(data: Any, path: str = "manifest") -> str:
     version = _str(data, "formatVersion", path)
     major, dot, minor = version.partition(".")
     if not (dot and major.isdigit() and minor.isdigit()):
-        raise SidecarError(f"{path}.formatVersion: expected \"major.minor\", found {version!r}")
+        raise SidecarError(f'{path}.formatVersion: expected "major.minor", found {version!r}')
     if int(major) != FORMAT_MAJOR:
-        raise SidecarError(
-            f"{path}.formatVersion: this reader reads {FORMAT_MAJOR}.x, found {version!r}"
-        )
+        raise SidecarError(f"{path}.formatVersion: this reader reads {FORMAT_MAJOR}.x, found {version!r}")
     return version
 
 
@@ -124,14 +122,18 @@ class Lighting:
     def from_dict(cls, data: Any, path: str = "manifest.lighting") -> Lighting:
         flavour = _field(data, "flavour", path)
         if flavour not in ("hdr", "ldr", None):
-            raise SidecarError(f"{path}.flavour: expected \"hdr\", \"ldr\" or null, found {flavour!r}")
+            raise SidecarError(f'{path}.flavour: expected "hdr", "ldr" or null, found {flavour!r}')
         layout = _field(data, "layout", path)
         if layout not in ("inline", "per-leaf", "indexed", None):
-            raise SidecarError(f"{path}.layout: expected \"inline\", \"per-leaf\", \"indexed\" or null, found {layout!r}")
+            raise SidecarError(
+                f'{path}.layout: expected "inline", "per-leaf", "indexed" or null, found {layout!r}'
+            )
         present = _field(data, "flavoursPresent", path)
         if not isinstance(present, list) or any(p not in ("hdr", "ldr") for p in present):
-            raise SidecarError(f"{path}.flavoursPresent: expected a list of \"hdr\"/\"ldr\", found {present!r}")
-        return cls(flavour, _bool(data, "hasAmbient", path), layout, _bool(data, "placeholder", path), tuple(present))
+            raise SidecarError(f'{path}.flavoursPresent: expected a list of "hdr"/"ldr", found {present!r}')
+        return cls(
+            flavour, _bool(data, "hasAmbient", path), layout, _bool(data, "placeholder", path), tuple(present)
+        )
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -193,8 +195,10 @@ class ArrayInfo:
     @classmethod
     def from_dict(cls, data: Any, path: str) -> ArrayInfo:
         shape = _field(data, "shape", path)
-        if not isinstance(shape, list) or not shape or any(
-            isinstance(n, bool) or not isinstance(n, int) or n < 0 for n in shape
+        if (
+            not isinstance(shape, list)
+            or not shape
+            or any(isinstance(n, bool) or not isinstance(n, int) or n < 0 for n in shape)
         ):
             raise SidecarError(f"{path}.shape: expected a list of integers >= 0, found {shape!r}")
         return cls(
@@ -234,20 +238,26 @@ class Manifest:
         version = check_format_version(data, path)
         byte_order = _str(data, "byteOrder", path)
         if byte_order != "little":
-            raise SidecarError(f"{path}.byteOrder: expected \"little\", found {byte_order!r}")
+            raise SidecarError(f'{path}.byteOrder: expected "little", found {byte_order!r}')
         coordinates = _field(data, "coordinates", path)
         faces = _field(coordinates, "cubeFaceOrder", f"{path}.coordinates")
         if faces != list(CUBE_FACE_ORDER):
-            raise SidecarError(f"{path}.coordinates.cubeFaceOrder: expected {list(CUBE_FACE_ORDER)}, found {faces!r}")
+            raise SidecarError(
+                f"{path}.coordinates.cubeFaceOrder: expected {list(CUBE_FACE_ORDER)}, found {faces!r}"
+            )
         for key, expected in (("units", "source"), ("upAxis", "+z"), ("colour", "linear")):
             if _str(coordinates, key, f"{path}.coordinates") != expected:
                 raise SidecarError(f"{path}.coordinates.{key}: expected {expected!r}")
         counts_data = _field(data, "counts", path)
-        counts = {key: _int(counts_data, key, f"{path}.counts") for key in ("planes", "nodes", "leafs", "samples")}
+        counts = {
+            key: _int(counts_data, key, f"{path}.counts") for key in ("planes", "nodes", "leafs", "samples")
+        }
         arrays_data = _field(data, "arrays", path)
         if not isinstance(arrays_data, dict):
             raise SidecarError(f"{path}.arrays: expected an object, found {type(arrays_data).__name__}")
-        arrays = {name: ArrayInfo.from_dict(info, f"{path}.arrays.{name}") for name, info in arrays_data.items()}
+        arrays = {
+            name: ArrayInfo.from_dict(info, f"{path}.arrays.{name}") for name, info in arrays_data.items()
+        }
         return cls(
             format_version=version,
             generator=_str(data, "generator", path),

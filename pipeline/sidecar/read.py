@@ -50,7 +50,9 @@ def _expected_shape(name: str, counts: dict[str, int]) -> tuple[int, ...]:
 def decode_arrays(manifest: Manifest, buffer: bytes, where: str) -> SidecarArrays:
     """Views of every array in the decoded buffer, after checking each against the manifest."""
     if len(buffer) != manifest.buffer.byte_length:
-        raise SidecarError(f"{where}: expected a {manifest.buffer.byte_length}-byte buffer, found {len(buffer)}")
+        raise SidecarError(
+            f"{where}: expected a {manifest.buffer.byte_length}-byte buffer, found {len(buffer)}"
+        )
     views: dict[str, np.ndarray] = {}
     for name, (dtype_name, _) in ARRAY_DTYPES.items():
         info = manifest.arrays.get(name)
@@ -62,7 +64,9 @@ def decode_arrays(manifest: Manifest, buffer: bytes, where: str) -> SidecarArray
         if info.dtype != dtype_name:
             raise SidecarError(f"{path}.dtype: expected {dtype_name}, found {info.dtype}")
         if info.shape != shape:
-            raise SidecarError(f"{path}.shape: expected {list(shape)} from the counts, found {list(info.shape)}")
+            raise SidecarError(
+                f"{path}.shape: expected {list(shape)} from the counts, found {list(info.shape)}"
+            )
         count = int(np.prod(shape))
         if info.count != count or info.byte_length != count * dtype.itemsize:
             raise SidecarError(
@@ -87,7 +91,10 @@ def validate_indices(arrays: SidecarArrays, where: str) -> None:
     proves the walk ends within the node count.
     """
     planes, nodes, leafs, samples = (
-        len(arrays.planes), len(arrays.nodes), len(arrays.leafBounds), len(arrays.samplePositions)
+        len(arrays.planes),
+        len(arrays.nodes),
+        len(arrays.leafBounds),
+        len(arrays.samplePositions),
     )
     if nodes == 0:
         raise SidecarError(f"{where}: arrays.nodes: expected at least the root node, found none")
@@ -98,7 +105,9 @@ def validate_indices(arrays: SidecarArrays, where: str) -> None:
     parent = np.arange(nodes, dtype=np.int64)[:, None]
     is_node = children >= 0
     if np.any(is_node & ((children <= parent) | (children >= nodes))):
-        raise SidecarError(f"{where}: arrays.nodes: a child node index is not after its parent within 0..{nodes - 1}")
+        raise SidecarError(
+            f"{where}: arrays.nodes: a child node index is not after its parent within 0..{nodes - 1}"
+        )
     if np.any(~is_node & (-1 - children >= leafs)):
         raise SidecarError(f"{where}: arrays.nodes: a child leaf index is outside 0..{leafs - 1}")
     ambient = arrays.leafAmbient.astype(np.int64)
@@ -141,7 +150,9 @@ def read_sidecar(path: str | os.PathLike[str], *, verify_sha256: bool = True) ->
         raise SidecarError(f"{buffer_path}: sha256 differs from manifest buffer.storedSha256")
     if manifest.buffer.compression == "zstd":
         try:
-            buffer = zstandard.ZstdDecompressor().decompress(stored, max_output_size=manifest.buffer.byte_length)
+            buffer = zstandard.ZstdDecompressor().decompress(
+                stored, max_output_size=manifest.buffer.byte_length
+            )
         except zstandard.ZstdError as exc:
             raise SidecarError(f"{buffer_path}: bad zstd frame: {exc}") from None
     else:

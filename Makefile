@@ -1,0 +1,75 @@
+# leafcube make targets. `make demo` and `make test` work on a fresh machine (Python 3.11+, Node 20+).
+# Sidecars as pattern rules: `make -j sidecars MAPS=dir OUT=dir` builds maps in parallel and
+# rebuilds only those whose BSP (or leafcube itself) changed.
+
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+LEAFCUBE := $(VENV)/bin/leafcube
+STAMP := $(VENV)/.installed
+BUILD := build
+FLAVOUR ?= auto
+COMPRESS ?= none
+
+.PHONY: all demo test test-python test-client lint sidecars clean help
+
+all: help
+
+help:
+	@echo "make demo                     build the built-in sample map's sidecar and show it"
+	@echo "make test                     install what is needed, run every test and the linters"
+	@echo "make sidecars MAPS=dir OUT=dir  build every MAPS/*.bsp into OUT/<map>/ (make -j safe)"
+	@echo "make clean                    remove build outputs"
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	touch $@
+
+client/node_modules/.package-lock.json: client/package.json client/package-lock.json
+	cd client && npm ci --no-audit --no-fund --loglevel=error
+	touch $@
+
+# --- the README's main job ------------------------------------------------------------------------
+SAMPLE_BSP := $(BUILD)/sample/leafcube_sample.bsp
+SAMPLE_SIDECAR := $(BUILD)/sample/leafcube_sample
+
+demo: $(STAMP)
+	$(LEAFCUBE) sample -o $(SAMPLE_BSP)
+	$(LEAFCUBE) inspect $(SAMPLE_BSP)
+	$(LEAFCUBE) build $(SAMPLE_BSP) -o $(SAMPLE_SIDECAR) --flavour $(FLAVOUR) --compress $(COMPRESS)
+	$(LEAFCUBE) inspect $(SAMPLE_SIDECAR)
+	@ls -l $(SAMPLE_SIDECAR)
+
+# --- tests ------------------------------------------------------------------------------------------
+test: test-python test-client lint
+
+test-python: $(STAMP)
+	$(PY) -m pytest -q
+
+test-client: client/node_modules/.package-lock.json
+	cd client && npm test --silent
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check pipeline tests
+	$(VENV)/bin/mypy
+
+# --- sidecars as pattern rules ----------------------------------------------------------------------
+ifdef MAPS
+OUT ?= $(BUILD)/sidecars
+SIDECAR_MANIFESTS := $(patsubst $(MAPS)/%.bsp,$(OUT)/%/manifest.json,$(wildcard $(MAPS)/*.bsp))
+LEAFCUBE_SOURCES := $(shell find pipeline -name '*.py')
+
+sidecars: $(SIDECAR_MANIFESTS)
+
+# The manifest is written last inside the atomic folder swap, so its mtime marks a whole build.
+$(OUT)/%/manifest.json: $(MAPS)/%.bsp $(LEAFCUBE_SOURCES) | $(STAMP)
+	$(LEAFCUBE) build $< -o $(OUT)/$* --flavour $(FLAVOUR) --compress $(COMPRESS) -q
+else
+sidecars:
+	@echo "usage: make sidecars MAPS=dir-of-bsp-files OUT=output-dir [FLAVOUR=auto|hdr|ldr] [COMPRESS=none|zstd]" >&2
+	@exit 2
+endif
+
+clean:
+	rm -rf $(BUILD)

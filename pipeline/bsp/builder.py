@@ -1,0 +1,166 @@
+"""A small VBSP *writer* for tests and the built-in sample map (low-level part).
+
+:func:`write_bsp` lays out a header, 64 lump entries and the lump data; :class:`Lump` says what
+goes into one entry. :func:`valve_lzma_compress` produces Valve's LZMA lump format. The high-level
+"design a map from a kd-tree" API is in :mod:`pipeline.bsp.testmap`. Output is deterministic:
+the same input gives the same bytes. Nothing here reads a BSP.
+"""
+
+from __future__ import annotations
+
+import lzma
+import struct
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any, Final
+
+import numpy as np
+
+from pipeline.bsp.structs import HEADER_LUMPS, HEADER_SIZE, LUMP_ENTITIES, LUMP_T, LUMP_T_L4D2, swapped
+
+__all__ = [
+    "LZMA_FILTERS",
+    "Lump",
+    "entities_text",
+    "pack",
+    "valve_lzma_compress",
+    "valve_lzma_decompress",
+    "write_bsp",
+]
+
+# Pinned encoder settings so that compressed lumps are byte-for-byte reproducible.
+LZMA_FILTERS: Final[list[dict[str, Any]]] = [
+    {"id": lzma.FILTER_LZMA1, "dict_size": 1 << 20, "lc": 3, "lp": 0, "pb": 2, "mode": lzma.MODE_NORMAL}
+]
+_ALONE_HEADER_SIZE: Final = 13  # .lzma header: 5 property bytes + uint64 uncompressed size
+_VALVE_LZMA_ID: Final = b"LZMA"
+_VALVE_HEADER: Final = struct.Struct("<4sII5s")  # id, actualSize, lzmaSize, properties (17 bytes)
+_MAP_REVISION_OFFSET: Final = 8 + HEADER_LUMPS * 16  # 1032
+
+
+@dataclass(frozen=True)
+class Lump:
+    """One lump as :func:`write_bsp` stores it.
+
+    ``data`` is the uncompressed payload, already in the file's byte order. ``version`` goes into
+    the lump_t's version field. With ``compress`` the payload is stored in Valve's LZMA format and
+    the lump_t's 4th field (fourCC) holds ``len(data)``; otherwise that field is 0. Empty lumps are
+    never compressed.
+    """
+
+    data: bytes
+    version: int = 0
+    compress: bool = False
+
+
+def valve_lzma_compress(data: bytes) -> bytes:
+    """``data`` in Valve's LZMA lump format (little-endian 17-byte header, then raw LZMA1).
+
+    Header: ``b"LZMA"``, uint32 actualSize (``len(data)``), uint32 lzmaSize (payload length), the
+    5 LZMA property bytes. Python's encoder always ends the payload with an end-of-stream marker;
+    decoders that know actualSize (Valve's, and :func:`valve_lzma_decompress`) stop before it.
+    """
+    alone = lzma.compress(data, format=lzma.FORMAT_ALONE, filters=LZMA_FILTERS)
+    props, payload = alone[:5], alone[_ALONE_HEADER_SIZE:]
+    return _VALVE_HEADER.pack(_VALVE_LZMA_ID, len(data), len(payload), props) + payload
+
+
+def valve_lzma_decompress(blob: bytes) -> bytes:
+    """Inverse of :func:`valve_lzma_compress`; also decodes real maps' LZMA lumps.
+
+    Raises ``ValueError`` when the id is not ``b"LZMA"``, the blob is shorter than its header
+    says, or the output is shorter than actualSize. Output is truncated to actualSize.
+    """
+    if len(blob) < _VALVE_HEADER.size:
+        raise ValueError(f"LZMA lump is {len(blob)} bytes, shorter than its 17-byte header")
+    ident, actual_size, lzma_size, props = _VALVE_HEADER.unpack_from(blob)
+    if ident != _VALVE_LZMA_ID:
+        raise ValueError(f"LZMA lump starts with {ident!r}, expected {_VALVE_LZMA_ID!r}")
+    payload = blob[_VALVE_HEADER.size : _VALVE_HEADER.size + lzma_size]
+    if len(payload) != lzma_size:
+        raise ValueError(f"LZMA lump says lzmaSize {lzma_size} but holds {len(payload)} bytes")
+    decoder = lzma.LZMADecompressor(format=lzma.FORMAT_ALONE)
+    out = decoder.decompress(props + struct.pack("<Q", actual_size) + payload, max_length=actual_size)
+    if len(out) < actual_size:
+        raise ValueError(f"LZMA lump decodes to {len(out)} bytes, expected actualSize {actual_size}")
+    return out[:actual_size]
+
+
+def pack(array: np.ndarray[Any, Any], *, big_endian: bool = False) -> bytes:
+    """The bytes of a structured array (a dtype from :mod:`pipeline.bsp.structs`), optionally big-endian."""
+    if big_endian:
+        return array.astype(swapped(array.dtype)).tobytes()
+    return array.tobytes()
+
+
+def entities_text(entities: Iterable[Mapping[str, str]]) -> bytes:
+    """The entity lump for ``entities``: Source KeyValues text, one ``{ ... }`` block each, NUL-terminated.
+
+    Keys and values may not contain ``"`` or newlines (``ValueError``). ASCII/UTF-8 encoded.
+    """
+    parts: list[str] = []
+    for entity in entities:
+        parts.append("{\n")
+        for key, value in entity.items():
+            for text in (key, value):
+                if '"' in text or "\n" in text:
+                    raise ValueError(f"entity key or value {text!r} contains a quote or a newline")
+            parts.append(f'"{key}" "{value}"\n')
+        parts.append("}\n")
+    return "".join(parts).encode("utf-8") + b"\x00"
+
+
+def write_bsp(
+    lumps: Mapping[int, Lump | bytes],
+    *,
+    version: int = 20,
+    map_revision: int = 1,
+    l4d2_order: bool = False,
+    big_endian: bool = False,
+) -> bytes:
+    """A complete BSP file holding ``lumps`` (index 0..63; missing indices are empty lumps).
+
+    Layout: ident (``b"VBSP"``; ``b"PSBV"`` with every header int big-endian when ``big_endian``),
+    version, 64 lump_t entries (standard order fileofs, filelen, version, fourCC; with
+    ``l4d2_order`` version, fileofs, filelen, fourCC), map revision at offset 1032; then the lump
+    data in lump index order from offset 1036, each lump starting 4-byte aligned (zero padding, the
+    file length is a multiple of 4). An empty lump gets filelen 0 and fileofs = the current end.
+    ``version`` is written as given (any int, so tests can make unsupported files); ``l4d2_order``
+    requires version 21 and an entity lump version of 0 (the reader's order detection relies on
+    it). Lump bytes are taken as given: for ``big_endian`` pack them with :func:`pack`. LZMA
+    headers are always little-endian. Raises ``ValueError`` on a bad lump index or order.
+    """
+    bad = sorted(i for i in lumps if not 0 <= i < HEADER_LUMPS)
+    if bad:
+        raise ValueError(f"lump indices {bad} outside 0..{HEADER_LUMPS - 1}")
+    normal = {i: (lump if isinstance(lump, Lump) else Lump(bytes(lump))) for i, lump in lumps.items()}
+    if l4d2_order:
+        if version != 21:
+            raise ValueError(f"the L4D2 lump order needs BSP version 21, got {version}")
+        if LUMP_ENTITIES in normal and normal[LUMP_ENTITIES].version != 0:
+            raise ValueError("L4D2 order needs entity lump version 0 (the reader detects the order by it)")
+
+    lump_dtype = LUMP_T_L4D2 if l4d2_order else LUMP_T
+    table = np.zeros(HEADER_LUMPS, dtype=lump_dtype)
+    body = bytearray()
+    for index in range(HEADER_LUMPS):
+        lump = normal.get(index, Lump(b""))
+        stored, four_cc = lump.data, 0
+        if lump.compress and lump.data:
+            stored, four_cc = valve_lzma_compress(lump.data), len(lump.data)
+        entry = table[index]
+        entry["fileofs"] = HEADER_SIZE + len(body)
+        entry["filelen"] = len(stored)
+        entry["version"] = lump.version
+        entry["fourCC"] = four_cc
+        body += stored
+        body += b"\x00" * (-len(body) % 4)
+
+    int_format = ">i" if big_endian else "<i"
+    header = bytearray()
+    header += b"PSBV" if big_endian else b"VBSP"
+    header += struct.pack(int_format, version)
+    header += pack(table, big_endian=big_endian)
+    header += struct.pack(int_format, map_revision)
+    assert len(header) == HEADER_SIZE and _MAP_REVISION_OFFSET == HEADER_SIZE - 4
+    return bytes(header + body)

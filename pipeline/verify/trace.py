@@ -1,0 +1,125 @@
+"""Lookup traces recorded by the JavaScript client (``schemas/trace.schema.json``).
+
+A trace is one msgpack map: ``format`` "leafcube.trace", ``formatVersion`` "1.0",
+``manifestSha256`` (hex sha256 of the sidecar's manifest.json bytes), ``sidecarFormatVersion``,
+``count`` N, and the arrays as bin fields, little-endian: ``positions`` float64 N*3 (Source units),
+``leaf`` int32 N, ``lit`` uint8 N, ``cube`` float32 N*18 (Source face order, linear RGB).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Final
+
+import msgpack
+import numpy as np
+
+from pipeline.errors import TraceError
+
+TRACE_FORMAT: Final = "leafcube.trace"
+TRACE_MAJOR: Final = 1
+# (dtype, values per lookup)
+TRACE_ARRAYS: Final = {"positions": ("<f8", 3), "leaf": ("<i4", 1), "lit": ("u1", 1), "cube": ("<f4", 18)}
+
+
+@dataclass(frozen=True)
+class Trace:
+    """A decoded trace; arrays are (N, k) numpy arrays in native byte order."""
+
+    format_version: str
+    manifest_sha256: str
+    sidecar_format_version: str
+    positions: np.ndarray
+    leaf: np.ndarray
+    lit: np.ndarray
+    cube: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return len(self.leaf)
+
+
+def _str_field(obj: dict[str, Any], key: str, where: str) -> str:
+    value = obj.get(key)
+    if not isinstance(value, str):
+        raise TraceError(f"{where}: {key}: expected a string, found {value!r}")
+    return value
+
+
+def parse_trace(data: bytes, where: str) -> Trace:
+    """Decode trace bytes; ``where`` names the file in messages."""
+    try:
+        obj = msgpack.unpackb(data, raw=False, strict_map_key=True)
+    except (ValueError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError) as exc:
+        raise TraceError(f"{where}: not a msgpack trace: {exc}") from None
+    if not isinstance(obj, dict):
+        raise TraceError(f"{where}: expected a msgpack map, found {type(obj).__name__}")
+    if obj.get("format") != TRACE_FORMAT:
+        raise TraceError(f"{where}: format: expected {TRACE_FORMAT!r}, found {obj.get('format')!r}")
+    version = _str_field(obj, "formatVersion", where)
+    if version.split(".")[0] != str(TRACE_MAJOR):
+        raise TraceError(f"{where}: formatVersion: this reader reads {TRACE_MAJOR}.x, found {version!r}")
+    count = obj.get("count")
+    if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+        raise TraceError(f"{where}: count: expected an integer >= 0, found {count!r}")
+    arrays: dict[str, np.ndarray] = {}
+    for key, (dtype, width) in TRACE_ARRAYS.items():
+        blob = obj.get(key)
+        if not isinstance(blob, bytes):
+            raise TraceError(f"{where}: {key}: expected a bin field, found {type(blob).__name__}")
+        expected = count * width * np.dtype(dtype).itemsize
+        if len(blob) != expected:
+            raise TraceError(
+                f"{where}: {key}: expected {expected} bytes for {count} lookups, found {len(blob)}"
+            )
+        arrays[key] = (
+            np.frombuffer(blob, dtype=dtype).astype(np.dtype(dtype).newbyteorder("=")).reshape(count, width)
+        )
+    return Trace(
+        format_version=version,
+        manifest_sha256=_str_field(obj, "manifestSha256", where),
+        sidecar_format_version=_str_field(obj, "sidecarFormatVersion", where),
+        positions=arrays["positions"],
+        leaf=arrays["leaf"][:, 0],
+        lit=arrays["lit"][:, 0].astype(bool),
+        cube=arrays["cube"].reshape(count, 6, 3),
+    )
+
+
+def read_trace(path: str | os.PathLike[str]) -> Trace:
+    """Read and decode a trace file."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise TraceError(f"{p}: cannot read: {exc.strerror}") from None
+    return parse_trace(data, str(p))
+
+
+def encode_trace(
+    manifest_sha256: str,
+    positions: np.ndarray,
+    leaf: np.ndarray,
+    lit: np.ndarray,
+    cube: np.ndarray,
+    sidecar_format_version: str = "1.0",
+) -> bytes:
+    """Encode a trace as the client does (used by tests to make wrong traces on purpose)."""
+    count = len(leaf)
+    packed: bytes = msgpack.packb(
+        {
+            "format": TRACE_FORMAT,
+            "formatVersion": "1.0",
+            "manifestSha256": manifest_sha256,
+            "sidecarFormatVersion": sidecar_format_version,
+            "count": count,
+            "positions": np.ascontiguousarray(positions, dtype="<f8").tobytes(),
+            "leaf": np.ascontiguousarray(leaf, dtype="<i4").tobytes(),
+            "lit": np.ascontiguousarray(lit, dtype="u1").tobytes(),
+            "cube": np.ascontiguousarray(cube, dtype="<f4").tobytes(),
+        },
+        use_bin_type=True,
+    )
+    return packed
