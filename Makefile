@@ -19,6 +19,7 @@ help:
 	@echo "make demo                     build the built-in sample map's sidecar and show it"
 	@echo "make test                     install what is needed, run every test and the linters"
 	@echo "make sidecars MAPS=dir OUT=dir  build every MAPS/*.bsp into OUT/<map>/ (make -j safe)"
+	@echo "make verify                   every shared map: build, JS lookups (100k points + entities), replay"
 	@echo "make clean                    remove build outputs"
 
 $(STAMP): pyproject.toml
@@ -44,14 +45,14 @@ demo: $(STAMP)
 # --- tests ------------------------------------------------------------------------------------------
 test: test-python test-client lint
 
-test-python: $(STAMP)
+test-python: $(STAMP) client/node_modules/.package-lock.json
 	$(PY) -m pytest -q
 
 test-client: client/node_modules/.package-lock.json
 	cd client && npm test --silent
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check pipeline tests
+	$(VENV)/bin/ruff check pipeline tests scripts bench
 	$(VENV)/bin/mypy
 
 # --- sidecars as pattern rules ----------------------------------------------------------------------
@@ -73,3 +74,8 @@ endif
 
 clean:
 	rm -rf $(BUILD)
+
+# --- the whole loop on every shared map: build, JS client lookups, replay against the BSP -----------
+.PHONY: verify
+verify: $(STAMP) client/node_modules/.package-lock.json
+	$(PY) scripts/verify_maps.py

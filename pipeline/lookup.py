@@ -95,6 +95,7 @@ def sample_cubes(
 def lookup(arrays: SidecarArrays, points: np.ndarray) -> LookupResult:
     """Leaf, lit flag and ambient cube for each point (float64 [N, 3] Source units)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    leaves = find_leaves(arrays, points)
-    lit, cube = sample_cubes(arrays, points, leaves)
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN/inf positions are valid input: unlit
+        leaves = find_leaves(arrays, points)
+        lit, cube = sample_cubes(arrays, points, leaves)
     return LookupResult(leaves, lit, cube)

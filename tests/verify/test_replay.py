@@ -131,7 +131,9 @@ def test_borrowed_leaf_mismatches_are_named(sample) -> None:  # type: ignore[no-
     cube = r.cube.copy()
     cube[borrowing & r.lit] *= 2
     report = replay(bsp, parse_trace(_trace(sha, points, r.leaf, r.lit, cube), "t"))
-    assert report.counts["borrowed leaf"] == int((borrowing & r.lit & (r.cube.reshape(len(points), -1) != 0).any(1)).sum())
+    assert report.counts["borrowed leaf"] == int(
+        (borrowing & r.lit & (r.cube.reshape(len(points), -1) != 0).any(1)).sum()
+    )
     assert report.counts["cube"] == 0
 
 

@@ -1,0 +1,10 @@
+/**
+ * leafcube-client: load a leafcube sidecar and look up Source leaf ambient cubes in three.js.
+ * Subpaths without three.js: "leafcube-client/core", "leafcube-client/space", "leafcube-client/recorder".
+ * @module leafcube-client
+ */
+
+export * from './src/core.js';
+export * from './src/space.js';
+export * from './src/recorder.js';
+export * from './src/loader.js';

@@ -1,0 +1,14 @@
+/**
+ * leafcube-client: load a leafcube sidecar and look up Source leaf ambient cubes in three.js.
+ *
+ * Subpath exports (no three.js needed): `leafcube-client/core` (parsing and lookups), `leafcube-client/space`
+ * (Source <-> three.js conversions), `leafcube-client/recorder` (lookup traces). This entry adds the three.js
+ * loader and re-exports all of them.
+ *
+ * @module leafcube-client
+ */
+
+export * from './src/core.js';
+export * from './src/space.js';
+export * from './src/recorder.js';
+export * from './src/loader.js';

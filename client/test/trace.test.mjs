@@ -1,0 +1,119 @@
+import assert from 'node:assert/strict';
+import { execFile } from 'node:child_process';
+import { mkdtemp, mkdir, readFile, rm, writeFile } from 'node:fs/promises';
+import { tmpdir } from 'node:os';
+import path from 'node:path';
+import { after, before, describe, it } from 'node:test';
+import { fileURLToPath } from 'node:url';
+
+import { parseSidecarAsync } from '../src/core.js';
+import { decodeTrace } from '../src/recorder.js';
+import { TREE, buildSidecar, clone, sha256 } from './fixture.mjs';
+
+const TRACE = fileURLToPath(new URL('../bin/trace.mjs', import.meta.url));
+
+/** Runs trace.mjs; resolves with { code, stdout, stderr }. */
+function run(...args) {
+  return new Promise((resolve) => {
+    execFile(process.execPath, [TRACE, ...args], (error, stdout, stderr) => {
+      resolve({ code: error ? error.code : 0, stdout, stderr });
+    });
+  });
+}
+
+/** Writes a sidecar directory. */
+async function writeSidecar(dir, fixture, manifestBytes = fixture.manifestBytes) {
+  await mkdir(dir, { recursive: true });
+  await writeFile(path.join(dir, 'manifest.json'), manifestBytes);
+  await writeFile(path.join(dir, fixture.manifest.buffer.uri), fixture.stored);
+}
+
+let tmp;
+const POINTS = [
+  [10, 20, 0], [10, 0, 0], [-10, 0, 0], [-10, 0, -20], [0, 16, -64], [NaN, 0, 0], [Infinity, 5, 5], [0, 0, 0],
+  [12.5, 17.25, -3.125], [-63.5, 63.5, 63.5],
+];
+
+before(async () => {
+  tmp = await mkdtemp(path.join(tmpdir(), 'leafcube-trace-'));
+  const plain = await buildSidecar();
+  const zstd = await buildSidecar(TREE, { compression: 'zstd' });
+  await writeSidecar(path.join(tmp, 'plain'), plain);
+  await writeSidecar(path.join(tmp, 'zstd'), zstd);
+  const v2 = clone(plain.manifest);
+  v2.formatVersion = '2.0';
+  await writeSidecar(path.join(tmp, 'v2'), plain, JSON.stringify(v2));
+  const corrupt = { ...plain, stored: plain.stored.slice() };
+  corrupt.stored[plain.manifest.arrays.sampleColors.byteOffset] ^= 1;
+  await writeSidecar(path.join(tmp, 'corrupt'), corrupt);
+  await writeFile(path.join(tmp, 'points.f64'), new Uint8Array(Float64Array.from(POINTS.flat()).buffer));
+  await writeFile(path.join(tmp, 'odd.f64'), new Uint8Array(25));
+});
+
+after(() => rm(tmp, { recursive: true, force: true }));
+
+describe('bin/trace.mjs', () => {
+  it('prints help', async () => {
+    const { code, stdout } = await run('--help');
+    assert.equal(code, 0);
+    assert.match(stdout, /^usage: trace\.mjs SIDECAR_DIR POINTS\.f64 -o TRACE\.msgpack/);
+  });
+
+  for (const kind of ['plain', 'zstd']) {
+    it(`traces every point of a ${kind} sidecar`, async () => {
+      const dir = path.join(tmp, kind);
+      const out = path.join(tmp, `${kind}.msgpack`);
+      const { code, stderr } = await run(dir, path.join(tmp, 'points.f64'), '-o', out);
+      assert.equal(code, 0, stderr);
+      const lines = stderr.trimEnd().split('\n');
+      assert.equal(lines.length, 1);
+      assert.match(lines[0], /^trace: 10 points \(7 lit, 3 unlit, 4 leafs\)/);
+
+      const manifestBytes = await readFile(path.join(dir, 'manifest.json'));
+      const trace = decodeTrace(await readFile(out));
+      assert.equal(trace.manifestSha256, sha256(manifestBytes));
+      assert.equal(trace.sidecarFormatVersion, '1.0');
+      assert.equal(trace.count, POINTS.length);
+      const sidecar = await parseSidecarAsync(manifestBytes, await readFile(path.join(dir, sidecarUri(kind))));
+      const cube = new Float32Array(18);
+      POINTS.forEach(([x, y, z], i) => {
+        assert.ok(Object.is(trace.positions[3 * i], x));
+        assert.equal(trace.leaf[i], sidecar.findLeaf(x, y, z));
+        assert.equal(trace.lit[i], sidecar.sampleAmbientCube(x, y, z, cube) ? 1 : 0);
+        assert.deepEqual(trace.cube.subarray(18 * i, 18 * i + 18), cube);
+      });
+    });
+  }
+
+  it('exits 2 with one line on bad input', async () => {
+    const points = path.join(tmp, 'points.f64');
+    const out = path.join(tmp, 'bad.msgpack');
+    const cases = [
+      [[], /expected SIDECAR_DIR and POINTS\.f64/],
+      [[path.join(tmp, 'plain'), points], /missing -o/],
+      [[path.join(tmp, 'plain'), points, '-o'], /-o needs a file name/],
+      [[path.join(tmp, 'plain'), points, '-o', out, '--fast'], /unknown option --fast/],
+      [[path.join(tmp, 'nowhere'), points, '-o', out], /cannot read manifest .*nowhere.*: no such file/],
+      [[path.join(tmp, 'plain'), path.join(tmp, 'none.f64'), '-o', out], /cannot read points .*: no such file/],
+      [[path.join(tmp, 'plain'), path.join(tmp, 'odd.f64'), '-o', out], /25 bytes is not a multiple of 24/],
+      [[path.join(tmp, 'v2'), points, '-o', out], /AmbientSidecar: sidecar format version 2\.0 is not supported/],
+      [[path.join(tmp, 'corrupt'), points, '-o', out], /buffer\.storedSha256 mismatch/],
+    ];
+    for (const [args, re] of cases) {
+      const { code, stderr } = await run(...args);
+      assert.equal(code, 2, `${args.join(' ')}: ${stderr}`);
+      assert.match(stderr, /^trace: [^\n]*\n$/, 'one line');
+      assert.match(stderr, re);
+    }
+  });
+
+  it('skips the sha256 checks with --no-verify', async () => {
+    const out = path.join(tmp, 'corrupt.msgpack');
+    const { code, stderr } = await run(path.join(tmp, 'corrupt'), path.join(tmp, 'points.f64'), '--no-verify', '-o', out);
+    assert.equal(code, 0, stderr);
+  });
+});
+
+function sidecarUri(kind) {
+  return kind === 'zstd' ? 'arrays.bin.zst' : 'arrays.bin';
+}

@@ -1,0 +1,112 @@
+"""The JavaScript client answers every lookup exactly as Python does, on every shared map.
+
+``node client/bin/trace.mjs`` records lookups from a sidecar; ``leafcube replay`` recomputes them
+from the BSP; and the trace is also compared directly with pipeline.lookup. Points: random in the
+world bounds, exactly on axial split planes and node-box corners, inside borrowing leaves, and every
+entity origin.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import IN_CI, ROOT, real_map_params, require_real_maps
+from plain_reference import PlainBsp
+from points import entity_points, random_points, split_plane_points
+
+from pipeline.build import build
+from pipeline.lookup import lookup
+from pipeline.sample import sample_map_bytes
+from pipeline.sidecar.flatten import SidecarArrays
+from pipeline.verify.replay import replay
+from pipeline.verify.trace import read_trace
+
+TRACE_JS = ROOT / "client" / "bin" / "trace.mjs"
+
+
+def _node() -> str:
+    node = shutil.which("node")
+    if node is None or not (ROOT / "client" / "node_modules").is_dir():
+        reason = "node or client/node_modules missing (run make test, which runs npm ci)"
+        if IN_CI:
+            pytest.fail(reason, pytrace=False)
+        pytest.skip(reason)
+    return node
+
+
+def _borrowing_points(arrays: SidecarArrays, per_leaf: int = 8, seed: int = 3) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    leaves = np.flatnonzero(
+        (arrays.leafAmbient[:, 0] >= 0) & (arrays.leafAmbient[:, 0] != np.arange(len(arrays.leafAmbient)))
+    )
+    if leaves.size == 0:
+        return np.zeros((0, 3))
+    bounds = arrays.leafBounds[leaves].astype(np.float64)
+    lo, hi = np.repeat(bounds[:, :3], per_leaf, 0), np.repeat(bounds[:, 3:], per_leaf, 0)
+    return lo + rng.random(lo.shape) * (hi - lo)
+
+
+def _trace_and_compare(
+    node: str, bsp: Path, sidecar: Path, arrays: SidecarArrays, points: np.ndarray, tmp: Path
+) -> None:
+    points_file, trace_file = tmp / "points.f64", tmp / "trace.msgpack"
+    points.astype("<f8").tofile(points_file)
+    run = subprocess.run(
+        [node, str(TRACE_JS), str(sidecar), str(points_file), "-o", str(trace_file)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr
+    trace = read_trace(trace_file)
+    assert trace.count == len(points)
+    assert trace.manifest_sha256 == hashlib.sha256((sidecar / "manifest.json").read_bytes()).hexdigest()
+    expected = lookup(arrays, points)
+    np.testing.assert_array_equal(trace.positions, points)
+    np.testing.assert_array_equal(trace.leaf, expected.leaf, err_msg=f"{bsp.name}: leaf")
+    np.testing.assert_array_equal(trace.lit, expected.lit, err_msg=f"{bsp.name}: lit")
+    np.testing.assert_array_equal(trace.cube, expected.cube, err_msg=f"{bsp.name}: cube")
+    report = replay(bsp, trace)
+    assert report.ok, report.to_dict()
+
+
+@pytest.mark.parametrize("compress", ["none", "zstd"])
+def test_client_matches_python_on_the_sample_map(tmp_path: Path, compress: str) -> None:
+    node = _node()
+    bsp = tmp_path / "leafcube_sample.bsp"
+    bsp.write_bytes(sample_map_bytes())
+    result = build(bsp, tmp_path / "sidecar", compression=compress)
+    arrays = result.arrays
+    lo = arrays.leafBounds[:, :3].min(0).astype(float) - 16
+    hi = arrays.leafBounds[:, 3:].max(0).astype(float) + 16
+    points = np.concatenate(
+        [
+            np.random.default_rng(0).uniform(lo, hi, (20000, 3)),
+            _borrowing_points(arrays),
+            np.array([[np.nan, 0, 0], [np.inf, 1, 2], [0, -np.inf, 0]]),
+        ]
+    )
+    _trace_and_compare(node, bsp, tmp_path / "sidecar", arrays, points, tmp_path)
+
+
+@pytest.mark.parametrize("bsp", real_map_params())
+def test_client_matches_python_on_every_shared_map(bsp: Path | None, tmp_path: Path) -> None:
+    require_real_maps()
+    assert bsp is not None
+    node = _node()
+    ref = PlainBsp(bsp)
+    result = build(bsp, tmp_path / "sidecar", compression="zstd")
+    points = np.concatenate(
+        [
+            random_points(ref, 20000, seed=1),
+            split_plane_points(ref),
+            entity_points(ref),
+            _borrowing_points(result.arrays),
+        ]
+    )
+    _trace_and_compare(node, bsp, tmp_path / "sidecar", result.arrays, points, tmp_path)
