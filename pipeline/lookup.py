@@ -13,6 +13,8 @@ import numpy as np
 
 from pipeline.sidecar.flatten import SidecarArrays
 
+CHUNK = 1 << 13  # points per pass: keeps the per-pass temporaries in cache
+
 
 @dataclass(frozen=True)
 class LookupResult:
@@ -23,15 +25,45 @@ class LookupResult:
     cube: np.ndarray
 
 
-def find_leaves(arrays: SidecarArrays, points: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class PreparedArrays:
+    """The sidecar arrays widened once for lookups: float64 values, int64 indices, decoded colours."""
+
+    planes: np.ndarray  # float64 [P, 4]
+    nodes: np.ndarray  # int64 [N, 3]
+    bounds: np.ndarray  # float64 [L, 6]
+    ambient: np.ndarray  # int64 [L, 3]
+    positions: np.ndarray  # float64 [S, 3], quantised 0..255
+    colors: np.ndarray  # float64 [S, 18]: channel * 2^exponent, exact
+
+    @classmethod
+    def from_arrays(cls, arrays: SidecarArrays) -> PreparedArrays:
+        return cls(
+            planes=arrays.planes.astype(np.float64),
+            nodes=arrays.nodes.astype(np.int64),
+            bounds=arrays.leafBounds.astype(np.float64),
+            ambient=arrays.leafAmbient.astype(np.int64),
+            positions=arrays.samplePositions.astype(np.float64),
+            colors=np.ldexp(
+                arrays.sampleColors.reshape(-1, 18).astype(np.float64),
+                np.repeat(arrays.sampleExponents.astype(np.int32), 3, axis=1),
+            ),
+        )
+
+
+def _prepared(arrays: SidecarArrays | PreparedArrays) -> PreparedArrays:
+    return arrays if isinstance(arrays, PreparedArrays) else PreparedArrays.from_arrays(arrays)
+
+
+def find_leaves(arrays: SidecarArrays | PreparedArrays, points: np.ndarray) -> np.ndarray:
     """The leaf containing each point (float64 [N, 3]): walk from node 0, ``d >= 0`` goes front.
 
     A point whose plane test is NaN goes to the back child, as ``d >= 0`` is false; the walk is
     bounded by the node count, so it ends for any input.
     """
+    prep = _prepared(arrays)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    planes = arrays.planes.astype(np.float64)
-    nodes = arrays.nodes.astype(np.int64)
+    planes, nodes = prep.planes, prep.nodes
     x, y, z = points[:, 0], points[:, 1], points[:, 2]
     current = np.zeros(len(points), dtype=np.int64)  # >= 0: node; < 0: finished at leaf -1 - value
     active = np.arange(len(points))
@@ -51,51 +83,61 @@ def find_leaves(arrays: SidecarArrays, points: np.ndarray) -> np.ndarray:
 
 
 def sample_cubes(
-    arrays: SidecarArrays, points: np.ndarray, leaves: np.ndarray
+    arrays: SidecarArrays | PreparedArrays, points: np.ndarray, leaves: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """(lit bool [N], cube float32 [N, 6, 3]) for points already placed in ``leaves``.
 
     The inverse-squared-distance weighted average over every sample of the leaf's source leaf:
     ``w = 1 / (|p - pos|^2 + 1)``, accumulated in sample order.
     """
+    prep = _prepared(arrays)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     count = len(points)
-    ambient = arrays.leafAmbient.astype(np.int64)[leaves]
+    ambient = prep.ambient[leaves]
     source, first, sample_count = ambient[:, 0], ambient[:, 1], ambient[:, 2]
-    finite = np.all(np.isfinite(points), axis=1)
-    lit = (source >= 0) & (sample_count > 0) & finite
-    acc = np.zeros((count, 18), dtype=np.float64)
-    sum_w = np.zeros(count, dtype=np.float64)
-    bounds = arrays.leafBounds.astype(np.float64)
-    colors = np.ldexp(
-        arrays.sampleColors.reshape(-1, 18).astype(np.float64),
-        np.repeat(arrays.sampleExponents.astype(np.int32), 3, axis=1),
-    )  # channel * 2^exponent, exact in float64
-    positions = arrays.samplePositions.astype(np.float64)
+    lit = (source >= 0) & (sample_count > 0) & np.all(np.isfinite(points), axis=1)
+    # Lit rows sorted by sample count, most first: the rows still accumulating at slot k are then a
+    # prefix, so each pass works on contiguous slices instead of scattering into the whole batch.
     rows = np.flatnonzero(lit)
-    mins = bounds[source[rows], :3]
-    span = bounds[source[rows], 3:] - mins
+    rows = rows[np.argsort(-sample_count[rows], kind="stable")]
+    counts = sample_count[rows]
+    p = points[rows]
+    starts = first[rows]
+    mins = prep.bounds[source[rows], :3]
+    span = prep.bounds[source[rows], 3:] - mins
+    acc = np.zeros((len(rows), 18), dtype=np.float64)
+    sum_w = np.zeros(len(rows), dtype=np.float64)
+    active = len(rows)
     k = 0
-    while rows.size:
-        s = first[rows] + k
-        pos = mins + (positions[s] / 255) * span
-        delta = points[rows] - pos
+    while active:
+        s = starts[:active] + k
+        pos = mins[:active] + (prep.positions[s] / 255) * span[:active]
+        delta = p[:active] - pos
         d2 = delta[:, 0] * delta[:, 0] + delta[:, 1] * delta[:, 1] + delta[:, 2] * delta[:, 2]
         w = 1 / (d2 + 1)
-        sum_w[rows] += w
-        acc[rows] += w[:, None] * colors[s]
+        sum_w[:active] += w
+        acc[:active] += w[:, None] * prep.colors[s]
         k += 1
-        more = sample_count[rows] > k
-        rows, mins, span = rows[more], mins[more], span[more]
+        active = int(np.count_nonzero(counts > k))
     cube = np.zeros((count, 18), dtype=np.float32)
-    cube[lit] = (acc[lit] / sum_w[lit, None]).astype(np.float32)
+    cube[rows] = (acc / sum_w[:, None]).astype(np.float32)
     return lit, cube.reshape(count, 6, 3)
 
 
-def lookup(arrays: SidecarArrays, points: np.ndarray) -> LookupResult:
-    """Leaf, lit flag and ambient cube for each point (float64 [N, 3] Source units)."""
+def lookup(arrays: SidecarArrays | PreparedArrays, points: np.ndarray, chunk: int = CHUNK) -> LookupResult:
+    """Leaf, lit flag and ambient cube for each point (float64 [N, 3] Source units).
+
+    Points are processed ``chunk`` at a time so the temporaries stay in cache; the result does
+    not depend on the chunk size.
+    """
+    prep = _prepared(arrays)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    with np.errstate(invalid="ignore", over="ignore"):  # NaN/inf positions are valid input: unlit
-        leaves = find_leaves(arrays, points)
-        lit, cube = sample_cubes(arrays, points, leaves)
+    leaves = np.empty(len(points), dtype=np.int32)
+    lit = np.empty(len(points), dtype=bool)
+    cube = np.empty((len(points), 6, 3), dtype=np.float32)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # NaN/inf positions: unlit
+        for start in range(0, len(points), chunk):
+            part = slice(start, start + chunk)
+            leaves[part] = find_leaves(prep, points[part])
+            lit[part], cube[part] = sample_cubes(prep, points[part], leaves[part])
     return LookupResult(leaves, lit, cube)
