@@ -12,6 +12,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,9 @@ from pipeline import __version__
 from pipeline.bsp.world import FLAVOUR_CHOICES
 from pipeline.errors import LeafcubeError
 from pipeline.sidecar.write import DEFAULT_ZSTD_LEVEL
+
+if TYPE_CHECKING:
+    from pipeline.build import BuildResult
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -60,59 +64,61 @@ def _add_build(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
 
-def _cmd_build(args: argparse.Namespace) -> int:
+def _build_one(bsp: Path, out: Path, args: argparse.Namespace) -> tuple[BuildResult, str, list[str]]:
+    """Build (or with --check, compare) one map: the result, a status line and any staleness found."""
     from pipeline.build import build, check
 
+    options = {"flavour": args.flavour, "compression": args.compress, "zstd_level": args.zstd_level}
+    if args.check:
+        result, problems = check(bsp, out, **options)
+        return result, "up to date" if not problems else "stale", problems
+    result = build(bsp, out, **options)
+    m = result.files.manifest
+    status = (
+        f"{m.lighting.flavour or 'unlit'}, {m.counts['nodes']} nodes, {m.counts['leafs']} leafs, "
+        f"{m.counts['samples']} samples, {m.buffer.stored_byte_length:,} bytes"
+    )
+    return result, status, []
+
+
+def _cmd_build(args: argparse.Namespace) -> int:
     maps: list[Path] = args.bsp
     if args.output is not None and len(maps) > 1:
         _err("build: -o takes one map; use --out-root DIR for several")
         return EXIT_USAGE
     failures: list[tuple[Path, str]] = []
+    errors = 0  # failures that are errors (exit 2 for one map), not stale sidecars (exit 1)
     total = len(maps)
     start = time.perf_counter()
     for n, bsp in enumerate(maps, 1):
         out = args.output if args.output is not None else args.out_root / bsp.stem
         t0 = time.perf_counter()
         try:
-            if args.check:
-                result, problems = check(
-                    bsp, out, flavour=args.flavour, compression=args.compress, zstd_level=args.zstd_level
-                )
-                if problems:
-                    raise LeafcubeError(f"{bsp.name}: stale sidecar: " + "; ".join(problems))
-                status = "up to date"
-            else:
-                result = build(
-                    bsp, out, flavour=args.flavour, compression=args.compress, zstd_level=args.zstd_level
-                )
-                m = result.files.manifest
-                status = (
-                    f"{m.lighting.flavour or 'unlit'}, {m.counts['nodes']} nodes, {m.counts['leafs']} leafs, "
-                    f"{m.counts['samples']} samples, {m.buffer.stored_byte_length:,} bytes"
-                )
+            result, status, problems = _build_one(bsp, out, args)
         except LeafcubeError as exc:
             failures.append((bsp, str(exc)))
-            if total == 1:
-                _err(str(exc))
-                return EXIT_USAGE
-            if not args.quiet:
-                print(f"[{n}/{total}] FAILED {exc}", file=sys.stderr)
+            errors += 1
+            if not args.quiet or total == 1:
+                print(f"[{n}/{total}] FAILED {exc}" if total > 1 else f"leafcube: {exc}", file=sys.stderr)
             continue
         for warning in result.warnings:
             print(f"leafcube: warning: {warning}", file=sys.stderr)
-        if not args.quiet:
-            print(
-                f"[{n}/{total}] {bsp.name} -> {out} ({status}) {time.perf_counter() - t0:.2f}s",
-                file=sys.stderr,
-            )
+        if problems:
+            failures.append((bsp, "stale sidecar: " + "; ".join(problems)))
+            print(f"leafcube: {bsp.name}: stale sidecar: " + "; ".join(problems), file=sys.stderr)
+        elif not args.quiet:
+            print(f"[{n}/{total}] {bsp.name} -> {out} ({status}) {time.perf_counter() - t0:.2f}s", file=sys.stderr)
     if total > 1:
+        verb = "checked" if args.check else "built"
         print(
-            f"built {total - len(failures)} of {total} maps in {time.perf_counter() - start:.1f}s"
+            f"{verb} {total - len(failures)} of {total} maps in {time.perf_counter() - start:.1f}s"
             + (f"; {len(failures)} failed:" if failures else ""),
             file=sys.stderr,
         )
         for bsp, reason in failures:
             print(f"  {bsp}: {reason}", file=sys.stderr)
+    if total == 1 and errors:
+        return EXIT_USAGE
     return EXIT_FAILED if failures else EXIT_OK
 
 

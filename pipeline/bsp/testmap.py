@@ -182,12 +182,17 @@ class BuiltMap:
         return self.leaves[self.names[name]]
 
     def leaf_at(self, point: ArrayLike, model: int = 0) -> int:
-        """The leaf index containing ``point`` (vbsp's PointLeafnum: d >= 0 goes to children[0])."""
-        p = np.asarray(point, dtype=np.float64)
+        """The leaf index containing ``point`` (vbsp's PointLeafnum: d >= 0 goes to children[0]).
+
+        ``d = nx*x + ny*y + nz*z - dist`` in float64, left to right, as the sidecar format specifies
+        (``np.dot`` may sum in another order or fuse, which flips points that lie on a plane).
+        """
+        x, y, z = (float(v) for v in np.asarray(point, dtype=np.float64).reshape(3))
         node = int(self.models[model]["headnode"])
         while node >= 0:
             plane = self.planes[self.nodes[node]["planenum"]]
-            d = float(np.dot(plane["normal"].astype(np.float64), p)) - float(plane["dist"])
+            nx, ny, nz = (float(v) for v in plane["normal"])
+            d = nx * x + ny * y + nz * z - float(plane["dist"])
             node = int(self.nodes[node]["children"][0 if d >= 0 else 1])
         return -1 - node
 

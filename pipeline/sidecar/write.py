@@ -6,6 +6,7 @@ timestamps; zstd single-threaded at a fixed level, with content size and checksu
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -140,11 +141,17 @@ def write_sidecar(files: SidecarFiles, out_dir: str | os.PathLike[str]) -> Path:
         os.chmod(tmp, 0o755)
         if target.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=parent))
-            os.rename(target, old / target.name)
             try:
-                os.rename(tmp, target)
+                os.rename(target, old / target.name)
+                try:
+                    os.rename(tmp, target)
+                except OSError:
+                    os.rename(old / target.name, target)  # put the earlier sidecar back
+                    raise
             except OSError:
-                os.rename(old / target.name, target)  # put the earlier sidecar back
+                if not (old / target.name).exists():  # the earlier sidecar is not in it: drop it
+                    with contextlib.suppress(OSError):
+                        os.rmdir(old)
                 raise
             shutil.rmtree(old, ignore_errors=True)
         else:

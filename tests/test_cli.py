@@ -1,0 +1,337 @@
+"""The ``leafcube`` command line end to end (pipeline.cli.main, with capsys)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from designed_maps import build_rooms, expected_lookup, rooms_points, world_nodes, write_map
+
+from pipeline import __version__
+from pipeline.bsp.testmap import BuiltMap
+from pipeline.cli import main
+from pipeline.sample import sample_map, sample_map_bytes
+from pipeline.sidecar import BUFFER_NAME, MANIFEST_NAME
+from pipeline.sidecar.read import read_sidecar
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def rooms(tmp_path: Path) -> tuple[BuiltMap, Path]:
+    built = build_rooms("indexed")
+    return built, write_map(tmp_path, built)
+
+
+def _one_line(err: str) -> str:
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+# --------------------------------------------------------------------------------------------
+# build
+
+
+def test_build_one_map(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    built, bsp = rooms
+    out = tmp_path / "sidecar"
+    assert main(["build", str(bsp), "-o", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    line = _one_line(captured.err)
+    assert line.startswith("[1/1] rooms.bsp -> ") and str(out) in line
+    assert "hdr" in line and f"{len(built.leaves)} leafs" in line
+    assert sorted(p.name for p in out.iterdir()) == [BUFFER_NAME, MANIFEST_NAME]
+    assert read_sidecar(out).manifest.source.file_name == "rooms.bsp"
+    # -q: nothing on stderr.
+    assert main(["build", str(bsp), "-o", str(out), "-q"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_build_batch_with_a_broken_map(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    a = write_map(tmp_path, build_rooms("indexed"), "alpha.bsp")
+    b = write_map(tmp_path, b"VBSP" + (20).to_bytes(4, "little") + bytes(300), "bravo.bsp")
+    c = write_map(tmp_path, build_rooms("per_leaf", hdr="none"), "charlie.bsp")
+    root = tmp_path / "site"
+    assert main(["build", str(a), str(b), str(c), "--out-root", str(root)]) == 1
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert "Traceback" not in err
+    assert lines[0].startswith("[1/3] alpha.bsp -> ")
+    assert lines[1].startswith("[2/3] FAILED bravo.bsp: truncated")
+    assert lines[2].startswith("[3/3] charlie.bsp -> ")
+    assert lines[3].startswith("built 2 of 3 maps") and "1 failed" in lines[3]
+    assert lines[4].strip().startswith(f"{b}: bravo.bsp: truncated")
+    assert len(lines) == 5
+    # The maps around the broken one are built in full, exactly as a build of each alone.
+    assert sorted(p.name for p in root.iterdir()) == ["alpha", "charlie"]
+    for bsp, name in ((a, "alpha"), (c, "charlie")):
+        alone = tmp_path / f"alone-{name}"
+        assert main(["build", str(bsp), "-o", str(alone), "-q"]) == 0
+        for file in (MANIFEST_NAME, BUFFER_NAME):
+            assert (root / name / file).read_bytes() == (alone / file).read_bytes()
+        read_sidecar(root / name)
+    assert read_sidecar(root / "charlie").manifest.lighting.flavour == "ldr"
+
+
+def test_build_batch_all_good(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    a = write_map(tmp_path, build_rooms("indexed"), "a.bsp")
+    b = write_map(tmp_path, build_rooms("inline"), "b.bsp")
+    assert main(["build", str(a), str(b), "--out-root", str(tmp_path / "out"), "--compress", "zstd"]) == 0
+    err = capsys.readouterr().err
+    assert "built 2 of 2 maps" in err and "failed" not in err
+    assert read_sidecar(tmp_path / "out" / "b").manifest.buffer.compression == "zstd"
+
+
+def test_build_o_with_several_maps(
+    rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _, bsp = rooms
+    out = tmp_path / "out"
+    assert main(["build", str(bsp), str(bsp), "-o", str(out)]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "-o" in line and "--out-root" in line
+    assert not out.exists()
+
+
+def test_build_needs_an_output(rooms: tuple[BuiltMap, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    _, bsp = rooms
+    with pytest.raises(SystemExit) as info:
+        main(["build", str(bsp)])
+    assert info.value.code == 2
+    assert "usage" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------------
+# lookup
+
+
+def test_lookup_writes_npz(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    built, bsp = rooms
+    out = tmp_path / "sidecar"
+    assert main(["build", str(bsp), "-o", str(out), "--flavour", "ldr", "-q"]) == 0
+    points = rooms_points(built)
+    np.save(tmp_path / "points.npy", points)
+    result = tmp_path / "deep" / "result.npz"
+    assert main(["lookup", str(out), str(tmp_path / "points.npy"), "-o", str(result)]) == 0
+    line = _one_line(capsys.readouterr().err)
+    assert f"{len(points):,} lookups" in line
+    got = np.load(result)
+    assert sorted(got.files) == ["cube", "leaf", "lit"]
+    n = len(points)
+    assert got["leaf"].dtype == np.int32 and got["leaf"].shape == (n,)
+    assert got["lit"].dtype == np.bool_ and got["lit"].shape == (n,)
+    assert got["cube"].dtype == np.float32 and got["cube"].shape == (n, 6, 3)
+    leaf, lit, cube = expected_lookup(built, points, "ldr")
+    np.testing.assert_array_equal(got["leaf"], leaf)
+    np.testing.assert_array_equal(got["lit"], lit)
+    np.testing.assert_array_equal(got["cube"], cube)
+    # float32 and integer points are accepted too.
+    np.save(tmp_path / "ints.npy", np.array([[10, 10, 10], [-100, 50, 50]], dtype=np.int16))
+    assert main(["lookup", str(out), str(tmp_path / "ints.npy"), "-o", str(result)]) == 0
+    assert np.load(result)["leaf"].tolist() == [built.names["lower"], built.names["west"]]
+
+
+@pytest.mark.parametrize(
+    "array",
+    [np.zeros((4, 2)), np.zeros(3), np.zeros((2, 3, 1)), np.array([["a", "b", "c"]])],
+    ids=["N-by-2", "flat", "3d", "strings"],
+)
+def test_lookup_rejects_bad_points(
+    array: np.ndarray, rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _, bsp = rooms
+    out = tmp_path / "sidecar"
+    assert main(["build", str(bsp), "-o", str(out), "-q"]) == 0
+    np.save(tmp_path / "bad.npy", array)
+    result = tmp_path / "result.npz"
+    assert main(["lookup", str(out), str(tmp_path / "bad.npy"), "-o", str(result)]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "bad.npy" in line and "(N, 3)" in line
+    assert not result.exists()
+
+
+def test_lookup_bad_inputs(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _, bsp = rooms
+    out = tmp_path / "sidecar"
+    assert main(["build", str(bsp), "-o", str(out), "-q"]) == 0
+    (tmp_path / "text.npy").write_text("not numpy")
+    assert main(["lookup", str(out), str(tmp_path / "text.npy"), "-o", str(tmp_path / "r.npz")]) == 2
+    assert "text.npy" in _one_line(capsys.readouterr().err)
+    np.save(tmp_path / "ok.npy", np.zeros((1, 3)))
+    assert main(["lookup", str(tmp_path / "nosidecar"), str(tmp_path / "ok.npy"), "-o", str(tmp_path / "r.npz")]) == 2
+    assert "manifest.json" in _one_line(capsys.readouterr().err)
+    assert not (tmp_path / "r.npz").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# inspect
+
+
+def test_inspect_bsp(rooms: tuple[BuiltMap, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    built, bsp = rooms
+    assert main(["inspect", str(bsp)]) == 0
+    text = capsys.readouterr().out
+    assert "rooms.bsp: VBSP v20" in text and "auto flavour: hdr" in text
+    assert main(["inspect", str(bsp), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["kind"] == "bsp" and info["file"] == "rooms.bsp"
+    assert info["byteLength"] == len(built.data) and info["bspVersion"] == 20
+    assert info["lumpOrder"] == "standard" and info["byteOrder"] == "little"
+    assert info["leafLumpVersion"] == 1 and info["autoFlavour"] == "hdr"
+    assert info["counts"] == {
+        "planes": len(built.planes),
+        "nodes": len(built.nodes),
+        "leafs": len(built.leaves),
+        "worldNodes": len(world_nodes(built)),  # the door's node is not the world's
+        "worldPlanes": len({int(built.nodes[n]["planenum"]) for n in world_nodes(built)}),
+    }
+    assert info["counts"]["worldNodes"] < info["counts"]["nodes"]
+    ldr_samples = sum(leaf.ldr.count for leaf in built.leaves if leaf.ldr is not None)
+    hdr_samples = sum(leaf.hdr.count for leaf in built.leaves if leaf.hdr is not None)
+    assert info["flavours"] == {
+        "hdr": {"layout": "indexed", "samples": hdr_samples, "placeholder": False, "lightmaps": True},
+        "ldr": {"layout": "indexed", "samples": ldr_samples, "placeholder": False, "lightmaps": True},
+    }
+    assert set(info["lumpsUsed"]) >= {"planes", "nodes", "leafs", "models"}
+    assert info["lumpsUsed"]["nodes"] == {
+        "index": 5,
+        "storedBytes": 32 * len(built.nodes),
+        "compressed": False,
+        "version": 0,
+    }
+    assert 1036 < info["bytesRead"] <= info["byteLength"]
+    assert info["warnings"] == []
+
+
+def test_inspect_unlit_lzma_bsp(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bsp = write_map(
+        tmp_path, build_rooms("indexed", ldr="none", hdr="none", compress=True, version=21, l4d2_order=True)
+    )
+    assert main(["inspect", str(bsp)]) == 0
+    text = capsys.readouterr().out
+    assert "l4d2 lump order" in text and "none (unlit)" in text and "LZMA" in text
+    assert main(["inspect", str(bsp), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["autoFlavour"] is None and info["flavours"] == {} and info["lumpOrder"] == "l4d2"
+    assert info["lumpsUsed"]["nodes"]["compressed"] is True
+
+
+def test_inspect_sidecar(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    built, bsp = rooms
+    out = tmp_path / "sidecar"
+    assert main(["build", str(bsp), "-o", str(out), "--compress", "zstd", "-q"]) == 0
+    assert main(["inspect", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "leafcube sidecar 1.0" in text and "from rooms.bsp" in text and "zstd" in text
+    for path in (out, out / MANIFEST_NAME):
+        assert main(["inspect", str(path), "--json"]) == 0
+        info = json.loads(capsys.readouterr().out)
+        assert info["kind"] == "sidecar" and info["formatVersion"] == "1.0"
+        assert info["source"]["fileName"] == "rooms.bsp" and info["source"]["byteLength"] == len(built.data)
+        assert info["lighting"]["flavour"] == "hdr" and info["compression"] == "zstd"
+        assert info["counts"]["leafs"] == len(built.leaves)
+        assert info["storedBytes"] == (out / "arrays.bin.zst").stat().st_size
+        assert set(info["arrays"]) == {
+            "planes",
+            "nodes",
+            "leafBounds",
+            "leafAmbient",
+            "samplePositions",
+            "sampleColors",
+            "sampleExponents",
+        }
+        assert set(info) >= {"bufferBytes", "compressionRatio", "fractionOfBsp", "manifestSha256", "generator"}
+
+
+# --------------------------------------------------------------------------------------------
+# sample, help, version
+
+
+def test_sample_map_deterministic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "sub" / "sample.bsp"
+    assert main(["sample", "-o", str(out)]) == 0
+    assert "sample map" in _one_line(capsys.readouterr().err)
+    first = out.read_bytes()
+    mtime = out.stat().st_mtime_ns
+    assert main(["sample", "-o", str(out)]) == 0
+    assert out.read_bytes() == first and out.stat().st_mtime_ns == mtime  # unchanged, not rewritten
+    other = tmp_path / "other.bsp"
+    assert main(["sample", "-o", str(other)]) == 0
+    assert other.read_bytes() == first == sample_map_bytes()
+    out.write_bytes(b"stale")
+    assert main(["sample", "-o", str(out)]) == 0
+    assert out.read_bytes() == first
+    # And it builds, and looks up as its ground truth says.
+    capsys.readouterr()
+    assert main(["build", str(out), "-o", str(tmp_path / "sc"), "-q"]) == 0
+    m = sample_map()
+    points = np.array([[128.0, 256.0, 100.0], [1280.0, 256.0, 100.0], [700.0, 250.0, 60.0]])
+    np.save(tmp_path / "p.npy", points)
+    assert main(["lookup", str(tmp_path / "sc"), str(tmp_path / "p.npy"), "-o", str(tmp_path / "r.npz")]) == 0
+    got = np.load(tmp_path / "r.npz")
+    for i, p in enumerate(points):
+        expected = m.ambient_at(p, "hdr")
+        assert expected is not None
+        np.testing.assert_array_equal(got["cube"][i], np.asarray(expected).astype(np.float32))
+
+
+def test_sample_default_name(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(["sample"]) == 0
+    assert (tmp_path / "leafcube_sample.bsp").read_bytes() == sample_map_bytes()
+
+
+def test_python_m_pipeline_help() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "pipeline", "--help"], capture_output=True, text=True, cwd=ROOT, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("usage: leafcube")
+    for command in ("build", "lookup", "inspect", "replay", "sample"):
+        assert command in done.stdout
+    done = subprocess.run(
+        [sys.executable, "-m", "pipeline", "build", "--help"], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0 and "--out-root" in done.stdout and "--check" in done.stdout
+
+
+def test_python_m_pipeline_error_exit_code(tmp_path: Path) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "pipeline", "inspect", str(tmp_path / "missing.bsp")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2 and done.stdout == ""
+    assert _one_line(done.stderr).startswith("leafcube: missing.bsp: cannot open")
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"leafcube {__version__}"
+
+
+def test_version_console_script() -> None:
+    script = Path(sys.executable).with_name("leafcube")
+    if not script.exists():
+        pytest.skip(f"console script not installed next to {sys.executable}")
+    done = subprocess.run([str(script), "--version"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout.strip() == f"leafcube {__version__}"
+
+
+def test_no_command(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main([])
+    assert info.value.code == 2
+    assert "usage" in capsys.readouterr().err
