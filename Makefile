@@ -5,13 +5,13 @@
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
-LEAFCUBE := $(VENV)/bin/leafcube
+LEAFCUBE ?= $(VENV)/bin/leafcube
 STAMP := $(VENV)/.installed
 BUILD := build
 FLAVOUR ?= auto
 COMPRESS ?= none
 
-.PHONY: all demo test test-python test-client lint sidecars clean help
+.PHONY: all demo test test-python test-client lint sidecars bench clean help
 
 all: help
 
@@ -19,6 +19,7 @@ help:
 	@echo "make demo                     build the built-in sample map's sidecar and show it"
 	@echo "make test                     install what is needed, run every test and the linters"
 	@echo "make sidecars MAPS=dir OUT=dir  build every MAPS/*.bsp into OUT/<map>/ (make -j safe)"
+	@echo "make bench                    leafcube vs srctools, bsp_tool, valvebsp, sourcepp and the floor -> bench/results.md"
 	@echo "make verify                   every shared map: build, JS lookups (100k points + entities), replay"
 	@echo "make clean                    remove build outputs"
 
@@ -71,6 +72,14 @@ sidecars:
 	@echo "usage: make sidecars MAPS=dir-of-bsp-files OUT=output-dir [FLAVOUR=auto|hdr|ldr] [COMPRESS=none|zstd]" >&2
 	@exit 2
 endif
+
+# --- benchmarks (bench/run.py; about 10 minutes; generated maps cached in bench/.cache/) -------------
+bench:
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,bench]'
+	test -d client/node_modules || (cd client && npm ci --no-audit --no-fund --loglevel=error) \
+		|| echo "bench: client dependencies not installed; the client rows will say so" >&2
+	$(PY) bench/run.py
 
 clean:
 	rm -rf $(BUILD)

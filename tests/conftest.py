@@ -45,3 +45,30 @@ def manifest_validator():  # type: ignore[no-untyped-def]
     schema = json.loads((SCHEMAS / "manifest.schema.json").read_text())
     jsonschema.Draft202012Validator.check_schema(schema)
     return jsonschema.Draft202012Validator(schema)
+
+
+@pytest.fixture(autouse=True)
+def _every_manifest_validates(request: pytest.FixtureRequest):  # type: ignore[no-untyped-def]
+    """After each test, every manifest.json it wrote under its tmp_path validates against the schema.
+
+    Tests that break a manifest on purpose carry ``@pytest.mark.invalid_manifest``.
+    """
+    yield
+    tmp = request.node.funcargs.get("tmp_path")
+    if tmp is None:
+        return
+    manifests = [p for p in Path(tmp).rglob("manifest.json") if not any(part.startswith(".") for part in p.parts)]
+    if not manifests:
+        return
+    jsonschema = pytest.importorskip("jsonschema")
+    validator = jsonschema.Draft202012Validator(json.loads((SCHEMAS / "manifest.schema.json").read_text()))
+    for path in manifests:
+        try:
+            data = json.loads(path.read_bytes())
+        except ValueError:
+            continue  # a test that corrupts a manifest on purpose
+        if data.get("format") != "leafcube.sidecar" or data.get("formatVersion") != "1.0":
+            continue  # a test that edits the version on purpose
+        errors = sorted(validator.iter_errors(data), key=str)
+        if errors and request.node.get_closest_marker("invalid_manifest") is None:
+            pytest.fail(f"{path}: manifest fails the schema: {errors[0].message}", pytrace=False)

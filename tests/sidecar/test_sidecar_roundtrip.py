@@ -356,6 +356,7 @@ def _set(path: str, value: Any) -> Any:
 _DELETE = object()
 
 
+@pytest.mark.invalid_manifest
 @pytest.mark.parametrize(
     ("path", "value", "field"),
     [
