@@ -21,6 +21,9 @@ help:
 	@echo "make sidecars MAPS=dir OUT=dir  build every MAPS/*.bsp into OUT/<map>/ (make -j safe)"
 	@echo "make bench                    leafcube vs srctools, bsp_tool, valvebsp, sourcepp and the floor -> bench/results.md"
 	@echo "make verify                   every shared map: build, JS lookups (100k points + entities), replay"
+	@echo "make test-browser             the real-browser test alone (installs Debian chromium if missing)"
+	@echo "make view [MAP=x.bsp]         build a map's sidecar and serve the viewer on 127.0.0.1"
+	@echo "make bench                    benchmarks against peers and the floor -> bench/results.md"
 	@echo "make clean                    remove build outputs"
 
 $(STAMP): pyproject.toml
@@ -44,7 +47,7 @@ demo: $(STAMP)
 	@ls -l $(SAMPLE_SIDECAR)
 
 # --- tests ------------------------------------------------------------------------------------------
-test: test-python test-client lint
+test: test-python test-client test-browser lint
 
 test-python: $(STAMP) client/node_modules/.package-lock.json
 	$(PY) -m pytest -q
@@ -76,7 +79,8 @@ endif
 # --- benchmarks (bench/run.py; about 10 minutes; generated maps cached in bench/.cache/) -------------
 bench:
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,bench]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,bench]' \
+		|| { $(PY) -m pip install --quiet --disable-pip-version-check -e '.[test]' && $(PY) bench/install_peers.py; }
 	test -d client/node_modules || (cd client && npm ci --no-audit --no-fund --loglevel=error) \
 		|| echo "bench: client dependencies not installed; the client rows will say so" >&2
 	$(PY) bench/run.py
@@ -88,3 +92,21 @@ clean:
 .PHONY: verify
 verify: $(STAMP) client/node_modules/.package-lock.json
 	$(PY) scripts/verify_maps.py
+
+# --- three.js: the viewer and the real-browser test (client/viewer, client/test/browser) -------------------
+# `make view [MAP=path/to/map.bsp] [PORT=8000]` builds the map's sidecar into build/view/<map>/ and serves the
+# viewer on 127.0.0.1 (default MAP: the built-in sample map). `make test-browser` installs Debian's chromium when
+# /usr/bin/chromium is missing, then renders in headless Chromium and compares pixels (build/browser/).
+.PHONY: view test-browser
+MAP ?= $(SAMPLE_BSP)
+PORT ?= 8000
+VIEW_SIDECAR = $(BUILD)/view/$(basename $(notdir $(MAP)))
+
+view: $(STAMP) client/node_modules/.package-lock.json
+	@if [ "$(MAP)" = "$(SAMPLE_BSP)" ]; then $(LEAFCUBE) sample -o $(SAMPLE_BSP); fi
+	$(LEAFCUBE) build $(MAP) -o $(VIEW_SIDECAR) --flavour $(FLAVOUR) -q
+	node client/viewer/server.mjs --sidecar $(VIEW_SIDECAR) --port $(PORT)
+
+test-browser: $(STAMP) client/node_modules/.package-lock.json
+	@test -x /usr/bin/chromium || { apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium; }
+	cd client && node --test test/browser/browser.test.mjs

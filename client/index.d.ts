@@ -8,3 +8,4 @@ export * from './src/core.js';
 export * from './src/space.js';
 export * from './src/recorder.js';
 export * from './src/loader.js';
+export * from './src/three/index.js';

@@ -3,7 +3,8 @@
  *
  * Subpath exports (no three.js needed): `leafcube-client/core` (parsing and lookups), `leafcube-client/space`
  * (Source <-> three.js conversions), `leafcube-client/recorder` (lookup traces). This entry adds the three.js
- * loader and re-exports all of them.
+ * loader and `leafcube-client/three` (materials lit by ambient cubes, entities, instanced crowds) and re-exports
+ * all of them.
  *
  * @module leafcube-client
  */
@@ -12,3 +13,4 @@ export * from './src/core.js';
 export * from './src/space.js';
 export * from './src/recorder.js';
 export * from './src/loader.js';
+export * from './src/three/index.js';

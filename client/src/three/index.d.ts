@@ -1,0 +1,7 @@
+/**
+ * three.js integration: built-in materials lit by Source leaf ambient cubes, per entity and per instance.
+ * @module leafcube-client/three
+ */
+
+export * from './material.js';
+export * from './entity.js';

@@ -1,0 +1,73 @@
+/**
+ * three.js built-in materials lit by a Source leaf ambient cube (Source evaluation w = n*n, one face per axis by
+ * sign), per mesh through a std140 uniform block swapped per draw, or per instance through six vec3 attributes.
+ * Errors start with "AmbientCubeMaterial: ".
+ * @module leafcube-client/three/material
+ */
+
+import type {
+  BufferGeometry,
+  InstancedBufferAttribute,
+  InstancedMesh,
+  Material,
+  MeshLambertMaterial,
+  MeshPhongMaterial,
+  MeshStandardMaterial,
+  MeshToonMaterial,
+  Object3D,
+  UniformsGroup,
+  Vector4,
+} from 'three';
+
+/** 18 linear values, Source faces +X, -X, +Y, -Y, +Z, -Z, each r, g, b. */
+export type CubeValues = ArrayLike<number>;
+/** Materials the patch supports (MeshPhysicalMaterial is a MeshStandardMaterial). */
+export type AmbientCubeCapableMaterial = MeshLambertMaterial | MeshPhongMaterial | MeshToonMaterial | MeshStandardMaterial;
+
+/** The std140 uniform block name: "LeafcubeAmbientCube" (`vec4 leafcubeCube[6]`). */
+export declare const AMBIENT_CUBE_BLOCK_NAME: 'LeafcubeAmbientCube';
+/** The per-instance vec3 attributes of an InstancedMesh, one per Source face: leafcubeCube0 .. leafcubeCube5. */
+export declare const INSTANCE_CUBE_ATTRIBUTES: readonly string[];
+
+/** One cube as a uniform block (a three UniformsGroup); setting values allocates nothing. */
+export declare class AmbientCubeUniforms {
+  constructor(cube?: CubeValues);
+  /** The six faces (Source order) as the block's vec4 array; w unused. */
+  readonly faces: Vector4[];
+  readonly group: UniformsGroup;
+  /** `[group]`, what the material's onBeforeRender puts in `material.uniformsGroups`. */
+  readonly groups: readonly UniformsGroup[];
+  set(cube: CubeValues, offset?: number): this;
+  /** face: Source face index 0..5. */
+  setFace(face: number, r: number, g: number, b: number): this;
+  get<T extends Float32Array | Float64Array | number[]>(out: T, offset?: number): T;
+  dispose(): void;
+}
+
+/**
+ * Patches a MeshLambert/Phong/Toon/Standard/PhysicalMaterial in place: the ambient, hemisphere and light-probe
+ * irradiance become the cube (direct lights, lightmaps and environment maps still add). Sets onBeforeCompile,
+ * customProgramCacheKey, onBeforeRender and clone (a clone stays patched); the material's own hooks are kept.
+ * @throws TypeError for another material; Error when three's shader source lacks the chunks the patch needs
+ */
+export declare function patchAmbientCubeMaterial<M extends Material>(material: M, options?: { fallbackCube?: CubeValues }): M;
+/** Whether a material was patched (or cloned from a patched one). */
+export declare function isAmbientCubeMaterial(material: Material): boolean;
+/** The cube of meshes drawn with no binding. */
+export declare function getFallbackAmbientCube(material: Material): AmbientCubeUniforms;
+/** Binds a cube to an object and the patched meshes below it (WeakMap; clones are not bound). null unbinds. */
+export declare function bindAmbientCube(object: Object3D, uniforms: AmbientCubeUniforms | null): void;
+/** The cube bound to the object itself, if any. */
+export declare function getBoundAmbientCube(object: Object3D): AmbientCubeUniforms | undefined;
+/** Adds the six per-instance cube attributes (zeros) to an InstancedMesh's geometry. */
+export declare function setupInstanceCubes(mesh: InstancedMesh<BufferGeometry, any>): InstancedBufferAttribute[];
+/** Sets one instance's cube (after setupInstanceCubes). */
+export declare function setInstanceCube(mesh: InstancedMesh<BufferGeometry, any>, index: number, cube: CubeValues, offset?: number): void;
+/** The shader's formula on the CPU for a three.js world normal (unit length): writes linear r, g, b. */
+export declare function evaluateAmbientCube<T extends Float32Array | Float64Array | number[]>(
+  cube: CubeValues,
+  x: number,
+  y: number,
+  z: number,
+  out: T,
+): T;

@@ -1,0 +1,539 @@
+/**
+ * three.js built-in materials lit by a Source leaf ambient cube.
+ *
+ * {@link patchAmbientCubeMaterial} rewrites a MeshLambertMaterial, MeshPhongMaterial, MeshToonMaterial,
+ * MeshStandardMaterial or MeshPhysicalMaterial so that its indirect diffuse irradiance is the Source evaluation of
+ * an ambient cube C (Source face order +X, -X, +Y, -Y, +Z, -Z, linear RGB):
+ *
+ *     n = world normal in Source space (three (x, y, z) -> Source (x, -z, y)),  w = n * n
+ *     ambient = w.x * C[n.x < 0 ? -X : +X] + w.y * C[n.y < 0 ? -Y : +Y] + w.z * C[n.z < 0 ? -Z : +Z]
+ *
+ * The value replaces three's AmbientLight, HemisphereLight, LightProbe and light-probe-grid terms; three's direct
+ * lights (point, spot, directional) still add on top, as the engine adds its local lights to the cube. Lightmaps
+ * and environment maps (`envMap`, `scene.environment`) still add too. The cube is multiplied by PI before
+ * three's Lambert BRDF divides by PI, so a Lambert surface shows `albedo x ambient`, as in Source.
+ * MeshStandardMaterial keeps its energy split: the cube feeds only the diffuse lobe, scaled by
+ * (1 - specular albedo), a few /255 darker than Lambert at roughness 1, metalness 0 (nothing at metalness 1).
+ *
+ * Where the cube comes from, per draw:
+ * - a Mesh (or SkinnedMesh): the {@link AmbientCubeUniforms} bound with {@link bindAmbientCube} to the mesh or its
+ *   nearest bound ancestor (an {@link AmbientCubeEntity} binds its root), else the material's fallback cube. Each
+ *   binding is a std140 uniform block (a three UniformsGroup) swapped into `material.uniformsGroups` in
+ *   `material.onBeforeRender`, so meshes sharing one material each get their own cube. (A plain uniform set per
+ *   object on a shared material would not be re-uploaded between draws.)
+ * - an InstancedMesh: six per-instance vec3 attributes of its geometry ({@link setupInstanceCubes},
+ *   {@link setInstanceCube}); drawing an InstancedMesh without them throws.
+ *
+ * Colours are linear floats copied straight into the uniform block or attributes (never through `Color`, whose
+ * setters may convert from sRGB). The renderer then applies its tone mapping (`NoToneMapping` keeps them) and
+ * encodes to `renderer.outputColorSpace` (sRGB by default: a linear 0.5 is written as 188/255).
+ *
+ * The patch is checked against three's shader source when applied and again when the program is compiled: a
+ * three.js release without the chunks it relies on makes it throw ("AmbientCubeMaterial: ...") instead of
+ * rendering unlit. `material.clone()` of a patched material returns a patched material (three's own clone would
+ * drop `onBeforeCompile`). `Object3D.clone()` shares materials, so cloned meshes keep the patch; they get a cube
+ * once they (or an ancestor) are bound, e.g. `new AmbientCubeEntity(group.clone())`.
+ *
+ * @module leafcube-client/three/material
+ */
+
+import { InstancedBufferAttribute, ShaderChunk, ShaderLib, Uniform, UniformsGroup, Vector4 } from 'three';
+
+const PREFIX = 'AmbientCubeMaterial: ';
+
+/** The name of the std140 uniform block the patched shaders declare: `uniform LeafcubeAmbientCube { vec4 leafcubeCube[6]; }`. */
+export const AMBIENT_CUBE_BLOCK_NAME = 'LeafcubeAmbientCube';
+
+/**
+ * The per-instance vec3 attributes an InstancedMesh needs, one per cube face in Source order
+ * (+X, -X, +Y, -Y, +Z, -Z), linear RGB.
+ */
+export const INSTANCE_CUBE_ATTRIBUTES = Object.freeze([
+  'leafcubeCube0',
+  'leafcubeCube1',
+  'leafcubeCube2',
+  'leafcubeCube3',
+  'leafcubeCube4',
+  'leafcubeCube5',
+]);
+
+/** The program cache key part of the patch; bump when the injected GLSL changes. */
+const CACHE_KEY = 'leafcube-ambient-cube/1';
+
+/** What the patch looks for in three's shaders, and where. */
+const FRAGMENT_COMMON = '#include <common>';
+const FRAGMENT_ANCHOR = '#include <lights_fragment_maps>';
+const VERTEX_COMMON = '#include <common>';
+const VERTEX_ANCHOR = '#include <begin_vertex>';
+/** lights_fragment_begin must declare the irradiance the patch overwrites. */
+const IRRADIANCE_DECLARATION = 'vec3 irradiance = getAmbientLightIrradiance( ambientLightColor );';
+
+const SHADER_LIB_OF = /** @type {const} */ ([
+  ['isMeshPhysicalMaterial', 'physical'],
+  ['isMeshStandardMaterial', 'standard'],
+  ['isMeshLambertMaterial', 'lambert'],
+  ['isMeshPhongMaterial', 'phong'],
+  ['isMeshToonMaterial', 'toon'],
+]);
+
+const FRAGMENT_DECLARATIONS = /* glsl */ `
+// leafcube: Source leaf ambient cube, faces +X, -X, +Y, -Y, +Z, -Z (Source axes), linear RGB
+#ifdef LEAFCUBE_INSTANCED
+varying vec3 vLeafcubeCube0;
+varying vec3 vLeafcubeCube1;
+varying vec3 vLeafcubeCube2;
+varying vec3 vLeafcubeCube3;
+varying vec3 vLeafcubeCube4;
+varying vec3 vLeafcubeCube5;
+#define LEAFCUBE_FACE0 vLeafcubeCube0
+#define LEAFCUBE_FACE1 vLeafcubeCube1
+#define LEAFCUBE_FACE2 vLeafcubeCube2
+#define LEAFCUBE_FACE3 vLeafcubeCube3
+#define LEAFCUBE_FACE4 vLeafcubeCube4
+#define LEAFCUBE_FACE5 vLeafcubeCube5
+#else
+layout(std140) uniform ${AMBIENT_CUBE_BLOCK_NAME} {
+	vec4 leafcubeCube[ 6 ];
+};
+#define LEAFCUBE_FACE0 leafcubeCube[ 0 ].rgb
+#define LEAFCUBE_FACE1 leafcubeCube[ 1 ].rgb
+#define LEAFCUBE_FACE2 leafcubeCube[ 2 ].rgb
+#define LEAFCUBE_FACE3 leafcubeCube[ 3 ].rgb
+#define LEAFCUBE_FACE4 leafcubeCube[ 4 ].rgb
+#define LEAFCUBE_FACE5 leafcubeCube[ 5 ].rgb
+#endif
+// The Source shader's evaluation (common_vs_fxc.h AmbientLight): w = n * n, one face per axis by sign.
+vec3 leafcubeAmbient( const in vec3 threeWorldNormal ) {
+	vec3 n = vec3( threeWorldNormal.x, - threeWorldNormal.z, threeWorldNormal.y ); // three -> Source axes
+	vec3 w = n * n;
+	return w.x * ( n.x < 0.0 ? LEAFCUBE_FACE1 : LEAFCUBE_FACE0 )
+		+ w.y * ( n.y < 0.0 ? LEAFCUBE_FACE3 : LEAFCUBE_FACE2 )
+		+ w.z * ( n.z < 0.0 ? LEAFCUBE_FACE5 : LEAFCUBE_FACE4 );
+}
+`;
+
+const FRAGMENT_IRRADIANCE = /* glsl */ `
+#if defined( RE_IndirectDiffuse )
+	// leafcube: the cube replaces the ambient, hemisphere and light-probe irradiance (x PI: three's BRDF divides by PI)
+	irradiance = PI * leafcubeAmbient( normalize( ( vec4( geometryNormal, 0.0 ) * viewMatrix ).xyz ) );
+#endif
+`;
+
+const VERTEX_DECLARATIONS = /* glsl */ `
+#ifdef LEAFCUBE_INSTANCED
+attribute vec3 leafcubeCube0;
+attribute vec3 leafcubeCube1;
+attribute vec3 leafcubeCube2;
+attribute vec3 leafcubeCube3;
+attribute vec3 leafcubeCube4;
+attribute vec3 leafcubeCube5;
+varying vec3 vLeafcubeCube0;
+varying vec3 vLeafcubeCube1;
+varying vec3 vLeafcubeCube2;
+varying vec3 vLeafcubeCube3;
+varying vec3 vLeafcubeCube4;
+varying vec3 vLeafcubeCube5;
+#endif
+`;
+
+const VERTEX_COPY = /* glsl */ `
+#ifdef LEAFCUBE_INSTANCED
+	vLeafcubeCube0 = leafcubeCube0;
+	vLeafcubeCube1 = leafcubeCube1;
+	vLeafcubeCube2 = leafcubeCube2;
+	vLeafcubeCube3 = leafcubeCube3;
+	vLeafcubeCube4 = leafcubeCube4;
+	vLeafcubeCube5 = leafcubeCube5;
+#endif
+`;
+
+/**
+ * @param {string} source
+ * @param {string} anchor
+ * @param {string} where
+ */
+function requireAnchor(source, anchor, where) {
+  if (typeof source !== 'string' || !source.includes(anchor)) {
+    throw new Error(`${PREFIX}${where} has no "${anchor}": this three.js release is not supported by the patch`);
+  }
+}
+
+/**
+ * Checks that three's shader chunks still hold what the patch relies on (done once per shader library).
+ * @param {string} lib a ShaderLib key
+ */
+function checkShaderLib(lib) {
+  if (CHECKED_LIBS.has(lib)) return;
+  const shader = ShaderLib[lib];
+  if (shader === undefined) throw new Error(`${PREFIX}three.js has no ShaderLib.${lib}`);
+  requireAnchor(shader.fragmentShader, FRAGMENT_COMMON, `ShaderLib.${lib} fragment shader`);
+  requireAnchor(shader.fragmentShader, FRAGMENT_ANCHOR, `ShaderLib.${lib} fragment shader`);
+  requireAnchor(shader.vertexShader, VERTEX_COMMON, `ShaderLib.${lib} vertex shader`);
+  requireAnchor(shader.vertexShader, VERTEX_ANCHOR, `ShaderLib.${lib} vertex shader`);
+  requireAnchor(ShaderChunk.lights_fragment_begin, IRRADIANCE_DECLARATION, 'ShaderChunk.lights_fragment_begin');
+  CHECKED_LIBS.add(lib);
+}
+/** @type {Set<string>} */
+const CHECKED_LIBS = new Set();
+
+/**
+ * One ambient cube as a std140 uniform block (a three UniformsGroup named {@link AMBIENT_CUBE_BLOCK_NAME}) that a
+ * patched material binds per draw. Values are linear floats in Source face order. Changing them allocates nothing;
+ * three uploads a group at most once per frame, and only when a value changed.
+ */
+export class AmbientCubeUniforms {
+  /**
+   * @param {ArrayLike<number>} [cube] 18 values, Source faces +X, -X, +Y, -Y, +Z, -Z, each r, g, b (default zeros)
+   */
+  constructor(cube) {
+    /** @type {Vector4[]} the six faces as the block's vec4 array (w unused) */
+    this.faces = [new Vector4(), new Vector4(), new Vector4(), new Vector4(), new Vector4(), new Vector4()];
+    /** The three UniformsGroup (one GPU buffer per renderer). */
+    this.group = new UniformsGroup();
+    this.group.setName(AMBIENT_CUBE_BLOCK_NAME);
+    this.group.add(new Uniform(this.faces));
+    /** `[this.group]`, swapped into `material.uniformsGroups` per draw. @type {readonly UniformsGroup[]} */
+    this.groups = Object.freeze([this.group]);
+    if (cube !== undefined) this.set(cube);
+  }
+
+  /**
+   * Sets the cube (copies; no allocation).
+   * @param {ArrayLike<number>} cube 18 linear values in Source face order (as `sampleAmbientCube` writes them)
+   * @param {number} [offset=0] index of the first value
+   * @returns {this}
+   */
+  set(cube, offset = 0) {
+    if (!(Number.isInteger(offset) && offset >= 0 && offset + 18 <= cube.length)) {
+      throw new RangeError(`AmbientCubeUniforms: the cube needs 18 values from offset ${offset}, it holds ${cube.length}`);
+    }
+    const faces = this.faces;
+    for (let f = 0; f < 6; f++) {
+      const i = offset + 3 * f;
+      faces[f].set(cube[i], cube[i + 1], cube[i + 2], 0);
+    }
+    return this;
+  }
+
+  /**
+   * Sets one face (Source face index 0..5: +X, -X, +Y, -Y, +Z, -Z).
+   * @param {number} face
+   * @param {number} r linear
+   * @param {number} g linear
+   * @param {number} b linear
+   * @returns {this}
+   */
+  setFace(face, r, g, b) {
+    if (!(Number.isInteger(face) && face >= 0 && face < 6)) {
+      throw new RangeError(`AmbientCubeUniforms: face ${face} is not in [0, 6)`);
+    }
+    this.faces[face].set(r, g, b, 0);
+    return this;
+  }
+
+  /**
+   * Copies the cube into `out` (18 values, Source face order).
+   * @template {Float32Array | Float64Array | number[]} T
+   * @param {T} out
+   * @param {number} [offset=0]
+   * @returns {T} out
+   */
+  get(out, offset = 0) {
+    const faces = this.faces;
+    for (let f = 0; f < 6; f++) {
+      const i = offset + 3 * f;
+      out[i] = faces[f].x;
+      out[i + 1] = faces[f].y;
+      out[i + 2] = faces[f].z;
+    }
+    return out;
+  }
+
+  /** Frees the GPU buffer of every renderer that drew with it. */
+  dispose() {
+    this.group.dispose();
+  }
+}
+
+/**
+ * @typedef {object} PatchState
+ * @property {AmbientCubeUniforms} fallback the cube of meshes with no binding
+ * @property {((shader: any, renderer: any) => void) | null} previousCompile the material's own onBeforeCompile
+ * @property {string} previousKey the material's own program cache key part
+ * @property {((...args: any[]) => void) | null} previousRender the material's own onBeforeRender
+ */
+
+/** @type {WeakMap<import('three').Material, PatchState>} */
+const PATCHED = new WeakMap();
+/** @type {WeakMap<import('three').Object3D, AmbientCubeUniforms>} */
+const BINDINGS = new WeakMap();
+/** @type {readonly UniformsGroup[]} */
+const NO_GROUPS = Object.freeze([]);
+
+/**
+ * The patched materials' onBeforeCompile.
+ * @this {import('three').Material}
+ * @param {{ vertexShader: string, fragmentShader: string }} shader
+ * @param {import('three').WebGLRenderer} renderer
+ */
+function onBeforeCompileAmbientCube(shader, renderer) {
+  const state = PATCHED.get(this);
+  if (state?.previousCompile) state.previousCompile.call(this, shader, renderer);
+  requireAnchor(shader.fragmentShader, FRAGMENT_COMMON, 'the fragment shader');
+  requireAnchor(shader.fragmentShader, FRAGMENT_ANCHOR, 'the fragment shader');
+  requireAnchor(shader.vertexShader, VERTEX_COMMON, 'the vertex shader');
+  requireAnchor(shader.vertexShader, VERTEX_ANCHOR, 'the vertex shader');
+  // three defines USE_INSTANCING in the vertex shader only; the program parameters say it for both stages.
+  const instanced = /** @type {any} */ (shader).instancing === true ? '#define LEAFCUBE_INSTANCED\n' : '';
+  shader.fragmentShader = shader.fragmentShader
+    .replace(FRAGMENT_COMMON, `${FRAGMENT_COMMON}\n${instanced}${FRAGMENT_DECLARATIONS}`)
+    .replace(FRAGMENT_ANCHOR, `${FRAGMENT_IRRADIANCE}\n${FRAGMENT_ANCHOR}`);
+  shader.vertexShader = shader.vertexShader
+    .replace(VERTEX_COMMON, `${VERTEX_COMMON}\n${instanced}${VERTEX_DECLARATIONS}`)
+    .replace(VERTEX_ANCHOR, `${VERTEX_ANCHOR}\n${VERTEX_COPY}`);
+}
+
+/**
+ * The patched materials' onBeforeRender: binds the drawn object's cube. Allocates nothing.
+ * @this {import('three').Material}
+ * @param {import('three').WebGLRenderer} renderer
+ * @param {import('three').Scene} scene
+ * @param {import('three').Camera} camera
+ * @param {import('three').BufferGeometry} geometry
+ * @param {import('three').Object3D} object
+ * @param {any} group
+ */
+function onBeforeRenderAmbientCube(renderer, scene, camera, geometry, object, group) {
+  const state = /** @type {PatchState} */ (PATCHED.get(this));
+  if (/** @type {any} */ (object).isInstancedMesh === true) {
+    if (geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[0]) === undefined) {
+      throw new Error(`${PREFIX}InstancedMesh "${object.name}" has no per-instance cube attributes: ` +
+        'call setupInstanceCubes(mesh) before drawing it');
+    }
+    /** @type {any} */ (this).uniformsGroups = NO_GROUPS;
+  } else {
+    /** @type {AmbientCubeUniforms | undefined} */
+    let bound;
+    for (let o = /** @type {import('three').Object3D | null} */ (object); o !== null; o = o.parent) {
+      bound = BINDINGS.get(o);
+      if (bound !== undefined) break;
+    }
+    /** @type {any} */ (this).uniformsGroups = (bound ?? state.fallback).groups;
+  }
+  if (state.previousRender !== null) state.previousRender.call(this, renderer, scene, camera, geometry, object, group);
+}
+
+/**
+ * The patched materials' customProgramCacheKey.
+ * @this {import('three').Material}
+ * @returns {string}
+ */
+function programCacheKeyAmbientCube() {
+  const state = PATCHED.get(this);
+  return state && state.previousKey ? `${CACHE_KEY}|${state.previousKey}` : CACHE_KEY;
+}
+
+/**
+ * The patched materials' clone(): three's clone, patched again with the same fallback cube.
+ * @this {import('three').Material}
+ * @returns {import('three').Material}
+ */
+function cloneAmbientCube() {
+  const state = /** @type {PatchState} */ (PATCHED.get(this));
+  const Ctor = /** @type {any} */ (this.constructor);
+  const copy = new Ctor().copy(this);
+  const cube = new Float32Array(18);
+  state.fallback.get(cube);
+  return patchAmbientCubeMaterialWith(copy, cube, state.previousCompile, state.previousKey, state.previousRender);
+}
+
+/**
+ * @param {import('three').Material} material
+ * @param {ArrayLike<number> | undefined} fallbackCube
+ * @param {PatchState['previousCompile']} previousCompile
+ * @param {string} previousKey
+ * @param {PatchState['previousRender']} previousRender
+ */
+function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, previousKey, previousRender) {
+  /** @type {any} */
+  const m = material;
+  const lib = SHADER_LIB_OF.find(([flag]) => m[flag] === true);
+  if (lib === undefined) {
+    throw new TypeError(`${PREFIX}${m?.type ?? typeof m} is not a lit built-in material ` +
+      '(MeshLambertMaterial, MeshPhongMaterial, MeshToonMaterial, MeshStandardMaterial, MeshPhysicalMaterial)');
+  }
+  checkShaderLib(lib[1]);
+  /** @type {PatchState} */
+  const state = {
+    fallback: new AmbientCubeUniforms(fallbackCube),
+    previousCompile,
+    previousKey,
+    previousRender,
+  };
+  PATCHED.set(m, state);
+  m.onBeforeCompile = onBeforeCompileAmbientCube;
+  m.customProgramCacheKey = programCacheKeyAmbientCube;
+  m.onBeforeRender = onBeforeRenderAmbientCube;
+  m.clone = cloneAmbientCube;
+  m.uniformsGroups = state.fallback.groups;
+  m.needsUpdate = true;
+  return m;
+}
+
+/**
+ * Patches a built-in lit material in place so that its ambient term is a Source leaf ambient cube (see the module
+ * description). A material's own onBeforeCompile / customProgramCacheKey / onBeforeRender set before patching are
+ * kept and run first (onBeforeRender after). Patching a patched material only changes its fallback cube.
+ * @template {import('three').Material} M
+ * @param {M} material MeshLambertMaterial, MeshPhongMaterial, MeshToonMaterial, MeshStandardMaterial or
+ *   MeshPhysicalMaterial
+ * @param {{ fallbackCube?: ArrayLike<number> }} [options] `fallbackCube`: 18 linear values (Source face order) for
+ *   meshes drawn with no binding (default zeros: black ambient)
+ * @returns {M} material
+ * @throws {TypeError} "AmbientCubeMaterial: ..." for another kind of material
+ * @throws {Error} "AmbientCubeMaterial: ..." when three's shader source lacks what the patch needs
+ * @example
+ * const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }));
+ * const entity = new AmbientCubeEntity(mesh, { scale: SOURCE_UNITS_PER_METRE });
+ * entity.update(sidecar); // when the mesh moves
+ */
+export function patchAmbientCubeMaterial(material, options = {}) {
+  const existing = PATCHED.get(material);
+  if (existing !== undefined) {
+    if (options.fallbackCube !== undefined) existing.fallback.set(options.fallbackCube);
+    return material;
+  }
+  /** @type {any} */
+  const m = material;
+  const proto = Object.getPrototypeOf(m ?? {});
+  const ownCompile = m && m.onBeforeCompile !== proto?.onBeforeCompile ? m.onBeforeCompile : null;
+  const ownKey = ownCompile !== null || (m && m.customProgramCacheKey !== proto?.customProgramCacheKey)
+    ? String(m.customProgramCacheKey())
+    : '';
+  const ownRender = m && m.onBeforeRender !== proto?.onBeforeRender ? m.onBeforeRender : null;
+  return /** @type {M} */ (patchAmbientCubeMaterialWith(m, options.fallbackCube, ownCompile, ownKey, ownRender));
+}
+
+/**
+ * Whether a material was patched by {@link patchAmbientCubeMaterial} (or cloned from one).
+ * @param {import('three').Material} material
+ * @returns {boolean}
+ */
+export function isAmbientCubeMaterial(material) {
+  return PATCHED.has(material);
+}
+
+/**
+ * The cube that meshes with no binding get from a patched material.
+ * @param {import('three').Material} material a patched material
+ * @returns {AmbientCubeUniforms}
+ */
+export function getFallbackAmbientCube(material) {
+  const state = PATCHED.get(material);
+  if (state === undefined) throw new Error(`${PREFIX}the material is not patched (patchAmbientCubeMaterial)`);
+  return state.fallback;
+}
+
+/**
+ * Binds a cube to an Object3D: every patched mesh at or below it (down to the next bound descendant) is drawn with
+ * it. Stored in a WeakMap (not userData, which three clones through JSON); clones of the object are not bound.
+ * @param {import('three').Object3D} object
+ * @param {AmbientCubeUniforms | null} uniforms null unbinds
+ */
+export function bindAmbientCube(object, uniforms) {
+  if (object === null || typeof object !== 'object' || /** @type {any} */ (object).isObject3D !== true) {
+    throw new TypeError(`${PREFIX}bindAmbientCube needs an Object3D`);
+  }
+  if (uniforms === null) {
+    BINDINGS.delete(object);
+  } else if (uniforms instanceof AmbientCubeUniforms) {
+    BINDINGS.set(object, uniforms);
+  } else {
+    throw new TypeError(`${PREFIX}bindAmbientCube needs AmbientCubeUniforms or null`);
+  }
+}
+
+/**
+ * The cube bound to an object itself (not its ancestors), if any.
+ * @param {import('three').Object3D} object
+ * @returns {AmbientCubeUniforms | undefined}
+ */
+export function getBoundAmbientCube(object) {
+  return BINDINGS.get(object);
+}
+
+/**
+ * Adds the six per-instance cube attributes ({@link INSTANCE_CUBE_ATTRIBUTES}, zeros) to an InstancedMesh's
+ * geometry, sized for `mesh.count` instances (once; an existing set is kept when large enough). The geometry must
+ * not be shared with another InstancedMesh that needs other cubes.
+ * @param {import('three').InstancedMesh} mesh
+ * @returns {InstancedBufferAttribute[]} the six attributes, Source face order
+ */
+export function setupInstanceCubes(mesh) {
+  if (/** @type {any} */ (mesh)?.isInstancedMesh !== true) {
+    throw new TypeError(`${PREFIX}setupInstanceCubes needs an InstancedMesh`);
+  }
+  const geometry = mesh.geometry;
+  const count = /** @type {any} */ (mesh).instanceMatrix.count;
+  return INSTANCE_CUBE_ATTRIBUTES.map((name) => {
+    const existing = /** @type {any} */ (geometry.getAttribute(name));
+    if (existing !== undefined && existing.isInstancedBufferAttribute && existing.count >= count) return existing;
+    const attribute = new InstancedBufferAttribute(new Float32Array(3 * count), 3);
+    geometry.setAttribute(name, attribute);
+    return attribute;
+  });
+}
+
+/**
+ * Sets the cube of one instance of an InstancedMesh (after {@link setupInstanceCubes}); no allocation. Marks the
+ * attributes for upload.
+ * @param {import('three').InstancedMesh} mesh
+ * @param {number} index instance index
+ * @param {ArrayLike<number>} cube 18 linear values, Source face order
+ * @param {number} [offset=0] index of the cube's first value
+ */
+export function setInstanceCube(mesh, index, cube, offset = 0) {
+  const geometry = mesh.geometry;
+  if (!(Number.isInteger(offset) && offset >= 0 && offset + 18 <= cube.length)) {
+    throw new RangeError(`${PREFIX}the cube needs 18 values from offset ${offset}, it holds ${cube.length}`);
+  }
+  for (let f = 0; f < 6; f++) {
+    const attribute = /** @type {InstancedBufferAttribute | undefined} */ (
+      /** @type {any} */ (geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[f])));
+    if (attribute === undefined) throw new Error(`${PREFIX}call setupInstanceCubes(mesh) before setInstanceCube`);
+    if (!(Number.isInteger(index) && index >= 0 && index < attribute.count)) {
+      throw new RangeError(`${PREFIX}instance ${index} is not in [0, ${attribute.count})`);
+    }
+    const array = /** @type {Float32Array} */ (attribute.array);
+    const i = offset + 3 * f;
+    array[3 * index] = cube[i];
+    array[3 * index + 1] = cube[i + 1];
+    array[3 * index + 2] = cube[i + 2];
+    attribute.needsUpdate = true;
+  }
+}
+
+/**
+ * The Source evaluation on the CPU (the shader's formula): ambient light for a three.js world-space normal.
+ * For tests and tools; allocates nothing.
+ * @template {Float32Array | Float64Array | number[]} T
+ * @param {ArrayLike<number>} cube 18 linear values, Source face order
+ * @param {number} x three.js world normal x (unit length)
+ * @param {number} y
+ * @param {number} z
+ * @param {T} out receives r, g, b
+ * @returns {T} out
+ */
+export function evaluateAmbientCube(cube, x, y, z, out) {
+  const sx = x;
+  const sy = 0 - z;
+  const sz = y;
+  const ix = sx < 0 ? 3 : 0;
+  const iy = sy < 0 ? 9 : 6;
+  const iz = sz < 0 ? 15 : 12;
+  const wx = sx * sx;
+  const wy = sy * sy;
+  const wz = sz * sz;
+  for (let c = 0; c < 3; c++) out[c] = wx * cube[ix + c] + wy * cube[iy + c] + wz * cube[iz + c];
+  return out;
+}

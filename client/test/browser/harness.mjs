@@ -1,0 +1,288 @@
+/**
+ * Browser test helpers: launching Debian's Chromium through playwright-core, a tiny PNG writer, the CPU
+ * reference of the shader's formula and the pixel comparison.
+ */
+
+import { spawnSync } from 'node:child_process';
+import { existsSync, mkdtempSync, rmSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
+import { deflateSync } from 'node:zlib';
+
+/** The Chromium binary: Debian's package (LEAFCUBE_CHROMIUM overrides). */
+export const CHROMIUM = process.env.LEAFCUBE_CHROMIUM ?? '/usr/bin/chromium';
+/** Flags for a quiet headless run: no sandbox (root), no background networking or updates. */
+export const CHROMIUM_ARGS = [
+  '--headless',
+  '--no-sandbox',
+  '--disable-background-networking',
+  '--disable-component-update',
+  '--disable-sync',
+  '--no-first-run',
+];
+
+/**
+ * Launches headless Chromium with a fresh profile folder (removed by `close`).
+ * @returns {Promise<{ context: import('playwright-core').BrowserContext, close: () => Promise<void> }>}
+ */
+export async function launchChromium() {
+  if (!existsSync(CHROMIUM)) {
+    throw new Error(`browser test: ${CHROMIUM} is missing: run \`make test-browser\` (it installs Debian's chromium) ` +
+      'or `apt-get update && apt-get install -y chromium`');
+  }
+  const { chromium } = await import('playwright-core');
+  const profile = mkdtempSync(join(tmpdir(), 'leafcube-chromium-'));
+  const context = await chromium.launchPersistentContext(profile, {
+    executablePath: CHROMIUM,
+    headless: true,
+    args: CHROMIUM_ARGS,
+    viewport: { width: 1024, height: 768 },
+  });
+  return {
+    context,
+    close: async () => {
+      await context.close();
+      rmSync(profile, { recursive: true, force: true });
+    },
+  };
+}
+
+/**
+ * Runs the project's CLI.
+ * @param {string} leafcube path of .venv/bin/leafcube
+ * @param {string[]} args
+ */
+export function runLeafcube(leafcube, args) {
+  if (!existsSync(leafcube)) {
+    throw new Error(`browser test: ${leafcube} is missing: run \`make test-browser\` (it installs the Python side)`);
+  }
+  const r = spawnSync(leafcube, args, { encoding: 'utf8' });
+  if (r.status !== 0) throw new Error(`browser test: leafcube ${args.join(' ')} failed:\n${r.stderr}${r.stdout}`);
+}
+
+/**
+ * Builds a sidecar with the project's CLI.
+ * @param {string} leafcube path of .venv/bin/leafcube
+ * @param {string} bsp
+ * @param {string} out
+ */
+export function buildSidecar(leafcube, bsp, out) {
+  runLeafcube(leafcube, ['build', bsp, '-o', out, '-q']);
+}
+
+// --- PNG ---------------------------------------------------------------------------------------------
+
+const CRC_TABLE = (() => {
+  const t = new Uint32Array(256);
+  for (let n = 0; n < 256; n++) {
+    let c = n;
+    for (let k = 0; k < 8; k++) c = c & 1 ? 0xedb88320 ^ (c >>> 1) : c >>> 1;
+    t[n] = c >>> 0;
+  }
+  return t;
+})();
+
+/** @param {Uint8Array} bytes */
+function crc32(bytes) {
+  let c = 0xffffffff;
+  for (let i = 0; i < bytes.length; i++) c = CRC_TABLE[(c ^ bytes[i]) & 0xff] ^ (c >>> 8);
+  return (c ^ 0xffffffff) >>> 0;
+}
+
+/**
+ * @param {string} type
+ * @param {Uint8Array} data
+ */
+function chunk(type, data) {
+  const out = Buffer.alloc(12 + data.length);
+  out.writeUInt32BE(data.length, 0);
+  out.write(type, 4, 'latin1');
+  Buffer.from(data).copy(out, 8);
+  out.writeUInt32BE(crc32(out.subarray(4, 8 + data.length)), 8 + data.length);
+  return out;
+}
+
+/**
+ * Encodes RGBA pixels as a PNG.
+ * @param {Uint8Array} rgba rows top to bottom
+ * @param {number} width
+ * @param {number} height
+ * @returns {Buffer}
+ */
+export function encodePng(rgba, width, height) {
+  const raw = Buffer.alloc((4 * width + 1) * height);
+  for (let y = 0; y < height; y++) {
+    raw[y * (4 * width + 1)] = 0;
+    Buffer.from(rgba.buffer, rgba.byteOffset + 4 * width * y, 4 * width).copy(raw, y * (4 * width + 1) + 1);
+  }
+  const header = Buffer.alloc(13);
+  header.writeUInt32BE(width, 0);
+  header.writeUInt32BE(height, 4);
+  header[8] = 8;
+  header[9] = 6;
+  return Buffer.concat([
+    Buffer.from([0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a]),
+    chunk('IHDR', header),
+    chunk('IDAT', deflateSync(raw)),
+    chunk('IEND', new Uint8Array(0)),
+  ]);
+}
+
+/**
+ * Flips readPixels rows (bottom first) to top first.
+ * @param {Uint8Array} rgba
+ * @param {number} width
+ * @param {number} height
+ */
+export function flipRows(rgba, width, height) {
+  const out = new Uint8Array(rgba.length);
+  const row = 4 * width;
+  for (let y = 0; y < height; y++) out.set(rgba.subarray(y * row, (y + 1) * row), (height - 1 - y) * row);
+  return out;
+}
+
+// --- the CPU reference -----------------------------------------------------------------------------
+
+/**
+ * three.js's linear -> sRGB transfer (colorspace_pars_fragment sRGBTransferOETF), then 8-bit.
+ * @param {number} v linear
+ */
+export function linearToSrgb8(v) {
+  const c = Math.min(Math.max(v, 0), 1);
+  const s = c <= 0.0031308 ? c * 12.92 : 1.055 * c ** 0.41666 - 0.055;
+  return Math.round(Math.min(Math.max(s, 0), 1) * 255);
+}
+
+/**
+ * The Source evaluation for a three.js world normal, written independently of the client (Source axes:
+ * (x, -z, y); faces +X, -X, +Y, -Y, +Z, -Z).
+ * @param {ArrayLike<number>} cube
+ * @param {number[]} n three world normal
+ * @returns {number[]} linear rgb
+ */
+export function sourceAmbient(cube, n) {
+  const s = [n[0], -n[2], n[1]];
+  const out = [0, 0, 0];
+  for (let axis = 0; axis < 3; axis++) {
+    const face = 2 * axis + (s[axis] < 0 ? 1 : 0);
+    const w = s[axis] * s[axis];
+    for (let c = 0; c < 3; c++) out[c] += w * cube[3 * face + c];
+  }
+  return out;
+}
+
+/** For each three.js world axis +X, -X, +Y, -Y, +Z, -Z: its vector and the Source face it shows. */
+export const THREE_AXES = [
+  { name: 'three +X = Source +X', v: [1, 0, 0], face: 0 },
+  { name: 'three -X = Source -X', v: [-1, 0, 0], face: 1 },
+  { name: 'three +Y = Source +Z (top)', v: [0, 1, 0], face: 4 },
+  { name: 'three -Y = Source -Z (bottom)', v: [0, -1, 0], face: 5 },
+  { name: 'three +Z = Source -Y', v: [0, 0, 1], face: 3 },
+  { name: 'three -Z = Source +Y', v: [0, 0, -1], face: 2 },
+];
+
+const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+
+/**
+ * Compares one rendered view with the CPU reference, sphere by sphere, over the pixels within `disc` radii of each
+ * sphere's centre (its silhouette edge is a polygon: left out).
+ * @param {any} view a view of the page's renderGrid result, with `rgba` (readPixels order) decoded
+ * @param {{ sun: { direction: number[], strength: number } | null, disc?: number, cubeOf: (s: any) => ArrayLike<number> }} o
+ */
+export function compareView(view, o) {
+  const { width: W, height: H } = view.pixels;
+  const m = view.cameraMatrixWorld;
+  const right = [m[0], m[1], m[2]];
+  const up = [m[4], m[5], m[6]];
+  const back = [m[8], m[9], m[10]];
+  const eye = [m[12], m[13], m[14]];
+  const { left, right: r, top, bottom } = view.ortho;
+  const disc = o.disc ?? 0.9;
+  const rgba = view.rgba;
+  /** @type {Uint8Array} */
+  const error = new Uint8Array(4 * W * H); // |pixel - reference| x 16, bottom row first
+  for (let i = 3; i < error.length; i += 4) error[i] = 255;
+  const spheres = view.spheres.map((s) => {
+    const cube = o.cubeOf(s);
+    const rel = sub(s.center, eye);
+    const cx = dot(rel, right);
+    const cy = dot(rel, up);
+    const R = s.radius;
+    const pxOf = (xv) => (xv - left) / (r - left) * W - 0.5;
+    const pyOf = (yv) => (yv - bottom) / (top - bottom) * H - 0.5;
+    const x0 = Math.max(0, Math.floor(pxOf(cx - R)));
+    const x1 = Math.min(W - 1, Math.ceil(pxOf(cx + R)));
+    const y0 = Math.max(0, Math.floor(pyOf(cy - R)));
+    const y1 = Math.min(H - 1, Math.ceil(pyOf(cy + R)));
+    let n = 0;
+    let max = 0;
+    let sumAbs = 0;
+    let sumSigned = 0;
+    /** @param {number[]} normal */
+    const expected = (normal) => {
+      const lin = sourceAmbient(cube, normal);
+      if (o.sun) {
+        const d = Math.max(0, dot(normal, o.sun.direction)) * o.sun.strength;
+        for (let c = 0; c < 3; c++) lin[c] += d;
+      }
+      return lin.map(linearToSrgb8);
+    };
+    for (let py = y0; py <= y1; py++) {
+      const yv = bottom + (py + 0.5) * (top - bottom) / H;
+      const dy = yv - cy;
+      for (let px = x0; px <= x1; px++) {
+        const xv = left + (px + 0.5) * (r - left) / W;
+        const dx = xv - cx;
+        const d2 = dx * dx + dy * dy;
+        if (d2 > (disc * R) ** 2) continue;
+        const nz = Math.sqrt(R * R - d2);
+        const normal = [0, 1, 2].map((k) => (right[k] * dx + up[k] * dy + back[k] * nz) / R);
+        const want = expected(normal);
+        const at = 4 * (py * W + px);
+        for (let c = 0; c < 3; c++) {
+          const diff = rgba[at + c] - want[c];
+          const a = Math.abs(diff);
+          if (a > max) max = a;
+          sumAbs += a;
+          sumSigned += diff;
+          error[at + c] = Math.min(255, 16 * a);
+        }
+        n++;
+      }
+    }
+    // The poles facing the camera: the pixel where the normal is a world axis shows that axis's Source face.
+    const poles = [];
+    for (const axis of THREE_AXES) {
+      const facing = dot(axis.v, back);
+      if (facing < 0.35) continue;
+      const px = Math.round(pxOf(cx + R * dot(axis.v, right)));
+      const py = Math.round(pyOf(cy + R * dot(axis.v, up)));
+      const at = 4 * (py * W + px);
+      const got = [rgba[at], rgba[at + 1], rgba[at + 2]];
+      const want = expected(axis.v);
+      const faceOnly = [0, 1, 2].map((c) => linearToSrgb8(cube[3 * axis.face + c]));
+      poles.push({ axis: axis.name, got, want, faceOnly, error: Math.max(...got.map((g, c) => Math.abs(g - want[c]))) });
+    }
+    return {
+      row: s.row, col: s.col, label: s.label, kind: s.kind, source: s.source,
+      pixels: n, maxError: max, meanAbsError: sumAbs / (3 * n), meanSignedError: sumSigned / (3 * n), poles,
+    };
+  });
+  return { spheres, error };
+}
+
+/**
+ * A small deterministic PRNG (mulberry32).
+ * @param {number} seed
+ */
+export function prng(seed) {
+  let a = seed >>> 0;
+  return () => {
+    a = (a + 0x6d2b79f5) >>> 0;
+    let t = a;
+    t = Math.imul(t ^ (t >>> 15), t | 1);
+    t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
+    return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
+  };
+}
