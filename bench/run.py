@@ -1,0 +1,778 @@
+#!/usr/bin/env python3
+"""`make bench`: leafcube against the BSP libraries people use, and against the floor.
+
+Measures, in one run on this machine, then writes bench/results.json (every number),
+bench/results.md (the tables the README quotes) and bench/scaling.png:
+
+1. build in-process: leafcube (read + flatten + encode; compression, sha256 apart), the floor
+   (seek+read of the needed lumps; zstd of the output bytes), and srctools, bsp_tool, valvebsp,
+   sourcepp extracting the same data; each tool in a worker process of its own, the tools
+   alternated within every repetition (see worker.py, tools.py);
+2. whole process: `leafcube build` as a subprocess per map, and a batch of all shared maps;
+3. size: sidecar raw / zstd vs the BSP and vs the lumps it derives from;
+4. client: bench/client_bench.mjs in Node (load, findLeaf/s, full cube/s);
+5. verifier: pipeline.verify.replay.compare on a synthetic 1M-lookup trace;
+6. scaling: the generated kd-tree series (1k .. 65k leafs) from the numbers above;
+7. candidate speed-ups of pipeline/ code (bench/speedups.py; measured, not applied).
+
+Maps: every ../shared/maps/*.bsp (not edge/) and the generated ones of bench/maps.py (cached
+under bench/.cache/). Timings are medians with min and max; a tool that fails or misreads a map
+is recorded as such, never dropped, and never stops the run. `--quick` runs fewer repetitions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import datetime as dt
+import importlib.metadata
+import json
+import os
+import platform
+import select
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+BENCH = Path(__file__).resolve().parent
+ROOT = BENCH.parent
+sys.path.insert(0, str(ROOT))
+
+from bench import maps as genmaps  # noqa: E402
+from bench.tools import PEER_DIST, PEERS  # noqa: E402
+from pipeline.bsp.lumps import BspFile  # noqa: E402
+from pipeline.bsp.world import read_world  # noqa: E402
+from pipeline.build import build_in_memory  # noqa: E402
+from pipeline.sidecar.write import DEFAULT_ZSTD_LEVEL, write_sidecar  # noqa: E402
+
+SHARED_MAPS = Path(os.environ.get("LEAFCUBE_SHARED_MAPS", ROOT.parent / "shared" / "maps"))
+CACHE = BENCH / ".cache"
+LOGS = CACHE / "logs"
+ZSTD_LEVEL = DEFAULT_ZSTD_LEVEL
+INPROC_TOOLS = ["leafcube", "floor", "floor_zstd", "sha256", *PEERS]
+CALL_TIMEOUT_S = 180.0
+
+
+def log(msg: str) -> None:
+    print(f"[bench {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def summary(values: list[float]) -> dict[str, float] | None:
+    if not values:
+        return None
+    return {"median": statistics.median(values), "min": min(values), "max": max(values), "n": len(values)}
+
+
+# --------------------------------------------------------------------------------------------------
+# Machine and maps
+
+
+def machine_info() -> dict[str, Any]:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    node = shutil.which("node")
+    node_version = subprocess.run([node, "--version"], capture_output=True, text=True).stdout.strip() if node else None
+    versions = {}
+    for dist in ["numpy", "zstandard", *sorted(set(PEER_DIST.values())), "matplotlib"]:
+        try:
+            versions[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            versions[dist] = None
+    mem = ""
+    with contextlib.suppress(OSError):
+        mem = Path("/proc/meminfo").read_text().splitlines()[0].split(":", 1)[1].strip()
+    return {
+        "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "nproc": os.cpu_count(),
+        "cpu": cpu,
+        "memory": mem,
+        "kernel": platform.release(),
+        "python": platform.python_version(),
+        "node": node_version,
+        "versions": versions,
+        "leafcube_commit": subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+        ).stdout.strip(),
+        "pipeline_modified": bool(
+            subprocess.run(
+                ["git", "status", "--porcelain", "pipeline"], cwd=ROOT, capture_output=True, text=True
+            ).stdout.strip()
+        ),
+        "loadavg_start": loadavg(),
+        "env": {k: os.environ[k] for k in ("PYTHONDONTWRITEBYTECODE", "OPENBLAS_CORETYPE") if k in os.environ},
+    }
+
+
+def loadavg() -> str:
+    try:
+        return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+    except OSError:
+        return "?"
+
+
+def map_spec(path: Path) -> dict[str, Any]:
+    """What every tool is told about a map, from leafcube's reading of it (flavour auto)."""
+    w = read_world(path, "auto")
+    side = w.ambient
+    layout = side.layout if side else None
+    lumps = tuple(side.lumps) if side else ()
+    ambient = tuple(lump for lump in lumps if lump != 10)  # the inline layout lives in the leaf lump
+    return {
+        "flavour": "auto",
+        "layout": layout,
+        "ambient_lumps": ambient,
+        "index_lump": lumps[0] if layout == "indexed" else None,
+        "sample_lump": lumps[-1] if layout in ("indexed", "per-leaf") else None,
+        "needed_lumps": [1, 5, 10, 14, *ambient],
+        "l4d2": w.header.lump_order != "standard",
+        "zstd_level": ZSTD_LEVEL,
+    }
+
+
+def map_info(path: Path, kind: str, note: str) -> dict[str, Any]:
+    w = read_world(path, "auto")
+    with BspFile(path) as bsp:
+        compressed = [i for i, e in enumerate(bsp.header.lumps) if e.compressed]
+    side = w.ambient
+    return {
+        "name": path.stem,
+        "path": str(path),
+        "kind": kind,
+        "note": note,
+        "size": path.stat().st_size,
+        "bsp_version": w.source.bsp_version,
+        "lump_order": w.source.lump_order,
+        "lzma_lumps": len(compressed),
+        "layout": side.layout if side else None,
+        "flavour": w.flavour,
+        "plane_lump": len(w.planes),
+        "nodes": len(w.nodes),
+        "leafs": len(w.leaf_bounds),
+        "samples": len(side.samples) if side else 0,
+        "bytes_read": w.bytes_read,
+    }
+
+
+# --------------------------------------------------------------------------------------------------
+# Workers
+
+
+class Worker:
+    """A tool's worker process (bench/worker.py), restarted after a crash or a time-out."""
+
+    def __init__(self, tool: str) -> None:
+        self.tool = tool
+        self.proc: subprocess.Popen[str] | None = None
+        self.import_error: str | None = None
+        self.restarts = 0
+
+    def _start(self) -> None:
+        LOGS.mkdir(parents=True, exist_ok=True)
+        logfile = open(LOGS / f"worker-{self.tool}.log", "a")  # noqa: SIM115 - kept for the process's life
+        self.proc = subprocess.Popen(
+            [sys.executable, str(BENCH / "worker.py"), self.tool],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=logfile,
+            text=True,
+            bufsize=1,
+            cwd=ROOT,
+        )
+        ready = self._read(120.0)
+        self.import_error = ready.get("error") if ready.get("ready") else ready.get("error", "no ready line")
+
+    def _read(self, timeout: float) -> dict[str, Any]:
+        assert self.proc is not None and self.proc.stdout is not None
+        ready, _, _ = select.select([self.proc.stdout], [], [], timeout)
+        if not ready:
+            self.kill()
+            return {"ok": False, "error": f"timed out after {timeout:.0f} s"}
+        line = self.proc.stdout.readline()
+        if not line:
+            rc = self.proc.wait()
+            self.proc = None
+            self.restarts += 1
+            return {"ok": False, "error": f"worker died (exit code {rc})"}
+        return dict(json.loads(line))
+
+    def call(self, path: str, spec: dict[str, Any], check: bool = False) -> dict[str, Any]:
+        if self.proc is None or self.proc.poll() is not None:
+            self._start()
+        if self.proc is None:
+            return {"ok": False, "error": "worker did not start"}
+        assert self.proc.stdin is not None
+        try:
+            self.proc.stdin.write(json.dumps({"map": path, "spec": spec, "check": check}) + "\n")
+            self.proc.stdin.flush()
+        except BrokenPipeError:
+            self.proc = None
+            return {"ok": False, "error": "worker died"}
+        return self._read(CALL_TIMEOUT_S)
+
+    def kill(self) -> None:
+        if self.proc is not None:
+            self.proc.kill()  # only our own child, by its handle
+            self.proc.wait()
+            self.proc = None
+            self.restarts += 1
+
+    def close(self) -> None:
+        if self.proc is not None:
+            assert self.proc.stdin is not None
+            self.proc.stdin.close()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.kill()
+            self.proc = None
+
+
+def reps_for(first_call_s: float, max_reps: int) -> int:
+    """7 repetitions for fast calls, fewer for slow peers (1: the check run is the sample)."""
+    if first_call_s < 0.5:
+        return max_reps
+    if first_call_s < 2.5:
+        return min(max_reps, 3)
+    return 1
+
+
+METRICS: dict[str, list[str]] = {  # what is kept of each tool's answer: "seconds" or a part
+    "leafcube": ["build", "read", "flatten", "encode", "compress", "sha256"],
+    "floor": ["read"],
+    "floor_zstd": ["compress"],
+    "sha256": ["sha256"],
+    **{p: ["seconds", "lib"] for p in PEERS},
+}
+
+
+def bench_inprocess(maps: list[dict[str, Any]], specs: dict[str, Any], max_reps: int) -> dict[str, Any]:
+    workers = {tool: Worker(tool) for tool in INPROC_TOOLS}
+    out: dict[str, Any] = {}
+    try:
+        for m in maps:
+            name, path, spec = m["name"], m["path"], specs[m["name"]]
+            log(f"in-process: {name}")
+            per: dict[str, Any] = {}
+            samples: dict[str, list[dict[str, Any]]] = {}
+            reps: dict[str, int] = {}
+            for tool in INPROC_TOOLS:  # the check / warm-up run
+                ans = workers[tool].call(path, spec, check=tool in PEERS)
+                entry: dict[str, Any] = {"status": "ok", "error": None, "diff": [], "rchar": None}
+                if not ans.get("ok"):
+                    entry.update(status="fails", error=ans.get("error"))
+                    reps[tool] = 0
+                else:
+                    if ans.get("diff"):
+                        entry.update(status="misreads", diff=ans["diff"])
+                    entry["rchar"] = ans["parts"].get("rchar_read", ans.get("rchar"))  # leafcube: read_world only
+                    entry["bytes_read"] = ans["parts"].get("bytes_read")
+                    reps[tool] = reps_for(ans["seconds"], max_reps)
+                    samples[tool] = [ans] if reps[tool] == 1 else []
+                per[tool] = entry
+            for r in range(max_reps):
+                order = INPROC_TOOLS[r % len(INPROC_TOOLS) :] + INPROC_TOOLS[: r % len(INPROC_TOOLS)]
+                for tool in order:
+                    if len(samples.get(tool, [])) >= reps[tool]:
+                        continue
+                    ans = workers[tool].call(path, spec)
+                    if ans.get("ok"):
+                        samples[tool].append(ans)
+                    else:
+                        per[tool].update(status="fails", error=f"on a repeat: {ans.get('error')}")
+                        reps[tool] = 0
+            for tool, entry in per.items():
+                got = samples.get(tool, [])
+                for metric in METRICS[tool]:
+                    vals = [a["seconds"] if metric == "seconds" else a["parts"][metric] for a in got]
+                    entry[metric] = summary(vals)
+            out[name] = per
+    finally:
+        for w in workers.values():
+            w.close()
+    out["_import_errors"] = {t: w.import_error for t, w in workers.items() if w.import_error}
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Whole process
+
+
+def _wall(cmd: list[str]) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    rc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
+    return time.perf_counter() - t0, rc
+
+
+def bench_process(maps: list[dict[str, Any]], reps: int) -> dict[str, Any]:
+    leafcube = str(Path(sys.executable).parent / "leafcube")
+    py = sys.executable
+    out: dict[str, Any] = {"maps": {}, "baseline": {}, "batch": {}}
+    with tempfile.TemporaryDirectory(prefix="leafcube-bench-") as tmp:
+        times: dict[str, list[float]] = {m["name"]: [] for m in maps}
+        errors: dict[str, str] = {}
+        baselines = {
+            "python -c pass": [py, "-c", "pass"],
+            "python -c 'import numpy'": [py, "-c", "import numpy"],
+            "python -c 'import pipeline.build'": [py, "-c", "import pipeline.build"],
+        }
+        base_times: dict[str, list[float]] = {k: [] for k in baselines}
+        log("whole process: leafcube build per map")
+        for _ in range(reps):  # maps alternated within each repetition
+            for label, cmd in baselines.items():
+                base_times[label].append(_wall(cmd)[0])
+            for m in maps:
+                seconds, rc = _wall([leafcube, "build", m["path"], "-o", f"{tmp}/{m['name']}", "-q"])
+                if rc == 0:
+                    times[m["name"]].append(seconds)
+                else:
+                    errors[m["name"]] = f"exit code {rc}"
+            for m in maps:
+                seconds, rc = _wall(
+                    [leafcube, "build", m["path"], "-o", f"{tmp}/{m['name']}.zst", "-q", "--compress", "zstd"]
+                )
+                if rc == 0:
+                    times.setdefault(m["name"] + "|zstd", []).append(seconds)
+        for m in maps:
+            out["maps"][m["name"]] = {
+                "none": summary(times[m["name"]]),
+                "zstd": summary(times.get(m["name"] + "|zstd", [])),
+                "error": errors.get(m["name"]),
+            }
+        out["baseline"] = {k: summary(v) for k, v in base_times.items()}
+
+        shared = [m for m in maps if m["kind"] == "shared"]
+        log(f"whole process: batch of {len(shared)} shared maps")
+        batch_proc, batch_inproc = [], []
+        for _ in range(reps):
+            seconds, rc = _wall([leafcube, "build", *[m["path"] for m in shared], "--out-root", f"{tmp}/batch", "-q"])
+            if rc == 0:
+                batch_proc.append(seconds)
+            t0 = time.perf_counter()
+            for m in shared:
+                build_in_memory(m["path"])
+            batch_inproc.append(time.perf_counter() - t0)
+        out["batch"] = {
+            "maps": len(shared),
+            "bytes": sum(m["size"] for m in shared),
+            "subprocess": summary(batch_proc),
+            "in_process": summary(batch_inproc),
+        }
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Size, and the sidecars the client bench loads
+
+
+def sidecar_dir(name: str, compression: str) -> Path:
+    return CACHE / "sidecars" / name / compression
+
+
+def bench_size(maps: list[dict[str, Any]], specs: dict[str, Any]) -> dict[str, Any]:
+    import zstandard
+
+    out: dict[str, Any] = {}
+    for m in maps:
+        raw = build_in_memory(m["path"])
+        zst = build_in_memory(m["path"], compression="zstd", zstd_level=ZSTD_LEVEL)
+        write_sidecar(raw.files, sidecar_dir(m["name"], "none"))
+        write_sidecar(zst.files, sidecar_dir(m["name"], "zstd"))
+        with BspFile(m["path"]) as bsp:
+            lumps = b"".join(bsp.lump_bytes(i) for i in specs[m["name"]]["needed_lumps"])
+        lumps_zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(lumps)
+        out[m["name"]] = {
+            "bsp": m["size"],
+            "sidecar_raw": raw.files.manifest.buffer.byte_length,
+            "sidecar_zstd": zst.files.manifest.buffer.stored_byte_length,
+            "manifest": len(raw.files.manifest_bytes),
+            "source_lumps_raw": len(lumps),
+            "source_lumps_zstd": len(lumps_zstd),
+            "counts": raw.files.manifest.counts,
+        }
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Points and expected answers (client bench and verifier)
+
+
+def uniform_points(path: str, n: int, seed: int = 0) -> np.ndarray:
+    w = read_world(path)
+    rng = np.random.default_rng(seed)
+    return rng.uniform(w.world_mins.astype(np.float64), w.world_maxs.astype(np.float64), size=(n, 3))
+
+
+def _answer_files(
+    arrays: Any, pts: np.ndarray, stem: Path, check_count: int
+) -> tuple[dict[str, str], dict[str, float]]:
+    """Write points and leafcube's Python answers for them; return the file names and what the points hit."""
+    from pipeline.lookup import lookup
+
+    res = lookup(arrays, pts)
+    lit = res.lit
+    amb = arrays.leafAmbient[res.leaf]
+    files = {k: Path(f"{stem}.{k}.bin") for k in ("points", "leaf", "cube", "lit")}
+    files["points"].write_bytes(pts.astype("<f8").tobytes())
+    files["leaf"].write_bytes(res.leaf.astype("<i4").tobytes())
+    files["cube"].write_bytes(res.cube[:check_count].astype("<f4").tobytes())
+    files["lit"].write_bytes(res.lit[:check_count].astype("u1").tobytes())
+    hit = {"lit_fraction": float(lit.mean()), "samples_per_lit_lookup": float(amb[lit, 2].mean()) if lit.any() else 0.0}
+    return {
+        "points": str(files["points"]),
+        "expectedLeaf": str(files["leaf"]),
+        "expectedCube": str(files["cube"]),
+        "expectedLit": str(files["lit"]),
+    }, hit
+
+
+def entity_points(path: str, n: int, seed: int = 0) -> tuple[np.ndarray | None, int]:
+    """The map's entity origins cycled to ``n`` points with a uniform +-16 unit jitter, and how many
+    origins there are (points None: the map has none)."""
+    from pipeline.bsp.world import read_entity_origins
+
+    origins = read_entity_origins(path)
+    if len(origins) == 0:
+        return None, 0
+    rng = np.random.default_rng(seed)
+    return origins[np.arange(n) % len(origins)] + rng.uniform(-16.0, 16.0, size=(n, 3)), len(origins)
+
+
+def client_files(
+    maps: list[dict[str, Any]], points: int, check_count: int = 2000
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Per map: uniform points (and entity origins) with leafcube's Python answers, as files; the jobs."""
+    from pipeline.sidecar.read import read_sidecar
+
+    def url(p: str | Path) -> str:  # the same file, as the browser page fetches it
+        return "/" + str(Path(p).relative_to(ROOT))
+
+    jobs: list[dict[str, Any]] = []
+    context: dict[str, Any] = {}
+    work = CACHE / "client"
+    work.mkdir(parents=True, exist_ok=True)
+    for m in maps:
+        name = m["name"]
+        arrays = read_sidecar(sidecar_dir(name, "none")).arrays
+        files, hit = _answer_files(arrays, uniform_points(m["path"], points), work / name, check_count)
+        context[name] = hit
+        job = {
+            "name": name,
+            "rawDir": str(sidecar_dir(name, "none")),
+            "zstDir": str(sidecar_dir(name, "zstd")),
+            **files,
+            "checkCount": check_count,
+            "rawUrl": url(sidecar_dir(name, "none")),
+            "zstUrl": url(sidecar_dir(name, "zstd")),
+            "pointsUrl": url(files["points"]),
+            "leafUrl": url(files["expectedLeaf"]),
+            "cubeUrl": url(files["expectedCube"]),
+            "litUrl": url(files["expectedLit"]),
+        }
+        ent, origins = entity_points(m["path"], points)
+        if ent is not None:
+            job["entity"], context[name]["entity"] = _answer_files(arrays, ent, work / f"{name}.entities", check_count)
+            context[name]["entity"]["origins"] = origins
+        jobs.append(job)
+    return jobs, context
+
+
+def bench_client(maps: list[dict[str, Any]], points: int, reps: dict[str, int]) -> dict[str, Any]:
+    """Node: every map in ``maps`` through bench/client_bench.mjs."""
+    node = shutil.which("node")
+    if node is None:
+        return {"error": "node not found on PATH"}
+    jobs, context = client_files(maps, points)
+    work = CACHE / "client"
+    (work / "jobs.json").write_text(json.dumps({"reps": reps, "maps": jobs}, indent=1))
+    (work / "out.json").unlink(missing_ok=True)
+    log(f"client: node bench/client_bench.mjs over {len(jobs)} maps, {points:,} points each")
+    proc = subprocess.run(
+        [node, str(BENCH / "client_bench.mjs"), str(work / "jobs.json"), str(work / "out.json")],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    if proc.returncode != 0 or not (work / "out.json").exists():
+        return {"error": f"client_bench.mjs exit {proc.returncode}: {proc.stderr.strip()[-500:]}"}
+    result = json.loads((work / "out.json").read_text())
+    for e in result["maps"]:
+        ctx = context.get(e["name"], {})
+        e.update({k: v for k, v in ctx.items() if k != "entity"})
+        if "entity" in e and "entity" in ctx:
+            e["entity"].update(ctx["entity"])
+    result["maps"] = {e["name"]: e for e in result["maps"]}
+    result["points"] = points
+    return dict(result)
+
+
+def bench_browser(maps: list[dict[str, Any]], points: int, reps: dict[str, int]) -> dict[str, Any]:
+    """Headless Chromium, if installed (never downloaded): the same loops on ``maps``, page served from
+    127.0.0.1 by a server of this process, the answer POSTed back."""
+    import http.server
+    import threading
+
+    chromium = next(
+        (shutil.which(c) for c in ("chromium", "chromium-browser", "google-chrome", "chrome") if shutil.which(c)), None
+    )
+    if chromium is None:
+        return {"skipped": "no Chromium on this machine; none is downloaded"}
+    jobs, context = client_files(maps, points)
+    (CACHE / "client" / "browser_jobs.json").write_text(json.dumps({"reps": reps, "maps": jobs}, indent=1))
+    answer: dict[str, Any] = {}
+    done = threading.Event()
+
+    class Handler(http.server.SimpleHTTPRequestHandler):
+        extensions_map: ClassVar[dict[str, str]] = {
+            **http.server.SimpleHTTPRequestHandler.extensions_map,
+            ".mjs": "text/javascript",
+            ".js": "text/javascript",
+            ".json": "application/json",
+            ".bin": "application/octet-stream",
+            ".zst": "application/octet-stream",
+        }
+
+        def __init__(self, *a: Any, **k: Any) -> None:
+            super().__init__(*a, directory=str(ROOT), **k)
+
+        def do_POST(self) -> None:
+            body = self.rfile.read(int(self.headers.get("Content-Length", 0)))
+            if self.path == "/result":
+                answer.update(json.loads(body))
+                done.set()
+            self.send_response(204)
+            self.end_headers()
+
+        def log_message(self, *a: Any) -> None:
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    url = f"http://127.0.0.1:{server.server_address[1]}/bench/browser_bench.html"
+    version = subprocess.run([chromium, "--version"], capture_output=True, text=True).stdout.strip()
+    log(f"browser: {version} headless on {url}")
+    with tempfile.TemporaryDirectory(prefix="leafcube-chromium-") as profile:
+        proc = subprocess.Popen(
+            [
+                chromium,
+                "--headless=new",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--no-first-run",
+                "--no-default-browser-check",
+                "--disable-extensions",
+                "--disable-sync",
+                "--disable-background-networking",
+                "--disable-component-update",
+                f"--user-data-dir={profile}",
+                url,
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        finished = done.wait(300)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, 15)  # the browser we started, and its own child processes
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, 9)
+            proc.wait()
+    server.shutdown()
+    server.server_close()
+    if not finished:
+        return {"error": "no answer from the page within 300 s", "version": version}
+    for e in answer.get("maps", []):
+        e.update({k: v for k, v in context.get(e["name"], {}).items() if k != "entity"})
+        e.pop("entity", None)  # the browser page times the uniform points only
+    answer["maps"] = {e["name"]: e for e in answer.get("maps", [])}
+    answer["version"] = version
+    answer["points"] = points
+    return answer
+
+
+def bench_replay(maps: list[dict[str, Any]], points: int, reps: int) -> dict[str, Any]:
+    from pipeline.lookup import lookup
+    from pipeline.sidecar.flatten import flatten
+    from pipeline.verify.replay import compare
+    from pipeline.verify.trace import Trace
+
+    out: dict[str, Any] = {}
+    for m in maps:
+        log(f"verifier: replay compare on {points:,} lookups, {m['name']}")
+        arrays, _ = flatten(read_world(m["path"]))
+        pts = uniform_points(m["path"], points)
+        expected = lookup(arrays, pts)  # a trace that matches: what a correct client records
+        trace = Trace("1.0", "0" * 64, "1.0", pts, expected.leaf, expected.lit, expected.cube)
+        del expected
+        t_compare, t_lookup = [], []
+        mismatches = None
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            counts, _shown = compare(arrays, trace)
+            t_compare.append(time.perf_counter() - t0)
+            mismatches = sum(counts.values())
+            t0 = time.perf_counter()
+            lookup(arrays, pts)
+            t_lookup.append(time.perf_counter() - t0)
+        out[m["name"]] = {
+            "points": points,
+            "compare_s": summary(t_compare),
+            "lookup_s": summary(t_lookup),
+            "mismatches": mismatches,
+            "per_s": summary([points / t for t in t_compare]),
+        }
+        if m is maps[0]:  # the whole command once, on the first (median) map: a fresh process per run
+            out[m["name"]]["cli"] = replay_cli(m, arrays, trace, reps)
+        del trace
+    return out
+
+
+def replay_cli(m: dict[str, Any], arrays: Any, trace: Any, reps: int) -> dict[str, Any]:
+    """`leafcube replay MAP TRACE` as a subprocess: start-up, identify_sidecar (rebuilds the manifest per
+    flavour and compression), reading the msgpack trace and compare, all included."""
+    import hashlib
+
+    import pipeline.lookup as lookup_module
+    from pipeline.verify.trace import encode_trace
+
+    manifest = (sidecar_dir(m["name"], "none") / "manifest.json").read_bytes()
+    path = CACHE / "client" / f"{m['name']}.trace.msgpack"
+    path.write_bytes(
+        encode_trace(hashlib.sha256(manifest).hexdigest(), trace.positions, trace.leaf, trace.lit, trace.cube)
+    )
+    leafcube = str(Path(sys.executable).parent / "leafcube")
+    chunk = getattr(lookup_module, "CHUNK", None)
+    # the same command with lookup()'s default chunk halved (bench/speedups.py, case 4), patched into that
+    # subprocess only: how much of the candidate speed-up a real replay sees
+    patched = (
+        "import sys, pipeline.lookup as L; L.lookup.__defaults__ = (L.CHUNK // 2,); "
+        "from pipeline.cli import main; sys.exit(main(sys.argv[1:]))"
+    )
+    times, codes, times_half = [], [], []
+    log(f"verifier: `leafcube replay` (fresh process) on {trace.count:,} lookups, {m['name']}")
+    for _ in range(reps):  # alternated
+        seconds, rc = _wall([leafcube, "replay", m["path"], str(path)])
+        times.append(seconds)
+        codes.append(rc)
+        if chunk:
+            seconds, rc = _wall([sys.executable, "-c", patched, "replay", m["path"], str(path)])
+            if rc == 0:
+                times_half.append(seconds)
+    out = {
+        "trace_bytes": path.stat().st_size,
+        "seconds": summary(times),
+        "exit_codes": codes,
+        "per_s": summary([trace.count / s for s in times]),
+        "chunk": chunk,
+        "seconds_half_chunk": summary(times_half),
+    }
+    path.unlink()
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions and points (a trial run)")
+    ap.add_argument("--report-only", action="store_true", help="re-render results.md / scaling.png from results.json")
+    args = ap.parse_args()
+    from bench import report
+
+    if args.report_only:
+        report.render(json.loads((BENCH / "results.json").read_text()), BENCH)
+        return 0
+    started = time.perf_counter()
+    max_reps = 3 if args.quick else 7
+    results: dict[str, Any] = {"errors": {}, "elapsed_s": {}, "quick": args.quick, "zstd_level": ZSTD_LEVEL}
+    results["machine"] = machine_info()
+    log(f"machine: {results['machine']['cpu']}, {results['machine']['nproc']} cpus")
+
+    shared = sorted(SHARED_MAPS.glob("*.bsp")) if SHARED_MAPS.is_dir() else []
+    if not shared:
+        results["errors"]["maps"] = f"no shared maps in {SHARED_MAPS}"
+    log("maps: generating / loading the generated maps")
+    generated = genmaps.all_generated()
+    maps: list[dict[str, Any]] = []
+    specs: dict[str, Any] = {}
+    for path in shared:
+        maps.append(map_info(path, "shared", ""))
+    for g in generated:
+        info = map_info(g.path, "generated", g.note)
+        info["params"] = g.params
+        maps.append(info)
+    for m in maps:
+        specs[m["name"]] = map_spec(Path(m["path"]))
+    results["maps"] = maps
+    results["specs"] = specs
+    results["scaling_maps"] = [genmaps.kd_map(n).name for n in genmaps.SCALING_LEAVES]
+    shared_maps = [m for m in maps if m["kind"] == "shared"]
+    by_size = sorted(shared_maps, key=lambda m: m["size"])
+    median_map = by_size[len(by_size) // 2] if by_size else None
+    largest_shared = max(shared_maps, key=lambda m: m["nodes"]) if shared_maps else None
+    scaling = [m for m in maps if m["name"] in results["scaling_maps"]]
+
+    def section(name: str, fn: Any, *fargs: Any) -> None:
+        t0 = time.perf_counter()
+        try:
+            results[name] = fn(*fargs)
+        except Exception:  # a section failing is reported, the others still run
+            results["errors"][name] = traceback.format_exc()
+            log(f"section {name} failed:\n{results['errors'][name]}")
+        results["elapsed_s"][name] = time.perf_counter() - t0
+
+    section("inprocess", bench_inprocess, maps, specs, max_reps)
+    section("process", bench_process, maps, 3 if args.quick else 5)
+    section("size", bench_size, maps, specs)
+    client_maps = [m for m in maps if m["kind"] == "shared" or m["name"].startswith("kd_l65534")]
+    client_reps = {"load": 5 if args.quick else 9, "lookup": 3 if args.quick else 5}
+    client_points = 50_000 if args.quick else 200_000
+    section(
+        "client", bench_client, client_maps + [m for m in scaling if m not in client_maps], client_points, client_reps
+    )
+    browser_maps = [m for m in (median_map, scaling[-1] if scaling else None) if m is not None]
+    section("browser", bench_browser, browser_maps, client_points, client_reps)
+    replay_maps = [m for m in (median_map, largest_shared) if m is not None] + scaling
+    section("replay", bench_replay, replay_maps, 200_000 if args.quick else 1_000_000, 2 if args.quick else 3)
+
+    def speedups() -> list[dict[str, Any]]:
+        from bench import speedups as sp
+
+        wanted = (median_map["name"] if median_map else "", scaling[-1]["name"] if scaling else "")
+        targets = [Path(m["path"]) for m in maps if m["name"] in wanted]
+        return sp.measure(targets, points=200_000 if args.quick else 1_000_000, reps=2 if args.quick else 3)
+
+    section("speedups", speedups)
+    shutil.rmtree(CACHE / "client", ignore_errors=True)  # points and answers: remade every run, ~200 MB
+    results["elapsed_s"]["total"] = time.perf_counter() - started
+    results["machine"]["loadavg_end"] = loadavg()
+    (BENCH / "results.json").write_text(json.dumps(results, indent=1, default=float))
+    try:
+        report.render(results, BENCH)
+    except Exception:
+        results["errors"]["report"] = traceback.format_exc()
+        log(results["errors"]["report"])
+        (BENCH / "results.json").write_text(json.dumps(results, indent=1, default=float))
+        return 1
+    log(f"done in {results['elapsed_s']['total']:.0f} s: bench/results.md, bench/scaling.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
