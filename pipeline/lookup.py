@@ -13,7 +13,7 @@ import numpy as np
 
 from pipeline.sidecar.flatten import SidecarArrays
 
-CHUNK = 1 << 13  # points per pass: keeps the per-pass temporaries in cache
+CHUNK = 1 << 12  # points per pass: keeps the per-pass temporaries in cache (bench/speedups.py)
 
 
 @dataclass(frozen=True)
@@ -29,8 +29,8 @@ class LookupResult:
 class PreparedArrays:
     """The sidecar arrays widened once for lookups: float64 values, int64 indices, decoded colours."""
 
-    planes: np.ndarray  # float64 [P, 4]
-    nodes: np.ndarray  # int64 [N, 3]
+    node_planes: np.ndarray  # float64 [N, 4]: each node's plane, so the walk gathers once per step
+    children: np.ndarray  # int64 [N, 2]
     bounds: np.ndarray  # float64 [L, 6]
     ambient: np.ndarray  # int64 [L, 3]
     positions: np.ndarray  # float64 [S, 3], quantised 0..255
@@ -39,8 +39,8 @@ class PreparedArrays:
     @classmethod
     def from_arrays(cls, arrays: SidecarArrays) -> PreparedArrays:
         return cls(
-            planes=arrays.planes.astype(np.float64),
-            nodes=arrays.nodes.astype(np.int64),
+            node_planes=arrays.planes.astype(np.float64)[arrays.nodes[:, 0]],
+            children=arrays.nodes[:, 1:].astype(np.int64),
             bounds=arrays.leafBounds.astype(np.float64),
             ambient=arrays.leafAmbient.astype(np.int64),
             positions=arrays.samplePositions.astype(np.float64),
@@ -63,18 +63,18 @@ def find_leaves(arrays: SidecarArrays | PreparedArrays, points: np.ndarray) -> n
     """
     prep = _prepared(arrays)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    planes, nodes = prep.planes, prep.nodes
+    node_planes, children = prep.node_planes, prep.children
     x, y, z = points[:, 0], points[:, 1], points[:, 2]
     current = np.zeros(len(points), dtype=np.int64)  # >= 0: node; < 0: finished at leaf -1 - value
     active = np.arange(len(points))
-    for _ in range(len(nodes)):
+    for _ in range(len(children)):
         if active.size == 0:
             break
         node = current[active]
-        plane = planes[nodes[node, 0]]
+        plane = node_planes[node]
         # The order n.x*p.x + n.y*p.y + n.z*p.z - dist is part of the format's contract.
         d = plane[:, 0] * x[active] + plane[:, 1] * y[active] + plane[:, 2] * z[active] - plane[:, 3]
-        nxt = np.where(d >= 0, nodes[node, 1], nodes[node, 2])
+        nxt = np.where(d >= 0, children[node, 0], children[node, 1])
         current[active] = nxt
         active = active[nxt >= 0]
     if active.size:  # only a malformed tree gets here; readers validate trees before lookups
