@@ -19,11 +19,11 @@ help:
 	@echo "make demo                     build the built-in sample map's sidecar and show it"
 	@echo "make test                     install what is needed, run every test and the linters"
 	@echo "make sidecars MAPS=dir OUT=dir  build every MAPS/*.bsp into OUT/<map>/ (make -j safe)"
-	@echo "make bench                    leafcube vs srctools, bsp_tool, valvebsp, sourcepp and the floor -> bench/results.md"
 	@echo "make verify                   every shared map: build, JS lookups (100k points + entities), replay"
 	@echo "make test-browser             the real-browser test alone (installs Debian chromium if missing)"
 	@echo "make view [MAP=x.bsp]         build a map's sidecar and serve the viewer on 127.0.0.1"
 	@echo "make bench                    benchmarks against peers and the floor -> bench/results.md"
+	@echo "make fuzz [FUZZ_SECONDS=60]   atheris fuzzing of the BSP reader and sidecar build"
 	@echo "make clean                    remove build outputs"
 
 $(STAMP): pyproject.toml
@@ -56,7 +56,7 @@ test-client: client/node_modules/.package-lock.json
 	cd client && npm test --silent
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check pipeline tests scripts bench
+	$(VENV)/bin/ruff check pipeline tests scripts bench fuzz
 	$(VENV)/bin/mypy
 
 # --- sidecars as pattern rules ----------------------------------------------------------------------
@@ -110,3 +110,18 @@ view: $(STAMP) client/node_modules/.package-lock.json
 test-browser: $(STAMP) client/node_modules/.package-lock.json
 	@test -x /usr/bin/chromium || { apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium; }
 	cd client && node --test test/browser/browser.test.mjs
+
+# --- fuzzing: coverage-guided atheris (libFuzzer) runs of the BSP reader, FUZZ_SECONDS long -----------------
+# Installs the `fuzz` extra (atheris) into the venv, writes the seed corpus to build/fuzz/corpus (libFuzzer
+# adds what it finds there), and saves any crash, hang (a case over 10 s) or over-allocation (RSS over
+# FUZZ_RSS_MB) as build/fuzz/crash-*, timeout-*, oom-*. "Done N runs" at the end: N cases ran clean.
+# atheris itself grows about 0.4 KB a run (600 MB after 15 minutes): raise FUZZ_RSS_MB for runs over an hour.
+FUZZ_SECONDS ?= 60
+FUZZ_RSS_MB ?= 2048
+FUZZ_DIR := $(BUILD)/fuzz
+.PHONY: fuzz
+fuzz: $(STAMP)
+	$(PY) -c "import atheris" 2>/dev/null || $(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,fuzz]'
+	$(PY) fuzz/fuzz_bsp.py --make-corpus $(FUZZ_DIR)/corpus
+	$(PY) fuzz/fuzz_bsp.py $(FUZZ_DIR)/corpus -max_total_time=$(FUZZ_SECONDS) -timeout=10 \
+		-rss_limit_mb=$(FUZZ_RSS_MB) -print_final_stats=1 -artifact_prefix=$(FUZZ_DIR)/

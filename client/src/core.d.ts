@@ -13,6 +13,10 @@ export declare const SUPPORTED_MAJOR_VERSION: 1;
 export declare const ALIGNMENT: 16;
 /** The cube face order of the format and of every cube written: +X, -X, +Y, -Y, +Z, -Z. */
 export declare const CUBE_FACE_ORDER: readonly ['+x', '-x', '+y', '-y', '+z', '-z'];
+/** The default limit on the uncompressed buffer (256 MiB); `maxByteLength` in the options changes it. */
+export declare const MAX_BUFFER_BYTES: number;
+/** The most bytes of manifest.json the reader parses (1 MiB). */
+export declare const MAX_MANIFEST_BYTES: number;
 
 /** P planes, N nodes, L leafs, S samples. */
 export interface SidecarCounts {
@@ -46,6 +50,8 @@ export interface ParseOptions {
   verifySha256?: boolean;
   /** The manifest's sha256 hex when the caller already knows it (taken as given). */
   manifestSha256?: string | null;
+  /** The largest uncompressed buffer to accept (default MAX_BUFFER_BYTES), checked before any allocation. */
+  maxByteLength?: number;
 }
 
 /** manifest.json as a parsed object, its text, or its bytes. */
@@ -59,7 +65,7 @@ export type CubeOutput = Float32Array | Float64Array | number[];
  * Reads and checks a manifest on its own (format and version first, then the whole layout), before its buffer
  * is fetched. Throws "AmbientSidecar: ..." errors.
  */
-export declare function parseManifest(manifest: ManifestInput): Record<string, any>;
+export declare function parseManifest(manifest: ManifestInput, options?: { maxByteLength?: number }): Record<string, any>;
 
 /**
  * Parses a sidecar synchronously: checks the format and version first (major 1), the manifest, the stored
@@ -92,7 +98,11 @@ export declare class AmbientSidecar {
    * Validates and views an already uncompressed buffer (byteOffset a multiple of 16).
    * @throws Error "AmbientSidecar: ..."
    */
-  constructor(manifest: Record<string, any>, data: Uint8Array, options?: { manifestSha256?: string | null });
+  constructor(
+    manifest: Record<string, any>,
+    data: Uint8Array,
+    options?: { manifestSha256?: string | null; maxByteLength?: number },
+  );
   /** The parsed manifest.json. */
   readonly manifest: Record<string, any>;
   /** The manifest's formatVersion, e.g. "1.0". */

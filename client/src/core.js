@@ -29,6 +29,18 @@ export const SUPPORTED_MAJOR_VERSION = 1;
 export const ALIGNMENT = 16;
 /** The cube face order of the format (and of every cube this module writes). */
 export const CUBE_FACE_ORDER = Object.freeze(['+x', '-x', '+y', '-y', '+z', '-z']);
+/**
+ * The default limit on a sidecar's uncompressed buffer (256 MiB; `options.maxByteLength` changes it). A map within
+ * the engine's limits (65,536 planes, nodes and leafs, at most 16 ambient samples a leaf) needs at most about
+ * 31 MiB, so absurd counts are refused before anything is allocated.
+ */
+export const MAX_BUFFER_BYTES = 256 * 1024 * 1024;
+/** The most bytes of manifest.json this reader parses (a real one is a few kilobytes). */
+export const MAX_MANIFEST_BYTES = 1024 * 1024;
+/** No zstd frame inflates more than this (a 128 KiB block takes at least 4 bytes, as an RLE block). */
+const ZSTD_MAX_RATIO = 32768;
+/** buffer.uri must be a plain file name beside the manifest (the rule of the Python reader and of the loader). */
+const PLAIN_FILE_NAME = /^[A-Za-z0-9_][A-Za-z0-9._-]*$/;
 
 const PREFIX = 'AmbientSidecar: ';
 
@@ -89,6 +101,8 @@ const SHA256_HEX = /^[0-9a-f]{64}$/;
  * @property {string | null} [manifestSha256] The sha256 hex of the manifest's bytes, when the caller already knows
  *   it (it is taken as given). Without it, {@link parseSidecarAsync} computes it from a manifest passed as bytes or
  *   text, and it is `null` otherwise.
+ * @property {number} [maxByteLength] The largest uncompressed buffer to accept, in bytes (default
+ *   {@link MAX_BUFFER_BYTES}); a manifest declaring more is refused before anything is allocated or decoded.
  */
 
 /**
@@ -124,10 +138,14 @@ function readManifest(input) {
   let text;
   let bytes = null;
   if (typeof input === 'string') {
+    if (input.length > MAX_MANIFEST_BYTES) fail(`manifest.json is over ${MAX_MANIFEST_BYTES} bytes: not a leafcube manifest`);
     text = input;
     bytes = new TextEncoder().encode(input);
   } else if (input instanceof ArrayBuffer || ArrayBuffer.isView(input)) {
     bytes = toUint8Array(input);
+    if (bytes.byteLength > MAX_MANIFEST_BYTES) {
+      fail(`manifest.json is over ${MAX_MANIFEST_BYTES} bytes: not a leafcube manifest`);
+    }
     try {
       text = new TextDecoder('utf-8', { fatal: true }).decode(bytes);
     } catch (e) {
@@ -207,12 +225,24 @@ function checkFormat(manifest) {
  */
 
 /**
- * Checks the whole manifest (format first) against itself: counts, lighting, coordinates, buffer, and every
- * array's dtype, shape, count, byteLength, alignment and bounds.
+ * @param {unknown} v
+ * @returns {number}
+ */
+function checkMaxByteLength(v) {
+  if (v === undefined || v === null) return MAX_BUFFER_BYTES;
+  if (!isCount(v)) fail('options.maxByteLength must be a non-negative integer');
+  return /** @type {number} */ (v);
+}
+
+/**
+ * Checks the whole manifest (format first) against itself: counts, lighting, coordinates, buffer (a plain file
+ * name, at most `maxByteLength` bytes decoded, lengths a zstd frame can hold), and every array's dtype, shape,
+ * count, byteLength, alignment and bounds, and that the buffer ends within 16 bytes of its last array.
  * @param {Record<string, any>} manifest
+ * @param {number} [maxByteLength]
  * @returns {SidecarLayout}
  */
-function checkLayout(manifest) {
+function checkLayout(manifest, maxByteLength = MAX_BUFFER_BYTES) {
   const version = checkFormat(manifest);
 
   const c = manifest.counts;
@@ -257,10 +287,23 @@ function checkLayout(manifest) {
     fail(`buffer.compression ${JSON.stringify(b.compression)} is not "none" or "zstd"`);
   }
   if (typeof b.uri !== 'string' || b.uri === '') fail('buffer.uri must be a non-empty string');
+  if (!PLAIN_FILE_NAME.test(b.uri)) {
+    fail(`buffer.uri ${JSON.stringify(b.uri)} is not a plain file name beside the manifest`);
+  }
   if (!isCount(b.byteLength)) fail('buffer.byteLength must be a non-negative integer');
   if (!isCount(b.storedByteLength)) fail('buffer.storedByteLength must be a non-negative integer');
+  if (b.byteLength > maxByteLength) {
+    fail(`buffer.byteLength ${b.byteLength} is over the ${maxByteLength}-byte limit (options.maxByteLength)`);
+  }
   if (b.compression === 'none' && b.storedByteLength !== b.byteLength) {
     fail(`buffer is uncompressed but storedByteLength ${b.storedByteLength} != byteLength ${b.byteLength}`);
+  }
+  if (
+    b.compression === 'zstd' &&
+    !(b.byteLength <= ZSTD_MAX_RATIO * b.storedByteLength &&
+      b.storedByteLength <= b.byteLength + Math.floor(b.byteLength / 256) + 512)
+  ) {
+    fail(`a ${b.storedByteLength}-byte zstd frame cannot hold buffer.byteLength ${b.byteLength}`);
   }
   for (const key of ['sha256', 'storedSha256']) {
     if (b[key] !== undefined && !(typeof b[key] === 'string' && SHA256_HEX.test(b[key]))) {
@@ -306,6 +349,11 @@ function checkLayout(manifest) {
     if (byOffset[i].byteOffset < prev.byteOffset + prev.byteLength) {
       fail(`arrays.${byOffset[i].name} overlaps arrays.${prev.name}`);
     }
+  }
+  const last = byOffset.reduce((end, x) => Math.max(end, x.byteOffset + x.byteLength), 0);
+  const padded = Math.ceil(last / ALIGNMENT) * ALIGNMENT;
+  if (b.byteLength > padded) {
+    fail(`buffer.byteLength ${b.byteLength} runs past the arrays, which end at byte ${last} (at most ${padded})`);
   }
 
   return {
@@ -462,12 +510,13 @@ function checkGivenSha(v) {
  * counts, lighting, coordinates, buffer and array layout. Used by loaders to refuse a sidecar early and to learn
  * `buffer.uri`.
  * @param {object | string | ArrayBuffer | ArrayBufferView} manifest manifest.json as an object, text or bytes
+ * @param {{ maxByteLength?: number }} [options] see {@link ParseOptions}
  * @returns {Record<string, any>} the parsed manifest object
  * @throws {Error} "AmbientSidecar: ..." when the manifest is invalid or of another major version
  */
-export function parseManifest(manifest) {
+export function parseManifest(manifest, options = {}) {
   const { manifest: m } = readManifest(manifest);
-  checkLayout(m);
+  checkLayout(m, checkMaxByteLength(options.maxByteLength));
   return m;
 }
 
@@ -493,9 +542,10 @@ export function parseSidecar(manifest, buffer, options = {}) {
   checkPlatform();
   if (options.verifySha256) fail('verifySha256 needs WebCrypto, which is asynchronous: use parseSidecarAsync');
   const { manifest: m } = readManifest(manifest);
-  const layout = checkLayout(m);
+  const maxByteLength = checkMaxByteLength(options.maxByteLength);
+  const layout = checkLayout(m, maxByteLength);
   const data = materialise(layout, toUint8Array(buffer));
-  return new AmbientSidecar(m, data, { manifestSha256: checkGivenSha(options.manifestSha256) });
+  return new AmbientSidecar(m, data, { manifestSha256: checkGivenSha(options.manifestSha256), maxByteLength });
 }
 
 /**
@@ -520,7 +570,8 @@ export function parseSidecar(manifest, buffer, options = {}) {
 export async function parseSidecarAsync(manifest, buffer, options = {}) {
   checkPlatform();
   const { manifest: m, bytes } = readManifest(manifest);
-  const layout = checkLayout(m);
+  const maxByteLength = checkMaxByteLength(options.maxByteLength);
+  const layout = checkLayout(m, maxByteLength);
   const stored = toUint8Array(buffer);
   const data = materialise(layout, stored);
   if (options.verifySha256) await verifyHashes(layout, stored, data);
@@ -528,7 +579,7 @@ export async function parseSidecarAsync(manifest, buffer, options = {}) {
   if (manifestSha256 === null && bytes !== null && globalThis.crypto?.subtle) {
     manifestSha256 = await sha256Hex(bytes);
   }
-  return new AmbientSidecar(m, data, { manifestSha256 });
+  return new AmbientSidecar(m, data, { manifestSha256, maxByteLength });
 }
 
 /**
@@ -566,11 +617,11 @@ export class AmbientSidecar {
   /**
    * @param {Record<string, any>} manifest the parsed manifest.json
    * @param {Uint8Array} data the uncompressed buffer; its byteOffset must be a multiple of 16
-   * @param {{ manifestSha256?: string | null }} [options]
+   * @param {{ manifestSha256?: string | null, maxByteLength?: number }} [options]
    */
   constructor(manifest, data, options = {}) {
     checkPlatform();
-    const layout = checkLayout(manifest);
+    const layout = checkLayout(manifest, checkMaxByteLength(options.maxByteLength));
     if (!(data instanceof Uint8Array)) fail('the uncompressed buffer must be a Uint8Array');
     if (data.byteLength !== layout.byteLength) {
       fail(`the uncompressed buffer is ${data.byteLength} bytes, the manifest declares byteLength ` +
@@ -721,6 +772,10 @@ export class AmbientSidecar {
  */
 function validateIndices(arrays, counts) {
   const { planes: P, nodes: N, leafs: L, samples: S } = counts;
+  const planes = arrays.planes;
+  for (let i = 0; i < planes.length; i++) {
+    if (!Number.isFinite(planes[i])) fail(`plane ${(i / 4) | 0} holds ${planes[i]}: planes must be finite`);
+  }
   const nodes = arrays.nodes;
   for (let i = 0; i < N; i++) {
     const plane = nodes[3 * i];

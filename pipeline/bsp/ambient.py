@@ -18,7 +18,7 @@ quantised position (0, 0, 0); with one sample the weighted average does not depe
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Final, Literal
 
 import numpy as np
 
@@ -35,6 +35,9 @@ from pipeline.bsp.structs import (
     LUMP_LIGHTING_HDR,
 )
 from pipeline.errors import BspFormatError
+
+# VRAD writes 1..16 samples for a leaf it lights; the engine reads any ambientSampleCount.
+MAX_LEAF_SAMPLES: Final = 16
 
 Flavour = Literal["hdr", "ldr"]
 Layout = Literal["inline", "per-leaf", "indexed"]
@@ -148,6 +151,13 @@ def resolve_borrowing(side: AmbientSide, where: str) -> ResolvedAmbient:
             "using the stored 16-bit values as the engine does"
         )
     own = counts > 0
+    crowded = np.flatnonzero(counts > MAX_LEAF_SAMPLES) if side.layout == "indexed" else np.zeros(0, np.int64)
+    if crowded.size:
+        i = int(crowded[0])
+        warnings.append(
+            f"{where}: {crowded.size} leaf(s) hold more than the {MAX_LEAF_SAMPLES} ambient samples VRAD writes "
+            f"(leaf {i}: {counts[i]}); using them all, as the engine does"
+        )
     ends = firsts + counts
     bad = np.flatnonzero(own & (ends > sample_count))
     if bad.size:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 from types import TracebackType
 from typing import BinaryIO
@@ -10,7 +11,7 @@ from typing import BinaryIO
 import numpy as np
 
 from pipeline.bsp.header import BspHeader, LumpEntry, read_header
-from pipeline.bsp.lzma import decompress_lump
+from pipeline.bsp.lzma import decompress_lump, inflate_limit
 from pipeline.bsp.structs import HEADER_SIZE, lump_name, swapped
 from pipeline.errors import BspFormatError
 
@@ -26,6 +27,9 @@ class BspFile:
         self.path = Path(path)
         self.name = self.path.name
         try:
+            # Only a regular file: opening a FIFO would block, and nothing else can be seeked in.
+            if not stat.S_ISREG(os.stat(self.path).st_mode) and not self.path.is_dir():
+                raise BspFormatError(f"{self.name}: cannot open: not a regular file")
             self._stream: BinaryIO = open(self.path, "rb")  # noqa: SIM115 - closed by close()
         except OSError as exc:
             raise BspFormatError(f"{self.name}: cannot open: {exc.strerror}") from None
@@ -64,7 +68,13 @@ class BspFile:
         return self.entry(index).length
 
     def lump_bytes(self, index: int) -> bytes:
-        """The lump's (decompressed) bytes; empty for an empty lump."""
+        """The lump's (decompressed) bytes; empty for an empty lump.
+
+        The directory entry is checked against the file before anything is read, so a claimed 2 GB
+        lump in a 1 MB file costs nothing; an LZMA lump may inflate to at most
+        :func:`~pipeline.bsp.lzma.inflate_limit` of the file's size. Lumps may overlap each other
+        (nothing forbids it and nothing here depends on it), but not the header.
+        """
         entry = self.entry(index)
         where = self.where(index)
         if entry.length == 0:
@@ -78,11 +88,20 @@ class BspFile:
                 f"{where}: expected {entry.length} bytes at offset {entry.offset}, "
                 f"file ends at {self.size} (truncated?)"
             )
-        self._stream.seek(entry.offset)
-        blob = self._stream.read(entry.length)
+        try:
+            self._stream.seek(entry.offset)
+            blob = self._stream.read(entry.length)
+        except OSError as exc:
+            raise BspFormatError(f"{where}: cannot read: {exc.strerror or exc}") from None
         self.bytes_read += len(blob)
+        if len(blob) != entry.length:  # the file shrank after it was opened
+            raise BspFormatError(
+                f"{where}: expected {entry.length} bytes at offset {entry.offset}, read {len(blob)} (truncated?)"
+            )
         if entry.compressed:
-            return decompress_lump(blob, where=where, expected_size=entry.uncompressed_size)
+            return decompress_lump(
+                blob, where=where, expected_size=entry.uncompressed_size, limit=inflate_limit(self.size)
+            )
         return blob
 
     def lump_array(self, index: int, dtype: np.dtype) -> np.ndarray:

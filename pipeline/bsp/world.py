@@ -129,6 +129,8 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
             raise BspFormatError(f"{bsp.where(LUMP_MODELS)}: expected at least the world model, found none")
         if len(leafs) == 0:
             raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected at least one leaf, found none")
+        if len(nodes) == 0:
+            raise BspFormatError(f"{bsp.where(LUMP_NODES)}: expected at least the world's root node, found none")
         head_node = int(models[0]["headnode"])
         if not 0 <= head_node < len(nodes):
             raise BspFormatError(

@@ -1,11 +1,23 @@
-"""Read a sidecar directory back into arrays, checking everything before any lookup runs."""
+"""Read a sidecar directory back into arrays, checking everything before any lookup runs.
+
+Order of checks, so that a hostile sidecar costs nothing before it is refused: the manifest (at most
+``MAX_MANIFEST_BYTES``, format and version first), then the whole layout it declares
+(:func:`check_layout`: the buffer's name, its lengths against each other and against the arrays the
+counts imply, at most ``MAX_BUFFER_BYTES`` decoded), then the stored file's size, and only then are
+bytes read, hashed, zstd-decoded (never past the declared length) and the indices validated.
+"""
 
 from __future__ import annotations
 
 import hashlib
+import itertools
+import math
 import os
+import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Final
 
 import numpy as np
 import zstandard
@@ -16,7 +28,14 @@ from pipeline.sidecar.flatten import ARRAY_DTYPES, SidecarArrays
 from pipeline.sidecar.manifest import Manifest, parse_manifest_bytes
 
 # A manifest is a few kilobytes; anything far larger is not one.
-MAX_MANIFEST_BYTES = 1 << 20
+MAX_MANIFEST_BYTES: Final = 1 << 20
+# The decoded buffer of a map within the engine's limits (65,536 planes, nodes and leafs, at most
+# 16 ambient samples a leaf) is at most about 31 MiB; this refuses absurd counts before allocating.
+MAX_BUFFER_BYTES: Final = 256 << 20
+# A zstd block inflates to at most 128 KiB and an RLE block takes 4 bytes: no frame inflates further.
+ZSTD_MAX_RATIO: Final = 1 << 15
+# The buffer file: a plain file name beside the manifest (the same rule as the JS client's loader).
+PLAIN_FILE_NAME: Final = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]*")
 
 
 @dataclass(frozen=True)
@@ -47,38 +66,96 @@ def _expected_shape(name: str, counts: dict[str, int]) -> tuple[int, ...]:
     return (rows, *tail)
 
 
+def _zstd_bound(size: int) -> int:
+    """The most bytes zstd can take to store ``size`` bytes (ZSTD_COMPRESSBOUND, plus frame overhead)."""
+    return size + (size >> 8) + 512
+
+
+def check_layout(manifest: Manifest, where: str, *, max_byte_length: int = MAX_BUFFER_BYTES) -> None:
+    """Check everything the manifest says about the buffer against itself, before any byte is read.
+
+    The buffer's name is a plain file name; its decoded length is at most ``max_byte_length``, equals
+    the stored length when uncompressed and is one a zstd frame of the stored length can hold; each
+    array has the dtype, shape, element count and byte length its counts imply, starts at a multiple
+    of 16 inside the buffer and overlaps no other; and the buffer ends within 16 bytes of its last
+    array (so the counts, not the declared length alone, decide how much is read and allocated).
+    """
+    b = manifest.buffer
+    if not PLAIN_FILE_NAME.fullmatch(b.uri):
+        raise SidecarError(f"{where}: buffer.uri: expected a plain file name beside the manifest, found {b.uri!r}")
+    if b.byte_length > max_byte_length:
+        raise SidecarError(
+            f"{where}: buffer.byteLength: {b.byte_length} bytes is over the {max_byte_length}-byte limit "
+            "(no map within the engine's limits comes near it)"
+        )
+    if b.compression == "none" and b.stored_byte_length != b.byte_length:
+        raise SidecarError(
+            f"{where}: buffer.storedByteLength: the buffer is uncompressed, so expected byteLength "
+            f"{b.byte_length}, found {b.stored_byte_length}"
+        )
+    if b.compression == "zstd" and not (
+        b.byte_length <= ZSTD_MAX_RATIO * b.stored_byte_length and b.stored_byte_length <= _zstd_bound(b.byte_length)
+    ):
+        raise SidecarError(
+            f"{where}: buffer: a {b.stored_byte_length}-byte zstd frame cannot hold {b.byte_length} bytes"
+        )
+    for key in ("planes", "nodes", "leafs"):
+        if manifest.counts[key] < 1:
+            raise SidecarError(f"{where}: counts.{key}: expected at least 1 (the tree needs its root), found 0")
+    spans: list[tuple[int, int, str]] = []
+    for name, (dtype_name, _) in ARRAY_DTYPES.items():
+        info = manifest.arrays.get(name)
+        path = f"{where}: arrays.{name}"
+        if info is None:
+            raise SidecarError(f"{path}: missing")
+        if info.dtype != dtype_name:
+            raise SidecarError(f"{path}.dtype: expected {dtype_name}, found {info.dtype}")
+        shape = _expected_shape(name, manifest.counts)
+        if info.shape != shape:
+            raise SidecarError(
+                f"{path}.shape: expected {list(shape)} from the counts, found {list(info.shape)}"
+            )
+        count = math.prod(shape)
+        itemsize = np.dtype(dtype_name).itemsize
+        if info.count != count or info.byte_length != count * itemsize:
+            raise SidecarError(
+                f"{path}: expected {count} elements in {count * itemsize} bytes, "
+                f"found count {info.count} in {info.byte_length} bytes"
+            )
+        if info.byte_offset % ALIGNMENT or info.byte_offset + info.byte_length > b.byte_length:
+            raise SidecarError(
+                f"{path}.byteOffset: expected a multiple of {ALIGNMENT} with the array inside the "
+                f"{b.byte_length}-byte buffer, found {info.byte_offset} (+{info.byte_length})"
+            )
+        if info.byte_length:
+            spans.append((info.byte_offset, info.byte_offset + info.byte_length, name))
+    spans.sort()
+    for (_, end, first), (start, _, second) in itertools.pairwise(spans):
+        if start < end:
+            raise SidecarError(f"{where}: arrays.{second}: overlaps arrays.{first}")
+    last = max((end for _, end, _ in spans), default=0)
+    if b.byte_length > last + (-last % ALIGNMENT):
+        raise SidecarError(
+            f"{where}: buffer.byteLength: the arrays end at byte {last}, so expected at most "
+            f"{last + (-last % ALIGNMENT)}, found {b.byte_length}"
+        )
+
+
 def decode_arrays(manifest: Manifest, buffer: bytes, where: str) -> SidecarArrays:
     """Views of every array in the decoded buffer, after checking each against the manifest."""
+    check_layout(manifest, where, max_byte_length=max(MAX_BUFFER_BYTES, len(buffer)))
     if len(buffer) != manifest.buffer.byte_length:
         raise SidecarError(
             f"{where}: expected a {manifest.buffer.byte_length}-byte buffer, found {len(buffer)}"
         )
     views: dict[str, np.ndarray] = {}
     for name, (dtype_name, _) in ARRAY_DTYPES.items():
-        info = manifest.arrays.get(name)
-        path = f"{where}: arrays.{name}"
-        if info is None:
-            raise SidecarError(f"{path}: missing")
-        dtype = np.dtype(dtype_name).newbyteorder("<")
+        info = manifest.arrays[name]
         shape = _expected_shape(name, manifest.counts)
-        if info.dtype != dtype_name:
-            raise SidecarError(f"{path}.dtype: expected {dtype_name}, found {info.dtype}")
-        if info.shape != shape:
-            raise SidecarError(
-                f"{path}.shape: expected {list(shape)} from the counts, found {list(info.shape)}"
-            )
-        count = int(np.prod(shape))
-        if info.count != count or info.byte_length != count * dtype.itemsize:
-            raise SidecarError(
-                f"{path}: expected {count} elements in {count * dtype.itemsize} bytes, "
-                f"found count {info.count} in {info.byte_length} bytes"
-            )
-        if info.byte_offset % ALIGNMENT or info.byte_offset + info.byte_length > len(buffer):
-            raise SidecarError(
-                f"{path}.byteOffset: expected a multiple of {ALIGNMENT} with the array inside the "
-                f"{len(buffer)}-byte buffer, found {info.byte_offset} (+{info.byte_length})"
-            )
-        views[name] = np.frombuffer(buffer, dtype=dtype, count=count, offset=info.byte_offset).reshape(shape)
+        dtype = np.dtype(dtype_name).newbyteorder("<")
+        views[name] = np.frombuffer(buffer, dtype=dtype, count=math.prod(shape), offset=info.byte_offset).reshape(
+            shape
+        )
     arrays = SidecarArrays(**views)
     validate_indices(arrays, where)
     return arrays
@@ -124,10 +201,47 @@ def validate_indices(arrays: SidecarArrays, where: str) -> None:
         raise SidecarError(f"{where}: arrays.planes: NaN or infinite values")
 
 
-def read_sidecar(path: str | os.PathLike[str], *, verify_sha256: bool = True) -> Sidecar:
-    """Load and check the sidecar in directory ``path``."""
+def _regular_file(path: Path) -> os.stat_result:
+    """``stat`` of ``path``, which must be a regular file (opening a FIFO would block, a device never end)."""
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise SidecarError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise SidecarError(f"{path}: expected a regular file")
+    return info
+
+
+def _read_stored(path: Path, size: int) -> bytes:
+    """Exactly ``size`` bytes of the regular file at ``path`` (never more, whatever the file is)."""
+    found = _regular_file(path).st_size
+    if found != size:
+        raise SidecarError(f"{path}: expected {size} bytes as stored, found {found}")
+    try:
+        with open(path, "rb") as stream:
+            info = os.fstat(stream.fileno())
+            if not stat.S_ISREG(info.st_mode):
+                raise SidecarError(f"{path}: expected a regular file")
+            if info.st_size != size:
+                raise SidecarError(f"{path}: expected {size} bytes as stored, found {info.st_size}")
+            data = stream.read(size + 1)
+    except OSError as exc:
+        raise SidecarError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if len(data) != size:
+        raise SidecarError(f"{path}: expected {size} bytes as stored, read {len(data)}")
+    return data
+
+
+def read_sidecar(
+    path: str | os.PathLike[str], *, verify_sha256: bool = True, max_byte_length: int = MAX_BUFFER_BYTES
+) -> Sidecar:
+    """Load and check the sidecar in directory ``path``.
+
+    ``max_byte_length`` bounds the decoded buffer (and so everything the reader allocates).
+    """
     folder = Path(path)
     manifest_path = folder / MANIFEST_NAME
+    _regular_file(manifest_path)
     try:
         with open(manifest_path, "rb") as stream:
             manifest_bytes = stream.read(MAX_MANIFEST_BYTES + 1)
@@ -136,28 +250,36 @@ def read_sidecar(path: str | os.PathLike[str], *, verify_sha256: bool = True) ->
     if len(manifest_bytes) > MAX_MANIFEST_BYTES:
         raise SidecarError(f"{manifest_path}: over {MAX_MANIFEST_BYTES} bytes: not a leafcube manifest")
     manifest = parse_manifest_bytes(manifest_bytes, str(manifest_path))
+    check_layout(manifest, str(manifest_path), max_byte_length=max_byte_length)
     buffer_path = folder / manifest.buffer.uri
-    try:
-        size = buffer_path.stat().st_size
-        if size != manifest.buffer.stored_byte_length:
-            raise SidecarError(
-                f"{buffer_path}: expected {manifest.buffer.stored_byte_length} bytes as stored, found {size}"
-            )
-        stored = buffer_path.read_bytes()
-    except OSError as exc:
-        raise SidecarError(f"{buffer_path}: cannot read: {exc.strerror}") from None
+    stored = _read_stored(buffer_path, manifest.buffer.stored_byte_length)
     if verify_sha256 and hashlib.sha256(stored).hexdigest() != manifest.buffer.stored_sha256:
         raise SidecarError(f"{buffer_path}: sha256 differs from manifest buffer.storedSha256")
     if manifest.buffer.compression == "zstd":
-        try:
-            buffer = zstandard.ZstdDecompressor().decompress(
-                stored, max_output_size=manifest.buffer.byte_length
-            )
-        except zstandard.ZstdError as exc:
-            raise SidecarError(f"{buffer_path}: bad zstd frame: {exc}") from None
+        buffer = _inflate(stored, manifest.buffer.byte_length, buffer_path)
     else:
         buffer = stored
     if verify_sha256 and hashlib.sha256(buffer).hexdigest() != manifest.buffer.sha256:
         raise SidecarError(f"{buffer_path}: decoded sha256 differs from manifest buffer.sha256")
     arrays = decode_arrays(manifest, buffer, str(buffer_path))
     return Sidecar(folder, manifest, arrays, hashlib.sha256(manifest_bytes).hexdigest())
+
+
+def _inflate(stored: bytes, byte_length: int, where: Path) -> bytes:
+    """Decode one zstd frame that must say, in its header, that it holds exactly ``byte_length`` bytes.
+
+    The header is checked first: python-zstandard sizes its output from the frame's content size,
+    whatever ``max_output_size`` says, so a frame claiming a terabyte must be refused before decoding.
+    """
+    try:
+        content_size = zstandard.frame_content_size(stored)
+    except zstandard.ZstdError:
+        raise SidecarError(f"{where}: bad zstd frame: expected a zstd frame header") from None
+    if content_size != byte_length:
+        found = "no content size" if content_size == -1 else f"content size {content_size}"
+        raise SidecarError(f"{where}: bad zstd frame: expected content size {byte_length} in its header, found {found}")
+    try:
+        buffer: bytes = zstandard.ZstdDecompressor().decompress(stored, max_output_size=byte_length)
+    except zstandard.ZstdError as exc:
+        raise SidecarError(f"{where}: bad zstd frame: {exc}") from None
+    return buffer

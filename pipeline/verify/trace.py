@@ -9,6 +9,8 @@ A trace is one msgpack map: ``format`` "leafcube.trace", ``formatVersion`` "1.0"
 from __future__ import annotations
 
 import os
+import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -22,6 +24,13 @@ TRACE_FORMAT: Final = "leafcube.trace"
 TRACE_MAJOR: Final = 1
 # (dtype, values per lookup)
 TRACE_ARRAYS: Final = {"positions": ("<f8", 3), "leaf": ("<i4", 1), "lit": ("u1", 1), "cube": ("<f4", 18)}
+# 115 bytes a lookup: 1 GiB is over nine million lookups (a verify run records a hundred thousand).
+MAX_TRACE_BYTES: Final = 1 << 30
+_PATTERNS: Final = {  # as in schemas/trace.schema.json
+    "formatVersion": re.compile(r"1\.[0-9]+"),
+    "manifestSha256": re.compile(r"[0-9a-f]{64}"),
+    "sidecarFormatVersion": re.compile(r"[0-9]+\.[0-9]+"),
+}
 
 
 @dataclass(frozen=True)
@@ -44,26 +53,36 @@ class Trace:
 def _str_field(obj: dict[str, Any], key: str, where: str) -> str:
     value = obj.get(key)
     if not isinstance(value, str):
-        raise TraceError(f"{where}: {key}: expected a string, found {value!r}")
+        raise TraceError(f"{where}: {key}: expected a string, found {_short(value)}")
+    pattern = _PATTERNS.get(key)
+    if pattern is not None and not pattern.fullmatch(value):
+        raise TraceError(f"{where}: {key}: expected a string matching {pattern.pattern}, found {_short(value)}")
     return value
+
+
+def _short(value: Any) -> str:
+    """``repr`` cut to 80 characters: a hostile field must not make a megabyte-long message."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def parse_trace(data: bytes, where: str) -> Trace:
     """Decode trace bytes; ``where`` names the file in messages."""
     try:
         obj = msgpack.unpackb(data, raw=False, strict_map_key=True)
-    except (ValueError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError) as exc:
+    except (ValueError, TypeError, OverflowError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError) as exc:
         raise TraceError(f"{where}: not a msgpack trace: {exc}") from None
     if not isinstance(obj, dict):
         raise TraceError(f"{where}: expected a msgpack map, found {type(obj).__name__}")
     if obj.get("format") != TRACE_FORMAT:
-        raise TraceError(f"{where}: format: expected {TRACE_FORMAT!r}, found {obj.get('format')!r}")
+        raise TraceError(f"{where}: format: expected {TRACE_FORMAT!r}, found {_short(obj.get('format'))}")
+    version = obj.get("formatVersion")
+    if isinstance(version, str) and version.split(".")[0] != str(TRACE_MAJOR):
+        raise TraceError(f"{where}: formatVersion: this reader reads {TRACE_MAJOR}.x, found {_short(version)}")
     version = _str_field(obj, "formatVersion", where)
-    if version.split(".")[0] != str(TRACE_MAJOR):
-        raise TraceError(f"{where}: formatVersion: this reader reads {TRACE_MAJOR}.x, found {version!r}")
     count = obj.get("count")
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
-        raise TraceError(f"{where}: count: expected an integer >= 0, found {count!r}")
+        raise TraceError(f"{where}: count: expected an integer >= 0, found {_short(count)}")
     arrays: dict[str, np.ndarray] = {}
     for key, (dtype, width) in TRACE_ARRAYS.items():
         blob = obj.get(key)
@@ -92,9 +111,17 @@ def read_trace(path: str | os.PathLike[str]) -> Trace:
     """Read and decode a trace file."""
     p = Path(path)
     try:
-        data = p.read_bytes()
+        info = os.stat(p)
+        if not stat.S_ISREG(info.st_mode):
+            raise TraceError(f"{p}: expected a regular file")
+        if info.st_size > MAX_TRACE_BYTES:
+            raise TraceError(f"{p}: {info.st_size} bytes is over the {MAX_TRACE_BYTES}-byte limit for a trace")
+        with open(p, "rb") as stream:
+            data = stream.read(MAX_TRACE_BYTES + 1)
     except OSError as exc:
         raise TraceError(f"{p}: cannot read: {exc.strerror}") from None
+    if len(data) > MAX_TRACE_BYTES:
+        raise TraceError(f"{p}: over the {MAX_TRACE_BYTES}-byte limit for a trace")
     return parse_trace(data, str(p))
 
 

@@ -1,0 +1,295 @@
+/**
+ * Hostile sidecars for the client core: each is rejected at load with an "AmbientSidecar: ..." Error before any
+ * large allocation, and lookups never throw or loop, whatever the position. Ends with a seeded mutation fuzz of
+ * manifests and buffers (a fixed number of cases, counted) and bin/trace.mjs on hostile sidecar folders.
+ */
+
+import assert from 'node:assert/strict';
+import { execFile } from 'node:child_process';
+import { mkdir, mkdtemp, rm, writeFile } from 'node:fs/promises';
+import { tmpdir } from 'node:os';
+import path from 'node:path';
+import { after, before, describe, it } from 'node:test';
+import { fileURLToPath } from 'node:url';
+
+import { MAX_BUFFER_BYTES, MAX_MANIFEST_BYTES, parseManifest, parseSidecar, parseSidecarAsync } from '../src/core.js';
+import { TREE, buildSidecar, clone, randomTree, rawZstdFrame } from './fixture.mjs';
+
+const good = await buildSidecar();
+const goodZstd = await buildSidecar(TREE, { compression: 'zstd' });
+const ERR = (re) => (e) => e instanceof Error && e.message.startsWith('AmbientSidecar: ') && re.test(e.message);
+
+/** The good fixture's manifest, edited. */
+function edited(edit, source = good) {
+  const m = clone(source.manifest);
+  edit(m);
+  return m;
+}
+
+/** Sets counts[key] = rows and lays every array out again to agree with it (byteLength included). */
+function claimCounts(m, key, rows) {
+  m.counts[key] = rows;
+  const size = { float32: 4, int32: 4, int16: 2, uint8: 1, int8: 1 };
+  const rowsOf = {
+    planes: 'planes', nodes: 'nodes', leafBounds: 'leafs', leafAmbient: 'leafs',
+    samplePositions: 'samples', sampleColors: 'samples', sampleExponents: 'samples',
+  };
+  const tail = { planes: [4], nodes: [3], leafBounds: [6], leafAmbient: [3], samplePositions: [3], sampleColors: [6, 3], sampleExponents: [6] };
+  let offset = 0;
+  for (const [name, a] of Object.entries(m.arrays)) {
+    a.shape = [m.counts[rowsOf[name]], ...tail[name]];
+    a.count = a.shape.reduce((x, y) => x * y, 1);
+    a.byteLength = a.count * size[a.dtype];
+    offset = Math.ceil(offset / 16) * 16;
+    a.byteOffset = offset;
+    offset += a.byteLength;
+  }
+  m.buffer.byteLength = offset;
+  if (m.buffer.compression === 'none') m.buffer.storedByteLength = offset;
+  return m;
+}
+
+describe('hostile manifests', () => {
+  const uris = ['../arrays.bin', 'sub/arrays.bin', '/etc/passwd', '..', '.', '.arrays.bin', 'a\\b', 'C:arrays.bin',
+    '%2e%2e%2farrays.bin', 'arrays.bin?x=1', 'arrays.bin#x', ' arrays.bin', 'arrays\u0000.bin', 'https://evil/x',
+    'arrays.bin\n'];
+  for (const uri of uris) {
+    it(`refuses buffer.uri ${JSON.stringify(uri)}`, () => {
+      const m = edited((x) => (x.buffer.uri = uri));
+      assert.throws(() => parseManifest(m), ERR(/buffer\.uri .* is not a plain file name|buffer\.uri must be/));
+      assert.throws(() => parseSidecar(m, good.stored), ERR(/buffer\.uri/));
+    });
+  }
+
+  it('accepts the names leafcube writes', () => {
+    assert.ok(parseManifest(good.manifest));
+    assert.ok(parseManifest(goodZstd.manifest));
+  });
+
+  for (const [key, rows] of [['nodes', 2 ** 31], ['planes', 2 ** 40], ['samples', 10 ** 7], ['leafs', 2 ** 31]]) {
+    it(`refuses counts.${key} = ${rows} (laid out consistently) before allocating`, () => {
+      const before = process.memoryUsage().arrayBuffers;
+      const m = claimCounts(edited(() => {}), key, rows);
+      assert.throws(() => parseSidecar(m, good.stored), ERR(/buffer\.byteLength \d+ is over the \d+-byte limit/));
+      const z = claimCounts(edited(() => {}, goodZstd), key, rows);
+      assert.throws(() => parseSidecar(z, goodZstd.stored), ERR(/over the \d+-byte limit/));
+      assert.ok(process.memoryUsage().arrayBuffers - before < 64 << 20);
+    });
+  }
+
+  it('refuses counts that are not safe integers', () => {
+    for (const v of [2 ** 53, 1e300, Infinity, NaN, -0.5, '3', null]) {
+      assert.throws(() => parseSidecar(edited((m) => (m.counts.nodes = v)), good.stored), ERR(/counts\.nodes/));
+    }
+  });
+
+  it('refuses absurd counts with a small buffer', () => {
+    const m = edited(() => {});
+    const length = m.buffer.byteLength;
+    claimCounts(m, 'nodes', 2 ** 31);
+    m.buffer.byteLength = m.buffer.storedByteLength = length;
+    assert.throws(() => parseSidecar(m, good.stored), ERR(/arrays\.nodes .* ends past the buffer's byteLength/));
+  });
+
+  it('refuses a zstd frame too small for its declared content, even under a raised limit', () => {
+    // 16 stored bytes cannot hold 1 GiB (no zstd frame inflates more than 32768-fold): refused before the
+    // 1 GiB output buffer would be allocated.
+    const frame = rawZstdFrame(new Uint8Array(0), 2 ** 30);
+    const m = claimCounts(edited(() => {}, goodZstd), 'samples', Math.floor(2 ** 30 / 27) - 100);
+    m.buffer.storedByteLength = frame.length;
+    assert.throws(() => parseSidecar(m, frame, { maxByteLength: 2 ** 40 }), ERR(/zstd frame cannot hold/));
+  });
+
+  it('refuses a zstd frame that asks for a huge window', () => {
+    const frame = rawZstdFrame(good.raw, good.raw.length);
+    // Not single-segment: a window descriptor of 2^41 bytes and a 4-byte content size.
+    const windowed = new Uint8Array([...frame.subarray(0, 4), 0x80, 0xf8, ...frame.subarray(5)]);
+    const m = edited((x) => Object.assign(x.buffer, { compression: 'zstd', uri: 'arrays.bin.zst', storedByteLength: windowed.length }));
+    assert.throws(() => parseSidecar(m, windowed), ERR(/window/));
+  });
+
+  it('refuses bytes after the last array', () => {
+    const longer = new Uint8Array(good.stored.length + 32);
+    longer.set(good.stored);
+    const m = edited((x) => (x.buffer.byteLength = x.buffer.storedByteLength = longer.length));
+    assert.throws(() => parseSidecar(m, longer), ERR(/runs past the arrays, which end at byte/));
+  });
+
+  it('honours options.maxByteLength, and checks it', () => {
+    assert.throws(() => parseSidecar(good.manifest, good.stored, { maxByteLength: 100 }), ERR(/over the 100-byte limit/));
+    assert.throws(() => parseManifest(good.manifest, { maxByteLength: 100 }), ERR(/over the 100-byte limit/));
+    assert.ok(parseSidecar(good.manifest, good.stored, { maxByteLength: MAX_BUFFER_BYTES * 4 }));
+    for (const bad of [-1, 1.5, '100', Infinity]) {
+      assert.throws(() => parseSidecar(good.manifest, good.stored, { maxByteLength: bad }), ERR(/maxByteLength/));
+    }
+  });
+
+  it('refuses a manifest over MAX_MANIFEST_BYTES, as text or bytes', () => {
+    const text = good.manifestText.replace('"generator": "', `"generator": "${'x'.repeat(MAX_MANIFEST_BYTES)}`);
+    assert.throws(() => parseSidecar(text, good.stored), ERR(/over \d+ bytes/));
+    assert.throws(() => parseSidecar(new TextEncoder().encode(text), good.stored), ERR(/over \d+ bytes/));
+  });
+
+  it('refuses a wrong format version before looking at the rest', () => {
+    for (const v of ['2.0', '0.1', '1', '1.0.0', 1]) {
+      assert.throws(() => parseManifest({ ...clone(good.manifest), formatVersion: v, counts: 'junk' }), ERR(/formatVersion|version/));
+    }
+  });
+});
+
+describe('hostile arrays', () => {
+  async function withTree(edit) {
+    const tree = clone(TREE);
+    edit(tree);
+    const s = await buildSidecar(tree);
+    return () => parseSidecar(s.manifest, s.stored);
+  }
+
+  for (const [name, value] of [['NaN', NaN], ['Infinity', Infinity], ['-Infinity', -Infinity]]) {
+    it(`refuses a plane holding ${name}`, async () => {
+      assert.throws(await withTree((t) => (t.planes[1][3] = value)), ERR(/plane 1 holds .*: planes must be finite/));
+    });
+  }
+
+  it('refuses out-of-range indices at every kind of index', async () => {
+    const cases = [
+      (t) => (t.nodes[0][0] = 2 ** 31 - 1),
+      (t) => (t.nodes[0][1] = 2 ** 31 - 1),
+      (t) => (t.nodes[2][2] = -(2 ** 31)),
+      (t) => (t.leafAmbient[1][0] = 2 ** 31 - 1),
+      (t) => (t.leafAmbient[1][1] = 2 ** 31 - 2),
+      (t) => (t.leafAmbient[1][2] = 2 ** 31 - 1),
+      (t) => (t.leafAmbient[1][2] = -1),
+    ];
+    for (const edit of cases) assert.throws(await withTree(edit), ERR(/outside|not after|unlit/));
+  });
+});
+
+const randomSidecars = await Promise.all([1, 2, 3, 4, 5].map((seed) => buildSidecar(randomTree(seed))));
+
+describe('lookups at hostile positions', () => {
+  const sidecars = [good, ...randomSidecars].map((s) => parseSidecar(s.manifest, s.stored));
+  const odd = [NaN, Infinity, -Infinity, 0, -0, Number.MAX_VALUE, -Number.MAX_VALUE, Number.MIN_VALUE, 1e308, -1e-308];
+
+  it('never throws or loops; NaN and infinite positions are unlit with zeros', () => {
+    const out = new Float32Array(18);
+    let lookups = 0;
+    for (const s of sidecars) {
+      for (const x of odd) {
+        for (const y of odd) {
+          for (const z of odd) {
+            const leaf = s.findLeaf(x, y, z);
+            assert.ok(Number.isInteger(leaf) && leaf >= 0 && leaf < s.counts.leafs);
+            out.fill(7);
+            const lit = s.sampleAmbientCube(x, y, z, out);
+            if (![x, y, z].every(Number.isFinite)) {
+              assert.equal(lit, false);
+              assert.ok(out.every((v) => v === 0));
+            }
+            lookups++;
+          }
+        }
+      }
+    }
+    assert.equal(lookups, sidecars.length * odd.length ** 3);
+  });
+});
+
+describe('seeded mutation fuzz', () => {
+  /** A deterministic PRNG (LCG), so every run is the same cases. */
+  function rng(seed) {
+    let state = seed >>> 0;
+    const next = () => (state = (Math.imul(state, 1664525) + 1013904223) >>> 0) / 2 ** 32;
+    return { next, int: (lo, hi) => lo + Math.floor(next() * (hi - lo + 1)), pick: (xs) => xs[Math.floor(next() * xs.length)] };
+  }
+  const VALUES = [0, 1, -1, 3, 15, 16, 17, 2 ** 31 - 1, -(2 ** 31), 2 ** 32, 2 ** 53, 1.5, NaN, null, '', '1', [], {}, true];
+  const CASES = 10000;
+
+  /** Every [object, key] leaf path of a manifest. */
+  function paths(value, prefix = []) {
+    if (value === null || typeof value !== 'object') return [prefix];
+    return Object.keys(value).flatMap((k) => paths(value[k], [...prefix, k]));
+  }
+
+  it(`runs ${CASES} mutated sidecars: each parses (and looks up) or throws an AmbientSidecar error`, async () => {
+    const r = rng(20240611);
+    const seeds = [good, goodZstd, await buildSidecar(randomTree(7)), await buildSidecar(randomTree(8), { compression: 'zstd' })];
+    const counts = { parsed: 0, refused: 0 };
+    const out = new Float32Array(18);
+    for (let n = 0; n < CASES; n++) {
+      const seed = r.pick(seeds);
+      const m = clone(seed.manifest);
+      let stored = seed.stored.slice();
+      for (let k = r.int(1, 3); k > 0; k--) {
+        const what = r.int(0, 9);
+        if (what < 4) {
+          const p = r.pick(paths(m));
+          let o = m;
+          for (const key of p.slice(0, -1)) o = o[key];
+          const last = p[p.length - 1];
+          o[last] = r.next() < 0.5 && typeof o[last] === 'number' ? o[last] + r.int(-32, 32) : r.pick(VALUES);
+        } else if (what < 8 && stored.length) {
+          for (let j = r.int(1, 8); j > 0; j--) stored[r.int(0, stored.length - 1)] = r.int(0, 255);
+        } else if (what === 8) {
+          stored = stored.subarray(0, r.int(0, stored.length));
+          if (r.next() < 0.5) m.buffer.storedByteLength = stored.length;
+        } else {
+          const i = r.int(0, Math.max(0, (stored.length >> 2) - 1)) * 4;
+          if (i + 4 <= stored.length) new DataView(stored.buffer, stored.byteOffset).setInt32(i, r.pick([-1, 2 ** 31 - 1, -(2 ** 31), 0x7fc00000]), true);
+        }
+      }
+      let s;
+      try {
+        s = r.next() < 0.5 ? parseSidecar(m, stored) : await parseSidecarAsync(JSON.stringify(m), stored);
+      } catch (e) {
+        assert.ok(e instanceof Error && e.message.startsWith('AmbientSidecar: '), `case ${n}: ${e?.stack ?? e}`);
+        counts.refused++;
+        continue;
+      }
+      counts.parsed++;
+      for (let j = 0; j < 20; j++) {
+        const p = j < 3 ? [NaN, Infinity, -Infinity][j] : (r.next() - 0.5) * 20000;
+        const leaf = s.findLeaf(p, (r.next() - 0.5) * 200, (r.next() - 0.5) * 200);
+        assert.ok(leaf >= 0 && leaf < s.counts.leafs);
+        s.sampleAmbientCube(p, 0, 0, out);
+      }
+    }
+    assert.equal(counts.parsed + counts.refused, CASES);
+    assert.ok(counts.parsed > 100 && counts.refused > 1000, JSON.stringify(counts));
+    console.log(`# hostile fuzz: ${CASES} cases, ${counts.parsed} parsed and looked up, ${counts.refused} refused`);
+  });
+});
+
+describe('bin/trace.mjs on hostile sidecar folders', () => {
+  const TRACE = fileURLToPath(new URL('../bin/trace.mjs', import.meta.url));
+  let tmp;
+  const run = (...args) =>
+    new Promise((resolve) => {
+      execFile(process.execPath, [TRACE, ...args], (error, stdout, stderr) => resolve({ code: error ? error.code : 0, stderr }));
+    });
+
+  before(async () => {
+    tmp = await mkdtemp(path.join(tmpdir(), 'leafcube-hostile-'));
+    await writeFile(path.join(tmp, 'points.f64'), new Uint8Array(Float64Array.from([1, 2, 3, NaN, 0, 0]).buffer));
+    await writeFile(path.join(tmp, 'arrays.bin'), good.stored); // a buffer outside the sidecar folders
+    const folders = {
+      escape: edited((m) => (m.buffer.uri = '../arrays.bin')),
+      absolute: edited((m) => (m.buffer.uri = path.join(tmp, 'arrays.bin'))),
+      huge: claimCounts(edited(() => {}), 'nodes', 2 ** 31),
+    };
+    for (const [name, manifest] of Object.entries(folders)) {
+      await mkdir(path.join(tmp, name));
+      await writeFile(path.join(tmp, name, 'manifest.json'), JSON.stringify(manifest));
+    }
+  });
+  after(() => rm(tmp, { recursive: true, force: true }));
+
+  for (const [name, re] of [['escape', /buffer\.uri/], ['absolute', /buffer\.uri/], ['huge', /over the \d+-byte limit/]]) {
+    it(`refuses the ${name} sidecar with exit code 2 and one line`, async () => {
+      const { code, stderr } = await run(path.join(tmp, name), path.join(tmp, 'points.f64'), '-o', path.join(tmp, `${name}.msgpack`));
+      assert.equal(code, 2, stderr);
+      assert.equal(stderr.trim().split('\n').length, 1, stderr);
+      assert.match(stderr, re);
+    });
+  }
+});
