@@ -57,7 +57,11 @@ def _every_manifest_validates(request: pytest.FixtureRequest):  # type: ignore[n
     tmp = request.node.funcargs.get("tmp_path")
     if tmp is None:
         return
-    manifests = [p for p in Path(tmp).rglob("manifest.json") if not any(part.startswith(".") for part in p.parts)]
+    manifests = [
+        p
+        for p in Path(tmp).rglob("manifest.json")
+        if not any(part.startswith(".") for part in p.parts) and p.is_file() and p.stat().st_size <= 1 << 20
+    ]  # regular, manifest-sized files only: a hostile test may leave a FIFO or a sparse giant named so
     if not manifests:
         return
     jsonschema = pytest.importorskip("jsonschema")

@@ -9,7 +9,7 @@
  * stderr. Exit codes: 0 done, 2 bad input (usage, missing file, bad points length, bad sidecar), 1 anything else.
  */
 
-import { readFile, writeFile } from 'node:fs/promises';
+import { readFile, stat, writeFile } from 'node:fs/promises';
 import path from 'node:path';
 import process from 'node:process';
 
@@ -60,13 +60,25 @@ function parseArgs(argv) {
 }
 
 /**
+ * Read a whole input file, after checking it is a regular file of an acceptable size (a FIFO
+ * would block, and a buffer of the wrong size is refused before it is read).
  * @param {string} file
  * @param {string} what
+ * @param {{ maxBytes?: number, exactBytes?: number }} [limits]
  */
-async function readInput(file, what) {
+async function readInput(file, what, limits = {}) {
   try {
+    const info = await stat(file);
+    if (!info.isFile()) throw new InputError(`${what} ${file} is not a regular file`);
+    if (limits.maxBytes !== undefined && info.size > limits.maxBytes) {
+      throw new InputError(`${what} ${file}: ${info.size} bytes, over the ${limits.maxBytes}-byte limit`);
+    }
+    if (limits.exactBytes !== undefined && info.size !== limits.exactBytes) {
+      throw new InputError(`${what} ${file}: expected ${limits.exactBytes} bytes (manifest), found ${info.size}`);
+    }
     return await readFile(file);
   } catch (e) {
+    if (e instanceof InputError) throw e;
     const err = /** @type {NodeJS.ErrnoException} */ (e);
     throw new InputError(`cannot read ${what} ${file}: ${err.code === 'ENOENT' ? 'no such file' : err.message}`);
   }
@@ -80,7 +92,7 @@ async function main() {
   }
 
   const manifestPath = path.join(args.sidecarDir, 'manifest.json');
-  const manifestBytes = await readInput(manifestPath, 'manifest');
+  const manifestBytes = await readInput(manifestPath, 'manifest', { maxBytes: 1 << 20 });
   let manifest;
   try {
     manifest = parseManifest(manifestBytes);
@@ -91,7 +103,9 @@ async function main() {
   if (path.basename(uri) !== uri || uri.startsWith('.')) {
     throw new InputError(`${manifestPath}: buffer.uri ${JSON.stringify(uri)} is not a plain file name`);
   }
-  const bufferBytes = await readInput(path.join(args.sidecarDir, uri), 'buffer');
+  const bufferBytes = await readInput(path.join(args.sidecarDir, uri), 'buffer', {
+    exactBytes: manifest.buffer.storedByteLength,
+  });
 
   let sidecar;
   try {

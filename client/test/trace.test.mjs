@@ -48,6 +48,11 @@ before(async () => {
   await writeSidecar(path.join(tmp, 'corrupt'), corrupt);
   await writeFile(path.join(tmp, 'points.f64'), new Uint8Array(Float64Array.from(POINTS.flat()).buffer));
   await writeFile(path.join(tmp, 'odd.f64'), new Uint8Array(25));
+  const short = { ...plain, stored: plain.stored.slice(0, plain.stored.length - 16) };
+  await writeSidecar(path.join(tmp, 'short'), short);
+  await writeSidecar(path.join(tmp, 'dirbuffer'), plain);
+  await rm(path.join(tmp, 'dirbuffer', plain.manifest.buffer.uri));
+  await mkdir(path.join(tmp, 'dirbuffer', plain.manifest.buffer.uri));
 });
 
 after(() => rm(tmp, { recursive: true, force: true }));
@@ -98,6 +103,9 @@ describe('bin/trace.mjs', () => {
       [[path.join(tmp, 'plain'), path.join(tmp, 'odd.f64'), '-o', out], /25 bytes is not a multiple of 24/],
       [[path.join(tmp, 'v2'), points, '-o', out], /AmbientSidecar: sidecar format version 2\.0 is not supported/],
       [[path.join(tmp, 'corrupt'), points, '-o', out], /buffer\.storedSha256 mismatch/],
+      [[path.join(tmp, 'short'), points, '-o', out], /expected \d+ bytes \(manifest\), found \d+/],
+      [[path.join(tmp, 'dirbuffer'), points, '-o', out], /is not a regular file/],
+      [[path.join(tmp, 'plain'), tmp, '-o', out], /points .* is not a regular file/],
     ];
     for (const [args, re] of cases) {
       const { code, stderr } = await run(...args);
