@@ -13,6 +13,7 @@ from pipeline.bsp.ambient import LIGHTMAP_LUMP, AmbientSide, Flavour, read_inlin
 from pipeline.bsp.entities import entity_origins, parse_entities
 from pipeline.bsp.header import BspHeader
 from pipeline.bsp.lumps import BspFile
+from pipeline.bsp.source import SourceBsp
 from pipeline.bsp.structs import (
     DLEAF_T,
     DLEAF_V0_T,
@@ -32,23 +33,10 @@ FLAVOUR_CHOICES: tuple[FlavourChoice, ...] = ("auto", "hdr", "ldr")
 
 
 @dataclass(frozen=True)
-class SourceInfo:
-    """What identifies the source BSP: recorded in every sidecar."""
-
-    file_name: str
-    byte_length: int
-    sha256: str
-    bsp_version: int
-    map_revision: int
-    lump_order: str
-    byte_order: str
-
-
-@dataclass(frozen=True)
 class World:
     """The world model's tree, every leaf, and the chosen flavour's ambient side (None: unlit)."""
 
-    source: SourceInfo
+    source: SourceBsp
     header: BspHeader
     planes: np.ndarray  # DPLANE_T [P]
     nodes: np.ndarray  # DNODE_T [N]
@@ -120,9 +108,7 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
         nodes = bsp.lump_array(LUMP_NODES, DNODE_T)
         leaf_entry = bsp.entry(LUMP_LEAFS)
         if leaf_entry.version not in (0, 1):
-            raise BspFormatError(
-                f"{bsp.where(LUMP_LEAFS)}: expected lump version 0 or 1, found {leaf_entry.version}"
-            )
+            raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected lump version 0 or 1, found {leaf_entry.version}")
         leafs = bsp.lump_array(LUMP_LEAFS, DLEAF_V0_T if leaf_entry.version == 0 else DLEAF_T)
         models = bsp.lump_array(LUMP_MODELS, DMODEL_T)
         if len(models) == 0:
@@ -144,15 +130,13 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
                 side = read_side(bsp, name, len(leafs))
                 if side is not None:
                     sides[name] = side
-        lightmaps: dict[Flavour, bool] = {
-            name: bsp.stored_length(LIGHTMAP_LUMP[name]) > 0 for name in ("hdr", "ldr")
-        }
+        lightmaps: dict[Flavour, bool] = {name: bsp.stored_length(LIGHTMAP_LUMP[name]) > 0 for name in ("hdr", "ldr")}
         chosen, warnings = choose_flavour(sides, lightmaps, flavour, bsp.name)
         leaf_bounds = np.concatenate([leafs["mins"], leafs["maxs"]], axis=1).astype(np.int16)
         used = [LUMP_PLANES, LUMP_NODES, LUMP_LEAFS, LUMP_MODELS, *LIGHTMAP_LUMP.values()]
         if chosen is not None:
             used.extend(chosen.lumps)
-        source = SourceInfo(
+        source = SourceBsp(
             file_name=bsp.name,
             byte_length=bsp.size,
             sha256=file_sha256(bsp.path),

@@ -11,7 +11,9 @@ import json
 from dataclasses import dataclass
 from typing import Any, Final
 
+from pipeline.bsp.source import SourceBsp
 from pipeline.errors import SidecarError
+from pipeline.fields import boolean, field, integer, sha256_hex, string
 from pipeline.sidecar import FORMAT_NAME, FORMAT_VERSION
 
 FORMAT_MAJOR: Final = int(FORMAT_VERSION.split(".")[0])
@@ -20,92 +22,18 @@ DTYPES: Final = ("float32", "int32", "int16", "uint8", "int8")
 COMPRESSIONS: Final = ("none", "zstd")
 
 
-def _field(data: Any, key: str, path: str) -> Any:
-    if not isinstance(data, dict):
-        raise SidecarError(f"{path}: expected an object, found {type(data).__name__}")
-    if key not in data:
-        raise SidecarError(f"{path}.{key}: missing")
-    return data[key]
-
-
-def _str(data: Any, key: str, path: str, choices: tuple[str, ...] | None = None) -> str:
-    value = _field(data, key, path)
-    if not isinstance(value, str):
-        raise SidecarError(f"{path}.{key}: expected a string, found {value!r}")
-    if choices is not None and value not in choices:
-        raise SidecarError(f"{path}.{key}: expected one of {', '.join(choices)}, found {value!r}")
-    return value
-
-
-def _int(data: Any, key: str, path: str, minimum: int = 0) -> int:
-    value = _field(data, key, path)
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise SidecarError(f"{path}.{key}: expected an integer >= {minimum}, found {value!r}")
-    return value
-
-
-def _bool(data: Any, key: str, path: str) -> bool:
-    value = _field(data, key, path)
-    if not isinstance(value, bool):
-        raise SidecarError(f"{path}.{key}: expected true or false, found {value!r}")
-    return value
-
-
-def _sha256(data: Any, key: str, path: str) -> str:
-    value = _str(data, key, path)
-    if len(value) != 64 or any(c not in "0123456789abcdef" for c in value):
-        raise SidecarError(f"{path}.{key}: expected 64 lowercase hex digits, found {value!r}")
-    return value
-
-
 def check_format_version(data: Any, path: str = "manifest") -> str:
     """Check ``format`` and ``formatVersion`` first; a different major version is refused."""
-    name = _str(data, "format", path)
+    name = string(data, "format", path)
     if name != FORMAT_NAME:
         raise SidecarError(f"{path}.format: expected {FORMAT_NAME!r}, found {name!r}")
-    version = _str(data, "formatVersion", path)
+    version = string(data, "formatVersion", path)
     major, dot, minor = version.partition(".")
     if not (dot and major.isdigit() and minor.isdigit()):
         raise SidecarError(f'{path}.formatVersion: expected "major.minor", found {version!r}')
     if int(major) != FORMAT_MAJOR:
         raise SidecarError(f"{path}.formatVersion: this reader reads {FORMAT_MAJOR}.x, found {version!r}")
     return version
-
-
-@dataclass(frozen=True)
-class SourceBsp:
-    """The BSP a sidecar was built from."""
-
-    file_name: str
-    byte_length: int
-    sha256: str
-    bsp_version: int
-    map_revision: int
-    lump_order: str
-    byte_order: str
-
-    @classmethod
-    def from_dict(cls, data: Any, path: str = "manifest.source") -> SourceBsp:
-        return cls(
-            file_name=_str(data, "fileName", path),
-            byte_length=_int(data, "byteLength", path),
-            sha256=_sha256(data, "sha256", path),
-            bsp_version=_int(data, "bspVersion", path),
-            map_revision=_int(data, "mapRevision", path, minimum=-(2**31)),
-            lump_order=_str(data, "lumpOrder", path, ("standard", "l4d2")),
-            byte_order=_str(data, "byteOrder", path, ("little", "big")),
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "fileName": self.file_name,
-            "byteLength": self.byte_length,
-            "sha256": self.sha256,
-            "bspVersion": self.bsp_version,
-            "mapRevision": self.map_revision,
-            "lumpOrder": self.lump_order,
-            "byteOrder": self.byte_order,
-        }
 
 
 @dataclass(frozen=True)
@@ -120,19 +48,17 @@ class Lighting:
 
     @classmethod
     def from_dict(cls, data: Any, path: str = "manifest.lighting") -> Lighting:
-        flavour = _field(data, "flavour", path)
+        flavour = field(data, "flavour", path)
         if flavour not in ("hdr", "ldr", None):
             raise SidecarError(f'{path}.flavour: expected "hdr", "ldr" or null, found {flavour!r}')
-        layout = _field(data, "layout", path)
+        layout = field(data, "layout", path)
         if layout not in ("inline", "per-leaf", "indexed", None):
-            raise SidecarError(
-                f'{path}.layout: expected "inline", "per-leaf", "indexed" or null, found {layout!r}'
-            )
-        present = _field(data, "flavoursPresent", path)
+            raise SidecarError(f'{path}.layout: expected "inline", "per-leaf", "indexed" or null, found {layout!r}')
+        present = field(data, "flavoursPresent", path)
         if not isinstance(present, list) or any(p not in ("hdr", "ldr") for p in present):
             raise SidecarError(f'{path}.flavoursPresent: expected a list of "hdr"/"ldr", found {present!r}')
         return cls(
-            flavour, _bool(data, "hasAmbient", path), layout, _bool(data, "placeholder", path), tuple(present)
+            flavour, boolean(data, "hasAmbient", path), layout, boolean(data, "placeholder", path), tuple(present)
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -158,16 +84,16 @@ class BufferInfo:
 
     @classmethod
     def from_dict(cls, data: Any, path: str = "manifest.buffer") -> BufferInfo:
-        uri = _str(data, "uri", path)
+        uri = string(data, "uri", path)
         if "/" in uri or "\\" in uri or uri in ("", ".", ".."):
             raise SidecarError(f"{path}.uri: expected a file name inside the sidecar folder, found {uri!r}")
         return cls(
             uri=uri,
-            compression=_str(data, "compression", path, COMPRESSIONS),
-            byte_length=_int(data, "byteLength", path),
-            stored_byte_length=_int(data, "storedByteLength", path),
-            sha256=_sha256(data, "sha256", path),
-            stored_sha256=_sha256(data, "storedSha256", path),
+            compression=string(data, "compression", path, COMPRESSIONS),
+            byte_length=integer(data, "byteLength", path),
+            stored_byte_length=integer(data, "storedByteLength", path),
+            sha256=sha256_hex(data, "sha256", path),
+            stored_sha256=sha256_hex(data, "storedSha256", path),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -194,7 +120,7 @@ class ArrayInfo:
 
     @classmethod
     def from_dict(cls, data: Any, path: str) -> ArrayInfo:
-        shape = _field(data, "shape", path)
+        shape = field(data, "shape", path)
         if (
             not isinstance(shape, list)
             or not shape
@@ -202,12 +128,12 @@ class ArrayInfo:
         ):
             raise SidecarError(f"{path}.shape: expected a list of integers >= 0, found {shape!r}")
         return cls(
-            dtype=_str(data, "dtype", path, DTYPES),
+            dtype=string(data, "dtype", path, DTYPES),
             shape=tuple(shape),
-            count=_int(data, "count", path),
-            byte_offset=_int(data, "byteOffset", path),
-            byte_length=_int(data, "byteLength", path),
-            sha256=_sha256(data, "sha256", path),
+            count=integer(data, "count", path),
+            byte_offset=integer(data, "byteOffset", path),
+            byte_length=integer(data, "byteLength", path),
+            sha256=sha256_hex(data, "sha256", path),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -236,35 +162,29 @@ class Manifest:
     @classmethod
     def from_dict(cls, data: Any, path: str = "manifest") -> Manifest:
         version = check_format_version(data, path)
-        byte_order = _str(data, "byteOrder", path)
+        byte_order = string(data, "byteOrder", path)
         if byte_order != "little":
             raise SidecarError(f'{path}.byteOrder: expected "little", found {byte_order!r}')
-        coordinates = _field(data, "coordinates", path)
-        faces = _field(coordinates, "cubeFaceOrder", f"{path}.coordinates")
+        coordinates = field(data, "coordinates", path)
+        faces = field(coordinates, "cubeFaceOrder", f"{path}.coordinates")
         if faces != list(CUBE_FACE_ORDER):
-            raise SidecarError(
-                f"{path}.coordinates.cubeFaceOrder: expected {list(CUBE_FACE_ORDER)}, found {faces!r}"
-            )
+            raise SidecarError(f"{path}.coordinates.cubeFaceOrder: expected {list(CUBE_FACE_ORDER)}, found {faces!r}")
         for key, expected in (("units", "source"), ("upAxis", "+z"), ("colour", "linear")):
-            if _str(coordinates, key, f"{path}.coordinates") != expected:
+            if string(coordinates, key, f"{path}.coordinates") != expected:
                 raise SidecarError(f"{path}.coordinates.{key}: expected {expected!r}")
-        counts_data = _field(data, "counts", path)
-        counts = {
-            key: _int(counts_data, key, f"{path}.counts") for key in ("planes", "nodes", "leafs", "samples")
-        }
-        arrays_data = _field(data, "arrays", path)
+        counts_data = field(data, "counts", path)
+        counts = {key: integer(counts_data, key, f"{path}.counts") for key in ("planes", "nodes", "leafs", "samples")}
+        arrays_data = field(data, "arrays", path)
         if not isinstance(arrays_data, dict):
             raise SidecarError(f"{path}.arrays: expected an object, found {type(arrays_data).__name__}")
-        arrays = {
-            name: ArrayInfo.from_dict(info, f"{path}.arrays.{name}") for name, info in arrays_data.items()
-        }
+        arrays = {name: ArrayInfo.from_dict(info, f"{path}.arrays.{name}") for name, info in arrays_data.items()}
         return cls(
             format_version=version,
-            generator=_str(data, "generator", path),
-            source=SourceBsp.from_dict(_field(data, "source", path)),
-            lighting=Lighting.from_dict(_field(data, "lighting", path)),
+            generator=string(data, "generator", path),
+            source=SourceBsp.from_dict(field(data, "source", path)),
+            lighting=Lighting.from_dict(field(data, "lighting", path)),
             counts=counts,
-            buffer=BufferInfo.from_dict(_field(data, "buffer", path)),
+            buffer=BufferInfo.from_dict(field(data, "buffer", path)),
             arrays=arrays,
         )
 

@@ -23,7 +23,7 @@ from pipeline.bsp.world import World
 from pipeline.errors import LeafcubeError, SidecarError
 from pipeline.sidecar import ALIGNMENT, BUFFER_NAME, BUFFER_NAME_ZSTD, FORMAT_VERSION, MANIFEST_NAME
 from pipeline.sidecar.flatten import SidecarArrays
-from pipeline.sidecar.manifest import ArrayInfo, BufferInfo, Lighting, Manifest, SourceBsp
+from pipeline.sidecar.manifest import ArrayInfo, BufferInfo, Lighting, Manifest
 
 DEFAULT_ZSTD_LEVEL: Final = 19
 
@@ -77,19 +77,10 @@ def encode_sidecar(
     else:
         raise LeafcubeError(f"compression: expected 'none' or 'zstd', found {compression!r}")
     side = world.ambient
-    source = world.source
     manifest = Manifest(
         format_version=FORMAT_VERSION,
         generator=f"leafcube {__version__}",
-        source=SourceBsp(
-            file_name=source.file_name,
-            byte_length=source.byte_length,
-            sha256=source.sha256,
-            bsp_version=source.bsp_version,
-            map_revision=source.map_revision,
-            lump_order=source.lump_order,
-            byte_order=source.byte_order,
-        ),
+        source=world.source,
         lighting=Lighting(
             flavour=side.flavour if side else None,
             has_ambient=side is not None,
