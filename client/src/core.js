@@ -797,11 +797,12 @@ function validateIndices(arrays, counts) {
     const src = ambient[3 * leaf];
     const first = ambient[3 * leaf + 1];
     const count = ambient[3 * leaf + 2];
+    // The same rule as pipeline/sidecar/read.py: unlit is exactly (-1, 0, 0), lit has samples.
     if (src === -1) {
-      if (count !== 0) fail(`leafAmbient row ${leaf} is unlit (source -1) but has ${count} samples`);
+      if (count !== 0 || first !== 0) fail(`leafAmbient row ${leaf} is unlit (source -1) but not (-1, 0, 0)`);
     } else if (!(src >= 0 && src < L)) {
       fail(`leafAmbient row ${leaf} names source leaf ${src}, outside [-1, ${L})`);
-    } else if (!(first >= 0 && count >= 0 && first + count <= S)) {
+    } else if (!(first >= 0 && count >= 1 && first + count <= S)) {
       fail(`leafAmbient row ${leaf} names samples ${first}..${first + count}, outside [0, ${S})`);
     }
   }

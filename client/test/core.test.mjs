@@ -181,17 +181,15 @@ describe('parseSidecar: index validation', () => {
     ['an ambient source below -1', (t) => (t.leafAmbient[2][0] = -2), /row 2 names source leaf -2/],
     ['a sample range past S', (t) => (t.leafAmbient[3][2] = 2), /row 3 names samples 2\.\.4, outside \[0, 3\)/],
     ['a negative first sample', (t) => (t.leafAmbient[3][1] = -1), /row 3 names samples -1\.\.0/],
-    ['an unlit row with samples', (t) => (t.leafAmbient[0][2] = 1), /row 0 is unlit \(source -1\) but has 1/],
+    ['an unlit row with samples', (t) => (t.leafAmbient[0][2] = 1), /row 0 is unlit \(source -1\) but not \(-1, 0, 0\)/],
   ];
   for (const [name, edit, re] of cases) {
     it(`refuses ${name}`, async () => assert.throws(await withTree(edit), ERR(re)));
   }
 
-  it('accepts a lit source with zero samples (looked up as unlit)', async () => {
-    const s = (await withTree((t) => (t.leafAmbient[3] = [3, 3, 0])))();
-    const out = new Float32Array(18).fill(7);
-    assert.equal(s.sampleAmbientCube(-1, 0, 0, out), false);
-    assert.deepEqual(Array.from(out), new Array(18).fill(0));
+  it('refuses a source leaf with zero samples, as the Python reader does', async () => {
+    assert.throws(await withTree((t) => (t.leafAmbient[3] = [3, 3, 0])), ERR(/leafAmbient row 3 names samples/));
+    assert.throws(await withTree((t) => (t.leafAmbient[3] = [-1, 2, 0])), ERR(/leafAmbient row 3 is unlit/));
   });
 });
 
