@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -107,12 +108,41 @@ def encode_sidecar(
     return SidecarFiles(manifest, {MANIFEST_NAME: manifest.to_json_bytes(), uri: stored})
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, owned by someone else
+        return True
+    return True
+
+
+def sweep_stale_folders(target: Path) -> list[Path]:
+    """Remove the temporary folders that killed builds of ``target`` left beside it.
+
+    Folder names carry the writing process's id (``.NAME.tmp-PID-*``, ``.NAME.old-PID-*``); only
+    those whose process is gone are removed, so a build running in parallel is never disturbed.
+    Returns what was removed.
+    """
+    removed = []
+    pattern = re.compile(rf"^\.{re.escape(target.name)}\.(?:tmp|old)-(\d+)-")
+    with contextlib.suppress(OSError):
+        for entry in target.parent.iterdir():
+            match = pattern.match(entry.name)
+            if match and entry.is_dir() and not entry.is_symlink() and not _pid_alive(int(match.group(1))):
+                shutil.rmtree(entry, ignore_errors=True)
+                removed.append(entry)
+    return removed
+
+
 def write_sidecar(files: SidecarFiles, out_dir: str | os.PathLike[str]) -> Path:
     """Write the sidecar to ``out_dir`` atomically.
 
     The files go to a fresh temporary folder beside ``out_dir``, which then replaces it by rename:
     a reader sees the earlier sidecar or the new one, never a mix, and a failure leaves the earlier
-    one as it was. Parallel builds of different maps never share a temporary folder.
+    one as it was. Parallel builds of different maps never share a temporary folder, and folders
+    left by killed builds of this target are swept first (:func:`sweep_stale_folders`).
     """
     target = Path(out_dir)
     parent = target.parent
@@ -120,7 +150,8 @@ def write_sidecar(files: SidecarFiles, out_dir: str | os.PathLike[str]) -> Path:
         parent.mkdir(parents=True, exist_ok=True)
         if target.exists() and not target.is_dir():
             raise SidecarError(f"{target}: expected a sidecar folder, found a file")
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=parent))
+        sweep_stale_folders(target)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-{os.getpid()}-", dir=parent))
     except OSError as exc:
         raise SidecarError(f"{target}: cannot create the output folder: {exc.strerror}") from None
     try:
@@ -131,7 +162,7 @@ def write_sidecar(files: SidecarFiles, out_dir: str | os.PathLike[str]) -> Path:
                 os.fsync(stream.fileno())
         os.chmod(tmp, 0o755)
         if target.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=parent))
+            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-{os.getpid()}-", dir=parent))
             try:
                 os.rename(target, old / target.name)
                 try:

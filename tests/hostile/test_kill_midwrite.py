@@ -150,8 +150,9 @@ def test_sigkill_mid_write(point: str, existing: bool, tmp_path: Path, capsys: p
         else:
             assert f"build {bsp}" in plan and f"-o {target}" in plan, plan
 
-    # And a plain rebuild puts the whole new sidecar in place beside the leftovers.
+    # And a plain rebuild puts the whole new sidecar in place and sweeps the killed build's leftovers
+    # (their names carry the dead process's id).
     capsys.readouterr()
     assert main(["build", str(bsp), "--out-root", str(out_root), "-q"]) == 0
     assert _snapshot(target) == new
-    assert sorted(p.name for p in out_root.iterdir() if not p.name.startswith(".")) == ["rooms"]
+    assert sorted(p.name for p in out_root.iterdir()) == ["rooms"]

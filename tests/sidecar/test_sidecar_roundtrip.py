@@ -653,3 +653,18 @@ def test_check_mode(two_maps: tuple[Path, Path, Path], capsys: pytest.CaptureFix
     assert not missing.exists()
     assert _snapshot(out) == before
     assert _leftovers(out.parent, out.name) == []
+
+
+def test_sweep_keeps_folders_of_live_builds(tmp_path: Path) -> None:
+    """Only folders whose writing process is gone are swept; a parallel live build's are kept."""
+    from pipeline.sidecar.write import sweep_stale_folders
+
+    target = tmp_path / "map"
+    live = tmp_path / f".map.tmp-{os.getpid()}-abc"
+    dead_pid = 2**22 + 12345  # above the default pid_max of 4194304: never a live process
+    dead = tmp_path / f".map.old-{dead_pid}-xyz"
+    other = tmp_path / f".other.tmp-{dead_pid}-xyz"
+    for folder in (live, dead, other):
+        folder.mkdir()
+    assert sweep_stale_folders(target) == [dead]
+    assert live.is_dir() and other.is_dir() and not dead.exists()
