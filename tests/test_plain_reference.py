@@ -9,10 +9,10 @@ import json
 import lzma
 import math
 import struct
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHARED_MAPS
 from plain_reference import (
     PlainBsp,
     decode_color,
@@ -23,7 +23,7 @@ from plain_reference import (
 )
 from points import entity_points, random_points, split_plane_points
 
-MAPS_DIR = Path("/work/shared/maps")
+MAPS_DIR = SHARED_MAPS
 INVENTORY_PATH = MAPS_DIR / "inventory.json"
 
 

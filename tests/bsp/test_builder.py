@@ -8,11 +8,11 @@ from __future__ import annotations
 import lzma
 import random
 import struct
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from conftest import SHARED_MAPS
 
 from pipeline.bsp import structs as s
 from pipeline.bsp.builder import (
@@ -37,7 +37,7 @@ from pipeline.bsp.testmap import (
 )
 from pipeline.sample import SAMPLE_MAP_NAME, sample_map, sample_map_bytes
 
-MAPS = Path("/work/shared/maps")
+MAPS = SHARED_MAPS
 AMBIENT_LUMPS = (51, 52, 55, 56)
 LIGHTING_LUMPS = (8, 53)
 
