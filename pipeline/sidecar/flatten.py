@@ -12,7 +12,7 @@ from typing import Final
 import numpy as np
 
 from pipeline.bsp.ambient import resolve_borrowing
-from pipeline.bsp.structs import LUMP_NODES, lump_name
+from pipeline.bsp.structs import LUMP_NODES, LUMP_PLANES, lump_name
 from pipeline.bsp.world import World
 from pipeline.errors import BspFormatError
 
@@ -107,7 +107,7 @@ def flatten(world: World) -> tuple[SidecarArrays, tuple[str, ...]]:
     planes[:, :3] = source_planes["normal"]
     planes[:, 3] = source_planes["dist"]
     if not np.all(np.isfinite(planes)):
-        raise BspFormatError(f"{name}: {lump_name(1)}: a plane used by the tree is NaN or infinite")
+        raise BspFormatError(f"{name}: {lump_name(LUMP_PLANES)}: a plane used by the tree is NaN or infinite")
 
     nodes = np.empty((len(order), 3), dtype=np.int32)
     nodes[:, 0] = plane_renumber[plane_ids]
