@@ -57,9 +57,9 @@ async function resolveInside(root, rel) {
 
 /**
  * Starts the server.
- * @param {{ port?: number, root?: string, mounts?: Record<string, string>, log?: boolean }} [options]
+ * @param {{ port?: number, root?: string, mounts?: Record<string, string>, log?: boolean, index?: string }} [options]
  *   `port` 0 (default) picks a free one; `root` defaults to the client folder; `mounts` maps URL prefixes
- *   ("/sidecar/") to folders
+ *   ("/sidecar/") to folders; `index`, when given, is where "/" redirects (e.g. "/viewer/")
  * @returns {Promise<{ server: import('node:http').Server, url: string, close: () => Promise<void> }>}
  *   `url` is "http://127.0.0.1:PORT/"
  */
@@ -79,6 +79,10 @@ export async function startServer(options = {}) {
       const path = decodeURIComponent(new URL(req.url ?? '/', 'http://127.0.0.1').pathname);
       if (path.includes('\0')) {
         res.writeHead(400).end();
+        return;
+      }
+      if (path === '/' && options.index) {
+        res.writeHead(302, { location: options.index }).end();
         return;
       }
       let base = root;
@@ -145,7 +149,7 @@ async function main(argv) {
       throw new Error(`${PREFIX}${args.sidecar} has no manifest.json`);
     });
   }
-  const { url } = await startServer({ port: Number(args.port), mounts });
+  const { url } = await startServer({ port: Number(args.port), mounts, index: args.page });
   const page = new URL(args.page, url).href; // the viewer loads /sidecar/ by default
   console.log(`leafcube viewer: ${page}  (Ctrl-C to stop)`);
 }
