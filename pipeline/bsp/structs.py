@@ -16,26 +16,32 @@ HEADER_SIZE: Final = 1036  # ident 4 + version 4 + 64 * 16 lump entries + map re
 # Lump indices used by leafcube.
 LUMP_ENTITIES: Final = 0
 LUMP_PLANES: Final = 1
+LUMP_VISIBILITY: Final = 4
 LUMP_NODES: Final = 5
 LUMP_LIGHTING: Final = 8
 LUMP_LEAFS: Final = 10
 LUMP_MODELS: Final = 14
+LUMP_WORLDLIGHTS: Final = 15
 LUMP_LEAF_AMBIENT_INDEX_HDR: Final = 51
 LUMP_LEAF_AMBIENT_INDEX: Final = 52
 LUMP_LIGHTING_HDR: Final = 53
+LUMP_WORLDLIGHTS_HDR: Final = 54
 LUMP_LEAF_AMBIENT_LIGHTING_HDR: Final = 55
 LUMP_LEAF_AMBIENT_LIGHTING: Final = 56
 
 LUMP_NAMES: Final[dict[int, str]] = {
     LUMP_ENTITIES: "entities",
     LUMP_PLANES: "planes",
+    LUMP_VISIBILITY: "visibility",
     LUMP_NODES: "nodes",
     LUMP_LIGHTING: "lighting",
     LUMP_LEAFS: "leafs",
     LUMP_MODELS: "models",
+    LUMP_WORLDLIGHTS: "worldlights",
     LUMP_LEAF_AMBIENT_INDEX_HDR: "leaf_ambient_index_hdr",
     LUMP_LEAF_AMBIENT_INDEX: "leaf_ambient_index",
     LUMP_LIGHTING_HDR: "lighting_hdr",
+    LUMP_WORLDLIGHTS_HDR: "worldlights_hdr",
     LUMP_LEAF_AMBIENT_LIGHTING_HDR: "leaf_ambient_lighting_hdr",
     LUMP_LEAF_AMBIENT_LIGHTING: "leaf_ambient_lighting",
 }
@@ -101,6 +107,43 @@ DLEAF_AMBIENT_LIGHTING_T: Final = np.dtype(
     [("cube", COMPRESSED_LIGHT_CUBE), ("x", "u1"), ("y", "u1"), ("z", "u1"), ("pad", "u1")]
 )  # 28 bytes
 
+# dworldlight_t. Lump version 0: 88 bytes; version 1 (CS:GO, Portal 2, L4D2, Xbox 360) inserts
+# shadow_cast_offset after normal, so every later field moves 12 bytes.
+_WORLDLIGHT_HEAD: Final = [("origin", "<f4", (3,)), ("intensity", "<f4", (3,)), ("normal", "<f4", (3,))]
+_WORLDLIGHT_TAIL: Final = [
+    ("cluster", "<i4"),
+    ("type", "<i4"),  # emittype_t: EMIT_*
+    ("style", "<i4"),
+    ("stopdot", "<f4"),  # cos of the spot's inner angle
+    ("stopdot2", "<f4"),  # cos of the outer angle
+    ("exponent", "<f4"),
+    ("radius", "<f4"),
+    ("constant_attn", "<f4"),
+    ("linear_attn", "<f4"),
+    ("quadratic_attn", "<f4"),
+    ("flags", "<i4"),  # DWL_FLAGS_*
+    ("texinfo", "<i4"),
+    ("owner", "<i4"),  # entity that this light is relative to
+]
+DWORLDLIGHT_V0_T: Final = np.dtype([*_WORLDLIGHT_HEAD, *_WORLDLIGHT_TAIL])  # 88 bytes
+DWORLDLIGHT_V1_T: Final = np.dtype(
+    [*_WORLDLIGHT_HEAD, ("shadow_cast_offset", "<f4", (3,)), *_WORLDLIGHT_TAIL]
+)  # 100 bytes
+
+# emittype_t (dworldlight_t.type).
+EMIT_SURFACE: Final = 0
+EMIT_POINT: Final = 1
+EMIT_SPOTLIGHT: Final = 2
+EMIT_SKYLIGHT: Final = 3  # the sun: normal is the direction its light travels
+EMIT_QUAKELIGHT: Final = 4  # linear falloff, never written by VRAD
+EMIT_SKYAMBIENT: Final = 5  # already in the leaf ambient cube
+DWL_FLAGS_INAMBIENTCUBE: Final = 0x1  # baked into the leaf ambient cube already
+
+# dleaf_t flags (the high 7 bits of area_flags).
+LEAF_FLAGS_SKY: Final = 0x1  # the 3D skybox is visible from this leaf
+LEAF_FLAGS_RADIAL: Final = 0x2  # has radial (local) lighting
+LEAF_FLAGS_SKY2D: Final = 0x4  # the 2D skybox is visible from this leaf
+
 LZMA_HEADER_SIZE: Final = 17  # "LZMA", uint32 actualSize, uint32 lzmaSize, 5 property bytes
 
 
@@ -119,6 +162,8 @@ _EXPECTED_SIZES: Final = {
     "dleafambientindex_t": (DLEAF_AMBIENT_INDEX_T, 4),
     "dleafambientlighting_t": (DLEAF_AMBIENT_LIGHTING_T, 28),
     "CompressedLightCube": (COMPRESSED_LIGHT_CUBE, 24),
+    "dworldlight_t (version 0)": (DWORLDLIGHT_V0_T, 88),
+    "dworldlight_t (version 1)": (DWORLDLIGHT_V1_T, 100),
 }
 for _name, (_dtype, _size) in _EXPECTED_SIZES.items():
     assert _dtype.itemsize == _size, f"{_name} is {_dtype.itemsize} bytes, expected {_size}"
