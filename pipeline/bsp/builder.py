@@ -21,10 +21,12 @@ from pipeline.bsp.structs import HEADER_LUMPS, HEADER_SIZE, LUMP_ENTITIES, LUMP_
 __all__ = [
     "LZMA_FILTERS",
     "Lump",
+    "compress_vis_row",
     "entities_text",
     "pack",
     "valve_lzma_compress",
     "valve_lzma_decompress",
+    "visibility_lump",
     "write_bsp",
 ]
 
@@ -91,6 +93,50 @@ def pack(array: np.ndarray[Any, Any], *, big_endian: bool = False) -> bytes:
     if big_endian:
         return array.astype(swapped(array.dtype)).tobytes()
     return array.tobytes()
+
+
+def compress_vis_row(row: bytes) -> bytes:
+    """One visibility row run-length coded as VVIS's ``CompressVis`` does it.
+
+    A non-zero byte is copied; a run of zero bytes becomes a zero byte and a count of 1..255 (a
+    longer run continues in another pair).
+    """
+    out = bytearray()
+    i, n = 0, len(row)
+    while i < n:
+        if row[i]:
+            out.append(row[i])
+            i += 1
+            continue
+        run = 1
+        while i + run < n and not row[i + run] and run < 255:
+            run += 1
+        out += bytes((0, run))
+        i += run
+    return bytes(out)
+
+
+def visibility_lump(pvs: np.ndarray[Any, Any], *, big_endian: bool = False) -> bytes:
+    """LUMP_VISIBILITY for the bool [C, C] matrix ``pvs`` (``pvs[a, b]``: a sees b), laid out as VVIS does.
+
+    int32 numclusters, int32 bitofs[C][2] (PVS, PAS), then the C compressed PVS rows back to back
+    and the C PAS rows after them. The PAS is what VVIS's ``CalcPAS`` makes of the PVS: a cluster
+    hears every cluster that some cluster it sees can see. Cluster j is bit j & 7 of byte j >> 3.
+    """
+    vis = np.asarray(pvs, dtype=np.bool_)
+    clusters = len(vis)
+    if vis.shape != (clusters, clusters):
+        raise ValueError(f"a PVS is square, got shape {vis.shape}")
+    pas = (vis.astype(np.int64) @ vis.astype(np.int64)) > 0 if clusters else vis
+    offsets = np.zeros((clusters, 2), dtype=np.int32)
+    body = bytearray()
+    start = 4 + 8 * clusters
+    for column, matrix in enumerate((vis, pas)):
+        for cluster, row in enumerate(np.packbits(matrix, axis=1, bitorder="little")):
+            offsets[cluster, column] = start + len(body)
+            body += compress_vis_row(row.tobytes())
+    int32 = ">i4" if big_endian else "<i4"
+    return np.array([clusters], dtype=int32).tobytes() + offsets.astype(int32).tobytes() + bytes(body)
 
 
 def entities_text(entities: Iterable[Mapping[str, str]]) -> bytes:

@@ -2,9 +2,10 @@
 
 Describe a world box and an axis-aligned kd-tree of :class:`Split` and :class:`Leaf` objects, each
 leaf with its ambient samples, then :func:`build_map` emits the lumps (planes, nodes, leafs, models,
-entities, lighting and the ambient data in one of three layouts) and returns a :class:`BuiltMap`: the
-file bytes plus the ground truth (leaf bounds, stored and resolved samples per leaf, a reference
-ambient lookup). All coordinates are Source units. Output is deterministic.
+entities, lighting, the ambient data in one of three layouts, and optionally :class:`WorldLight`
+records and a visibility lump) and returns a :class:`BuiltMap`: the file bytes plus the ground truth
+(leaf bounds and flags, stored and resolved samples per leaf, a reference ambient lookup, the lights
+as written and the PVS). All coordinates are Source units. Output is deterministic.
 
 Numbering follows vbsp: leaf 0 is an extra solid "error" leaf no node points to; nodes are numbered
 in pre-order and tree leaves from 1 in the same depth-first order, front child first; brush models'
@@ -15,15 +16,15 @@ use the even one.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Collection, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Collection, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any, Final, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from pipeline.bsp import structs as s
-from pipeline.bsp.builder import Lump, entities_text, pack, write_bsp
+from pipeline.bsp.builder import Lump, entities_text, pack, visibility_lump, write_bsp
 
 __all__ = [
     "UNLIT",
@@ -39,6 +40,7 @@ __all__ = [
     "Sample",
     "Side",
     "Split",
+    "WorldLight",
     "build_map",
     "decode_cube",
     "uniform_cube",
@@ -109,6 +111,36 @@ class Leaf:
     cluster: int | None = None
     area: int | None = None
     name: str | None = None
+    flags: int = 0  # LEAF_FLAGS_* (7 bits), stored above the 9-bit area
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.flags <= 0x7F:
+            raise ValueError(f"leaf flags {self.flags} do not fit dleaf_t's 7 flag bits")
+
+
+@dataclass(frozen=True)
+class WorldLight:
+    """One dworldlight_t record. ``cluster`` None: the cluster of the leaf holding ``origin`` by the
+    map's own walk (-1 when that leaf is solid). ``shadow_cast_offset`` exists in version-1 lumps
+    only (it must be zero in a version-0 map). Types, styles and flags are written as given."""
+
+    type: int
+    origin: Vec3
+    intensity: Vec3
+    normal: Vec3 = (0.0, 0.0, -1.0)
+    cluster: int | None = None
+    style: int = 0
+    stopdot: float = 0.0
+    stopdot2: float = 0.0
+    exponent: float = 0.0
+    radius: float = 0.0
+    constant_attn: float = 0.0
+    linear_attn: float = 0.0
+    quadratic_attn: float = 1.0
+    flags: int = 0
+    texinfo: int = -1
+    owner: int = 0
+    shadow_cast_offset: Vec3 = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -159,6 +191,7 @@ class LeafInfo:
     maxs: tuple[int, int, int]
     ldr: LeafAmbient | None  # None: that side's ambient lumps are empty
     hdr: LeafAmbient | None
+    flags: int = 0
 
 
 @dataclass(frozen=True)
@@ -176,10 +209,27 @@ class BuiltMap:
     leaves: tuple[LeafInfo, ...]
     entities: tuple[Mapping[str, str], ...]
     names: Mapping[str, int] = field(default_factory=dict)
+    lights: tuple[WorldLight, ...] = ()  # LDR lights (lump 15), clusters resolved
+    hdr_lights: tuple[WorldLight, ...] = ()  # HDR lights (lump 54), clusters resolved
+    light_lump_version: int = 0
+    visibility: Mapping[int, frozenset[int]] | None = None  # cluster -> clusters it sees (itself too)
+    num_clusters: int = 0  # numclusters of the vis lump (max leaf cluster + 1); 0 without one
 
     def leaf(self, name: str) -> LeafInfo:
         """The leaf called ``name``."""
         return self.leaves[self.names[name]]
+
+    def leaf_flags(self, leaf: int | str) -> int:
+        """The 7 flag bits (LEAF_FLAGS_*) written for ``leaf`` (an index or a name)."""
+        return self.leaves[self.names[leaf] if isinstance(leaf, str) else leaf].flags
+
+    def pvs(self) -> np.ndarray[Any, np.dtype[np.bool_]] | None:
+        """The PVS as written, bool [C, C] (``[a, b]``: a sees b); None when the map has no vis lump."""
+        return None if self.visibility is None else _pvs_matrix(self.visibility, self.num_clusters)
+
+    def world_lights(self, flavour: Flavour = "ldr") -> np.ndarray[Any, Any]:
+        """The lights of one side as DWORLDLIGHT_V1_T records (what a reader returns for lump 15 or 54)."""
+        return _light_records(self.hdr_lights if flavour == "hdr" else self.lights)
 
     def leaf_at(self, point: ArrayLike, model: int = 0) -> int:
         """The leaf index containing ``point`` (vbsp's PointLeafnum: d >= 0 goes to children[0]).
@@ -187,14 +237,7 @@ class BuiltMap:
         ``d = nx*x + ny*y + nz*z - dist`` in float64, left to right, as the sidecar format specifies
         (``np.dot`` may sum in another order or fuse, which flips points that lie on a plane).
         """
-        x, y, z = (float(v) for v in np.asarray(point, dtype=np.float64).reshape(3))
-        node = int(self.models[model]["headnode"])
-        while node >= 0:
-            plane = self.planes[self.nodes[node]["planenum"]]
-            nx, ny, nz = (float(v) for v in plane["normal"])
-            d = nx * x + ny * y + nz * z - float(plane["dist"])
-            node = int(self.nodes[node]["children"][0 if d >= 0 else 1])
-        return -1 - node
+        return _walk(self.planes, self.nodes, int(self.models[model]["headnode"]), point)
 
     def sample_positions(self, leaf: int, flavour: Flavour) -> np.ndarray[Any, np.dtype[np.float64]]:
         """World positions (n, 3) of the samples for ``leaf``, decoded with the source leaf's bounds."""
@@ -218,6 +261,71 @@ class BuiltMap:
         cubes = np.stack([decode_cube(smp.cube) for smp in amb.samples])
         result: np.ndarray[Any, Any] = np.tensordot(w, cubes, axes=1) / w.sum()
         return result
+
+
+def _walk(planes: np.ndarray[Any, Any], nodes: np.ndarray[Any, Any], head: int, point: ArrayLike) -> int:
+    x, y, z = (float(v) for v in np.asarray(point, dtype=np.float64).reshape(3))
+    node = head
+    while node >= 0:
+        plane = planes[nodes[node]["planenum"]]
+        nx, ny, nz = (float(v) for v in plane["normal"])
+        d = nx * x + ny * y + nz * z - float(plane["dist"])
+        node = int(nodes[node]["children"][0 if d >= 0 else 1])
+    return -1 - node
+
+
+# ---------------------------------------------------------------------------------------------
+# World lights and visibility
+
+
+def _light_records(lights: Sequence[WorldLight]) -> np.ndarray[Any, Any]:
+    """DWORLDLIGHT_V1_T records for lights whose clusters are resolved."""
+    out = np.zeros(len(lights), dtype=s.DWORLDLIGHT_V1_T)
+    if lights:
+        for name in s.DWORLDLIGHT_V1_T.names or ():
+            out[name] = [getattr(light, name) for light in lights]
+    return out
+
+
+def _resolve_lights(
+    lights: Sequence[WorldLight], version: int, cluster_at: Callable[[Vec3], int]
+) -> tuple[WorldLight, ...]:
+    resolved = []
+    for light in lights:
+        if version == 0 and any(light.shadow_cast_offset):
+            raise ValueError("shadow_cast_offset needs light_lump_version=1 (version-0 records have no such field)")
+        cluster = cluster_at(light.origin) if light.cluster is None else light.cluster
+        resolved.append(replace(light, cluster=cluster))
+    return tuple(resolved)
+
+
+def _light_lump(lights: Sequence[WorldLight], version: int, big_endian: bool) -> bytes:
+    records = _light_records(lights)
+    if version == 0:
+        narrow = np.zeros(len(records), dtype=s.DWORLDLIGHT_V0_T)
+        for name in s.DWORLDLIGHT_V0_T.names or ():
+            narrow[name] = records[name]
+        records = narrow
+    return pack(records, big_endian=big_endian)
+
+
+def _visibility(
+    visibility: Mapping[int, Collection[int]], leaf_clusters: Sequence[int]
+) -> tuple[dict[int, frozenset[int]], int]:
+    """(cluster -> the clusters it sees, itself included, for every cluster; numclusters)."""
+    named = [c for c, seen in visibility.items() for c in (c, *seen)]
+    if any(c < 0 for c in named):
+        raise ValueError(f"cluster numbers in visibility must be >= 0, got {sorted(c for c in named if c < 0)}")
+    clusters = max([c + 1 for c in leaf_clusters] + [c + 1 for c in named] + [0])
+    table = {c: frozenset({c, *visibility.get(c, ())}) for c in range(clusters)}
+    return table, clusters
+
+
+def _pvs_matrix(table: Mapping[int, frozenset[int]], clusters: int) -> np.ndarray[Any, np.dtype[np.bool_]]:
+    matrix = np.zeros((clusters, clusters), dtype=np.bool_)
+    for cluster, seen in table.items():
+        matrix[cluster, sorted(seen)] = True
+    return matrix
 
 
 # ---------------------------------------------------------------------------------------------
@@ -405,6 +513,10 @@ def build_map(
     extra_planes: Sequence[tuple[Vec3, float]] = (),
     error_leaf: Leaf | None = None,
     map_revision: int = 1,
+    lights: Sequence[WorldLight] = (),
+    hdr_lights: Sequence[WorldLight] | None = None,
+    light_lump_version: int = 0,
+    visibility: Mapping[int, Collection[int]] | None = None,
 ) -> BuiltMap:
     """Emit a map for ``tree`` over the box ``world`` = (mins, maxs) in Source units.
 
@@ -417,10 +529,18 @@ def build_map(
     (or a borrow, which copies the borrowed leaf's cube; unlit leaves get a zero cube).
     ``compress``: True or lump indices to store LZMA-compressed (empty lumps stay uncompressed).
     ``entities`` default to a lone worldspawn. ``extra_planes`` are appended (as pairs) unused.
-    ``error_leaf`` replaces the default leaf 0 (solid, cluster 0). Raises ``ValueError`` on a bad design.
+    ``error_leaf`` replaces the default leaf 0 (solid, cluster 0).
+    ``lights`` go to lump 15 when ``ldr`` is not "none", ``hdr_lights`` (default: the same) to
+    lump 54 when ``hdr`` is not "none", as ``light_lump_version`` 0 (88-byte) or 1 (100-byte)
+    records; both lumps carry that version even when empty. ``visibility`` maps a cluster to the
+    clusters it sees (each sees itself anyway; unnamed clusters see only themselves); numclusters is
+    the largest leaf or named cluster + 1. It is written to lump 4 as VVIS does (PVS rows, then the
+    PAS, run-length coded); None leaves lump 4 empty (vvis not run). Raises ``ValueError`` on a bad design.
     """
     if layout == "inline" and hdr != "none":
         raise ValueError("the inline layout (leaf lump version 0) holds LDR only: pass hdr='none'")
+    if light_lump_version not in (0, 1):
+        raise ValueError(f"light_lump_version is 0 (88-byte) or 1 (100-byte records), got {light_lump_version}")
     emitter = _Emitter(error_leaf or Leaf(contents=CONTENTS_SOLID, cluster=0, area=0))
     wmins, wmaxs = world
     emitter.emit(tree, _Region(list(wmins), list(wmaxs)))
@@ -456,7 +576,7 @@ def build_map(
         cluster = leaf.cluster if leaf.cluster is not None else (-1 if solid else next(clusters))
         area = leaf.area if leaf.area is not None else (0 if solid else 1)
         infos.append(dict(index=i, name=leaf.name, contents=leaf.contents, cluster=cluster, area=area,
-                          mins=mins, maxs=maxs, ldr=None, hdr=None))  # fmt: skip
+                          mins=mins, maxs=maxs, ldr=None, hdr=None, flags=leaf.flags))  # fmt: skip
 
     sides: dict[Flavour, Side] = {"ldr": ldr, "hdr": hdr}
     lumps: dict[int, Lump] = {}
@@ -477,7 +597,8 @@ def build_map(
     leaf_arr = np.zeros(len(infos), dtype=leaf_dtype)
     for key in ("contents", "cluster", "mins", "maxs"):
         leaf_arr[key] = [info[key] for info in infos]
-    leaf_arr["area_flags"] = [info["area"] & 0x1FF for info in infos]
+    area_flags = [(info["area"] & 0x1FF) | (info["flags"] << 9) for info in infos]
+    leaf_arr["area_flags"] = np.array(area_flags, dtype=np.uint16).view(np.int16)  # flags reach the sign bit
     leaf_arr["leafWaterDataID"] = -1
     if layout == "inline" and "ldr" in flat:
         leaf_arr["ambient"] = _cubes(flat["ldr"])
@@ -507,6 +628,22 @@ def build_map(
             data = pack(_cubes(samples), big_endian=big)
             lumps[sample_lump] = Lump(data, len(data))
 
+    def cluster_at(point: Vec3) -> int:
+        info = infos[_walk(planes, nodes, 0, point)]
+        return -1 if info["contents"] & CONTENTS_SOLID else int(info["cluster"])
+
+    ldr_lights = _resolve_lights(lights, light_lump_version, cluster_at)
+    hdr_list = _resolve_lights(lights if hdr_lights is None else hdr_lights, light_lump_version, cluster_at)
+    light_sides = ((ldr, s.LUMP_WORLDLIGHTS, ldr_lights), (hdr, s.LUMP_WORLDLIGHTS_HDR, hdr_list))
+    for side, light_lump, side_lights in light_sides:
+        if side != "none":
+            lumps[light_lump] = Lump(_light_lump(side_lights, light_lump_version, big), light_lump_version)
+    vis_table: dict[int, frozenset[int]] | None = None
+    num_clusters = 0
+    if visibility is not None:
+        vis_table, num_clusters = _visibility(visibility, [int(info["cluster"]) for info in infos])
+        lumps[s.LUMP_VISIBILITY] = Lump(visibility_lump(_pvs_matrix(vis_table, num_clusters), big_endian=big))
+
     if compress is True:
         wanted: Collection[int] = range(s.HEADER_LUMPS)
     else:
@@ -526,6 +663,11 @@ def build_map(
         leaves=tuple(LeafInfo(**info) for info in infos),
         entities=ents,
         names=names,
+        lights=ldr_lights if ldr != "none" else (),
+        hdr_lights=hdr_list if hdr != "none" else (),
+        light_lump_version=light_lump_version,
+        visibility=vis_table,
+        num_clusters=num_clusters,
     )
 
 
