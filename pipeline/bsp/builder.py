@@ -127,7 +127,8 @@ def visibility_lump(pvs: np.ndarray[Any, Any], *, big_endian: bool = False) -> b
     clusters = len(vis)
     if vis.shape != (clusters, clusters):
         raise ValueError(f"a PVS is square, got shape {vis.shape}")
-    pas = (vis.astype(np.int64) @ vis.astype(np.int64)) > 0 if clusters else vis
+    ones = vis.astype(np.float32)  # BLAS; counts up to 2**24 are exact, so "> 0" is too
+    pas = (ones @ ones) > 0
     offsets = np.zeros((clusters, 2), dtype=np.int32)
     body = bytearray()
     start = 4 + 8 * clusters
