@@ -6,12 +6,16 @@ import os
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from pipeline.bsp.lumps import BspFile
 from pipeline.bsp.structs import LUMP_NAMES
-from pipeline.bsp.world import read_world
+from pipeline.bsp.world import World, read_world
 from pipeline.sidecar import MANIFEST_NAME
 from pipeline.sidecar.flatten import flatten
 from pipeline.sidecar.read import read_sidecar
+
+LIGHT_TYPE_NAMES = ("surface", "point", "spot", "skylight", "quakelight", "skyambient")
 
 
 def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -56,7 +60,20 @@ def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
             for name, side in sorted(world.sides.items())
         },
         "autoFlavour": world.flavour,
+        "worldLights": _light_summary(world),
         "warnings": list(world.warnings + warnings),
+    }
+
+
+def _light_summary(world: World) -> dict[str, Any]:
+    """Counts by type of the chosen world-light lump, the clusters and the styles in use."""
+    kinds = np.bincount(world.lights["type"].clip(0, len(LIGHT_TYPE_NAMES) - 1), minlength=len(LIGHT_TYPE_NAMES))
+    return {
+        "flavour": world.lights_flavour,
+        "lumpVersion": world.lights_lump_version,
+        "byType": {name: int(n) for name, n in zip(LIGHT_TYPE_NAMES, kinds, strict=True) if n},
+        "clusters": world.visibility.num_clusters if world.visibility is not None else None,
+        "styles": [entry.to_dict() for entry in world.light_styles],
     }
 
 
@@ -81,6 +98,8 @@ def inspect_sidecar(path: str | os.PathLike[str]) -> dict[str, Any]:
         "arrays": {
             name: {"dtype": a.dtype, "shape": list(a.shape), "bytes": a.byte_length} for name, a in m.arrays.items()
         },
+        "worldLights": m.world_lights.to_dict() if m.world_lights is not None else None,
+        "lightStyles": [entry.to_dict() for entry in m.light_styles],
     }
 
 
@@ -114,6 +133,14 @@ def format_summary(info: dict[str, Any]) -> str:
         if not info["flavours"]:
             lines.append("  no ambient lighting (VRAD did not run)")
         lines.append(f"  auto flavour: {info['autoFlavour'] or 'none (unlit)'}")
+        wl = info["worldLights"]
+        if wl["flavour"] is None:
+            lines.append("  world lights: none")
+        else:
+            kinds = ", ".join(f"{n:,} {name}" for name, n in wl["byType"].items())
+            vis = f"{wl['clusters']:,} clusters" if wl["clusters"] is not None else "no vis data"
+            lines.append(f"  world lights ({wl['flavour'].upper()}, record v{wl['lumpVersion']}): {kinds}; {vis}")
+            lines.extend(_style_lines(wl["styles"]))
         lines.append(f"  lumps used (read {info['bytesRead']:,} of {info['byteLength']:,} bytes):")
         for name, lump in info["lumpsUsed"].items():
             lines.append(
@@ -134,6 +161,14 @@ def format_summary(info: dict[str, Any]) -> str:
             f"present: {', '.join(light['flavoursPresent']) or 'none'}"
         )
         lines.append(f"  {c['planes']:,} planes, {c['nodes']:,} nodes, {c['leafs']:,} leafs, {c['samples']:,} samples")
+        if "lights" in c:
+            wl = info["worldLights"]
+            origin = f" ({wl['flavour'].upper()})" if wl["flavour"] else ""
+            lines.append(
+                f"  {c['lights']:,} world lights{origin}, {c['clusters']:,} clusters, "
+                f"{c['visibleLights']:,} visible-light entries"
+            )
+            lines.extend(_style_lines(info["lightStyles"]))
         lines.append(
             f"  buffer {info['bufferBytes']:,} bytes, stored {info['storedBytes']:,} ({info['compression']}, "
             f"ratio {info['compressionRatio']}), {100 * info['fractionOfBsp']:.2f}% of the BSP"
@@ -141,3 +176,11 @@ def format_summary(info: dict[str, Any]) -> str:
     for warning in info.get("warnings", []):
         lines.append(f"  warning: {warning}")
     return "\n".join(lines)
+
+
+def _style_lines(styles: list[dict[str, Any]]) -> list[str]:
+    return [
+        f"    style {e['style']}: {e['pattern'][:24]}{'...' if len(e['pattern']) > 24 else ''}"
+        f"{'' if e['startsOn'] else ' (starts off)'}{' ' + ', '.join(e['targetnames']) if e['targetnames'] else ''}"
+        for e in styles
+    ]

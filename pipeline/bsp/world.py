@@ -12,6 +12,7 @@ import numpy as np
 from pipeline.bsp.ambient import LIGHTMAP_LUMP, AmbientSide, Flavour, read_inline_side, read_side
 from pipeline.bsp.entities import entity_origins, parse_entities
 from pipeline.bsp.header import BspHeader
+from pipeline.bsp.lightstyles import LightStyle, light_styles
 from pipeline.bsp.lumps import BspFile
 from pipeline.bsp.source import SourceBsp
 from pipeline.bsp.structs import (
@@ -20,16 +21,24 @@ from pipeline.bsp.structs import (
     DMODEL_T,
     DNODE_T,
     DPLANE_T,
+    DWORLDLIGHT_V1_T,
     LUMP_ENTITIES,
     LUMP_LEAFS,
     LUMP_MODELS,
     LUMP_NODES,
     LUMP_PLANES,
+    LUMP_VISIBILITY,
+    LUMP_WORLDLIGHTS,
+    LUMP_WORLDLIGHTS_HDR,
+    lump_name,
 )
+from pipeline.bsp.visibility import Visibility, read_visibility
+from pipeline.bsp.worldlights import leaf_flags, read_world_lights
 from pipeline.errors import BspFormatError, FlavourError
 
 FlavourChoice = Literal["auto", "hdr", "ldr"]
 FLAVOUR_CHOICES: tuple[FlavourChoice, ...] = ("auto", "hdr", "ldr")
+WORLDLIGHT_LUMP: dict[Flavour, int] = {"ldr": LUMP_WORLDLIGHTS, "hdr": LUMP_WORLDLIGHTS_HDR}
 
 
 @dataclass(frozen=True)
@@ -51,6 +60,13 @@ class World:
     lumps_used: tuple[int, ...]
     bytes_read: int
     warnings: tuple[str, ...] = field(default=())
+    # World lights (format 1.1).
+    leaf_vis: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int16))  # int16 [L, 2]: cluster, flags
+    lights: np.ndarray = field(default_factory=lambda: np.zeros(0, DWORLDLIGHT_V1_T))  # every record, lump order
+    lights_flavour: Flavour | None = None
+    lights_lump_version: int | None = None
+    visibility: Visibility | None = None
+    light_styles: tuple[LightStyle, ...] = ()  # every non-zero style the lights use
 
     @property
     def flavour(self) -> Flavour | None:
@@ -136,6 +152,24 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
         used = [LUMP_PLANES, LUMP_NODES, LUMP_LEAFS, LUMP_MODELS, *LIGHTMAP_LUMP.values()]
         if chosen is not None:
             used.extend(chosen.lumps)
+        lights_flavour = choose_lights_flavour(bsp, chosen.flavour if chosen else None, lightmaps, warnings)
+        lights = np.zeros(0, DWORLDLIGHT_V1_T)
+        lights_version: int | None = None
+        styles: tuple[LightStyle, ...] = ()
+        if lights_flavour is not None:
+            lump = WORLDLIGHT_LUMP[lights_flavour]
+            lights = read_world_lights(bsp, lump)
+            lights_version = bsp.entry(lump).version
+            used.append(lump)
+            styles_used = {int(v) for v in np.unique(lights["style"])} - {0}
+            if styles_used:
+                styles, style_warnings = light_styles(parse_entities(bsp.lump_bytes(LUMP_ENTITIES)), styles_used)
+                warnings.extend(f"{bsp.name}: {w}" for w in style_warnings)
+                used.append(LUMP_ENTITIES)
+        visibility = read_visibility(bsp)
+        if visibility is not None:
+            used.append(LUMP_VISIBILITY)
+        leaf_vis = np.stack([leafs["cluster"], leaf_flags(leafs["area_flags"]).astype(np.int16)], axis=1)
         source = SourceBsp(
             file_name=bsp.name,
             byte_length=bsp.size,
@@ -161,7 +195,33 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
             lumps_used=tuple(sorted(set(used))),
             bytes_read=bsp.bytes_read,
             warnings=tuple(warnings),
+            leaf_vis=np.ascontiguousarray(leaf_vis, dtype=np.int16),
+            lights=lights,
+            lights_flavour=lights_flavour,
+            lights_lump_version=lights_version,
+            visibility=visibility,
+            light_styles=styles,
         )
+
+
+def choose_lights_flavour(
+    bsp: BspFile, cube: Flavour | None, lightmaps: dict[Flavour, bool], warnings: list[str]
+) -> Flavour | None:
+    """The world-light lump to read: the cube's flavour; for an unlit map, HDR when it has HDR
+    lightmaps, else LDR. When that lump is empty and the other is not, the other, with a warning.
+    None when both are empty."""
+    wanted: Flavour = cube if cube is not None else ("hdr" if lightmaps["hdr"] else "ldr")
+    other: Flavour = "ldr" if wanted == "hdr" else "hdr"
+    if bsp.stored_length(WORLDLIGHT_LUMP[wanted]) > 0:
+        return wanted
+    if bsp.stored_length(WORLDLIGHT_LUMP[other]) > 0:
+        if cube is not None:
+            warnings.append(
+                f"{bsp.name}: {lump_name(WORLDLIGHT_LUMP[wanted])} is empty; using the {other.upper()} lights "
+                f"of {lump_name(WORLDLIGHT_LUMP[other])} with the {wanted.upper()} cube"
+            )
+        return other
+    return None
 
 
 def read_entity_origins(path: str | os.PathLike[str]) -> np.ndarray:

@@ -1,7 +1,10 @@
 """The leafcube sidecar: a BSP's tree and leaf ambient cubes as zero-copy typed arrays.
 
-Format version 1.0
+Format version 1.1
 ==================
+
+1.1 adds world lights (the direct light the engine adds on top of the cube); everything of 1.0 is
+unchanged, and a 1.0 reader reads a 1.1 sidecar as the 1.0 sidecar it contains (see "World lights").
 
 A sidecar is a directory holding two files:
 
@@ -63,10 +66,93 @@ gets the same bits:
 4. ``cube[f][ch] = float32(acc[f][ch] / sumW)``: linear RGB, 1.0 about full brightness.
 
 Coordinates: Source units (16 per foot), right-handed, Z up. Cube faces +X, -X, +Y, -Y, +Z, -Z.
+
+World lights (format 1.1; K lights, C clusters, M visible-light entries)
+------------------------------------------------------------------------
+The engine adds the map's world lights (LUMP_WORLDLIGHTS 15 / LUMP_WORLDLIGHTS_HDR 54, the same
+flavour as the cube) at run time: up to four "local" lights shaded per model, every other candidate
+folded into the cube. Valve's selection code is not public; what follows is the reading of the
+public evidence in ``source-world-lights.md`` (Source SDK 2013, noclip.website), marked
+**[inferred]** where it goes beyond the public code, and it is exactly what ``leafcube replay``
+recomputes. Arrays (all present, possibly with zero rows, in every 1.1 sidecar):
+
+``leafVis``         int16   [L, 2]  cluster (-1: none) and flags (dleaf_t's 7 flag bits: 0x1 SKY,
+                                    0x2 RADIAL, 0x4 SKY2D) of every leaf.
+``lightParams``     float32 [K, 16] origin x, y, z; intensity r, g, b (linear, the cube's scale);
+                                    normal x, y, z (spot axis, surface normal, or the direction the
+                                    sun's light travels); stopdot; stopdot2; exponent (a stored 0 is
+                                    written as 1); radius (0: none); constant, linear, quadratic
+                                    attenuation.
+``lightInfo``       int32   [K, 3]  type (0 surface, 1 point, 2 spot, 3 skylight), style (0..63),
+                                    flags (only 0x1 DWL_FLAGS_INAMBIENTCUBE is kept).
+``clusterLights``   int32   [C + 1, 2]  first, count into ``visibleLights``. Row 0 is every light
+                                    (leafs with cluster -1 or >= C, and maps without vis data,
+                                    where C = 0); row ``c + 1`` lists the lights visible from
+                                    cluster c. Identical lists share one range.
+``visibleLights``   uint16  [M]     light indices, ascending within each list.
+
+Skylights are in every list (the sun is gated by the leaf's sky flags, not by the PVS); other
+lights are in the list of cluster c when their stored cluster is in c's PVS (a light with cluster -1
+or out of range is in every list). Lump types 4 (quakelight, never written by VRAD) and 5
+(skyambient, already in the cube) are dropped; the lights keep their lump order otherwise.
+
+Counts gain ``lights`` (K), ``clusters`` (C) and ``visibleLights`` (M). The manifest gains
+``worldLights`` (the flavour and lump version read, whether vis data was present, how many lights
+were dropped) and ``lightStyles``: for every non-zero style a light uses, ascending, ``style``, its
+default ``pattern`` (a string of 'a'..'z'), ``startsOn`` and the ``targetnames`` of the light
+entities with that style. Styles 1..12 are the engine's built-in patterns (``world.cpp``); a style
+>= 32 comes from its light entity as the server's ``CLight::Spawn`` does: ``pattern`` if set, else
+the ``defaultstyle`` pattern when > 0, else "m"; spawnflag 1 starts it off (pattern "a"). Any
+other style is "m" [inferred]. A style's value is ``(c - 'a') * 22 / 264`` for the current
+character c ('m' = 1.0, 'a' = 0), played at 10 characters a second from time 0 [inferred]; a client
+may also set a value directly.
+
+The lighting arrays come first in the buffer, before the seven 1.0 arrays, so that a 1.0 reader
+(which checks that the buffer ends right after the arrays it knows) reads a 1.1 sidecar unchanged.
+
+Lighting at a point (the reference for every client; [inferred] where the engine is not public)
+------------------------------------------------------------------------------------------------
+Input: a point (x, y, z) in Source units and the 64 style values ``sv`` (float64). All arithmetic
+in IEEE float64 from the stored values, left to right as written:
+
+1. ``leaf``, ``lit`` and ``cube0`` (float32 [6, 3]) by the 1.0 lookup. A point with a NaN or
+   infinite coordinate stops here: no lights, folded cube = ``cube0`` (zeros).
+   ``(cluster, flags) = leafVis[leaf]``; the list is
+   ``clusterLights[cluster + 1]`` when ``0 <= cluster < C``, else ``clusterLights[0]``.
+2. For each light j of the list, in list order: skip it when it is a skylight and
+   ``flags & 0x5 == 0``, or when ``lightInfo[j].flags & 1`` and ``lit`` (the cube already holds it).
+   Otherwise its style is "touched" (styles != 0, for re-lighting when a style changes) and with
+   ``s = sv[style]``, ``(ox, oy, oz)`` the origin, ``(nx, ny, nz)`` the normal:
+
+   - skylight: ``(ux, uy, uz) = (-nx, -ny, -nz)``; ``k = s``.
+   - else ``dx = ox - x`` (and y, z); ``d2 = dx*dx + dy*dy + dz*dz``; skip when ``d2 == 0``;
+     ``d = sqrt(d2)``; ``ux = dx / d`` (and y, z); skip when ``radius > 0`` and ``d > radius``;
+   - point, spot: ``den = constant + linear*d + quadratic*d2``; skip unless ``den > 0``;
+     ``att = 1 / den``. surface: ``att = 1 / max(1, d2)``.
+   - point: ``k = s * att``. spot: ``dot = -(ux*nx + uy*ny + uz*nz)``; skip when
+     ``dot <= stopdot2``; ``cone = 1`` when ``dot >= stopdot``, else with
+     ``t = (dot - stopdot2) / (stopdot - stopdot2)``, ``cone = t`` when ``exponent == 1``, else
+     ``t ** exponent``; ``k = s * att * cone``. surface: ``e = -(ux*nx + uy*ny + uz*nz)``; skip
+     when ``e <= 0``; ``k = s * att * e``.
+   - ``(cr, cg, cb) = (r*k, g*k, b*k)`` from the intensity; ``score = 0.299*cr + 0.587*cg +
+     0.114*cb``; skip unless ``score > 0`` (a style at 0 removes its lights here).
+3. The candidates are ranked by score, highest first, ties by lower light index; the first four are
+   the local lights, in that order.
+4. ``acc = float64(cube0)``; for every other candidate, in list order, for each face f with
+   ``t = (ux, -ux, uy, -uy, uz, -uz)[f]``, when ``t > 0``: ``acc[f][ch] += c_ch * t``. The folded
+   cube is ``float32(acc)``.
+
+A local light is returned as its type, index, position (the origin), direction (the normal),
+colour ``intensity * s`` (float32) and its attenuation and cone parameters, for the shader to apply
+per pixel: the same distance and cone terms, times ``max(0, N.L)``. A surface light is a spot with
+stopdot 1, stopdot2 0, exponent 1 (its emitter cosine) and attenuation ``1 / max(1, d^2)``.
+``t ** exponent`` is the one operation IEEE 754 does not round exactly: clients may differ there by
+an ulp, so ``leafcube replay`` compares the folded cube to float32 precision and accepts two local
+lights in swapped order only when their scores agree to 1e-9 (relative).
 """
 
 FORMAT_NAME = "leafcube.sidecar"
-FORMAT_VERSION = "1.0"
+FORMAT_VERSION = "1.1"
 ALIGNMENT = 16
 MANIFEST_NAME = "manifest.json"
 BUFFER_NAME = "arrays.bin"

@@ -12,12 +12,27 @@ from typing import Final
 import numpy as np
 
 from pipeline.bsp.ambient import resolve_borrowing
-from pipeline.bsp.structs import LUMP_NODES, LUMP_PLANES, lump_name
-from pipeline.bsp.world import World
+from pipeline.bsp.structs import (
+    DWL_FLAGS_INAMBIENTCUBE,
+    EMIT_POINT,
+    EMIT_QUAKELIGHT,
+    EMIT_SKYAMBIENT,
+    EMIT_SKYLIGHT,
+    EMIT_SPOTLIGHT,
+    EMIT_SURFACE,
+    LUMP_NODES,
+    LUMP_PLANES,
+    lump_name,
+)
+from pipeline.bsp.world import WORLDLIGHT_LUMP, World
 from pipeline.errors import BspFormatError
 
 # A real tree is a few dozen levels deep; the bound stops a degenerate or hostile tree early.
 MAX_TREE_DEPTH: Final = 1024
+MAX_LIGHTS: Final = 65535  # visibleLights is uint16 (VRAD's MAX_MAP_WORLDLIGHTS is 8192)
+MAX_STYLE: Final = 63  # the engine has 64 light styles
+RUNTIME_LIGHT_TYPES: Final = (EMIT_SURFACE, EMIT_POINT, EMIT_SPOTLIGHT, EMIT_SKYLIGHT)
+DROPPED_LIGHT_TYPES: Final = (EMIT_QUAKELIGHT, EMIT_SKYAMBIENT)
 
 
 @dataclass(frozen=True)
@@ -31,10 +46,23 @@ class SidecarArrays:
     samplePositions: np.ndarray  # uint8 [S, 3]
     sampleColors: np.ndarray  # uint8 [S, 6, 3]
     sampleExponents: np.ndarray  # int8 [S, 6]
+    # Format 1.1 (K lights, C clusters, M visible-light entries); None in a 1.0 sidecar.
+    leafVis: np.ndarray | None = None  # int16 [L, 2]: cluster, flags
+    lightParams: np.ndarray | None = None  # float32 [K, 16]
+    lightInfo: np.ndarray | None = None  # int32 [K, 3]: type, style, flags
+    clusterLights: np.ndarray | None = None  # int32 [C + 1, 2]: first, count into visibleLights
+    visibleLights: np.ndarray | None = None  # uint16 [M]
+
+    @property
+    def has_light_arrays(self) -> bool:
+        return self.lightParams is not None
 
     def items(self) -> list[tuple[str, np.ndarray]]:
-        """(name, array) pairs in the order they are laid out in the buffer."""
-        return [(f.name, getattr(self, f.name)) for f in fields(self)]
+        """(name, array) pairs in the order they are laid out in the buffer: the 1.1 lighting
+        arrays first (so a 1.0 reader, which checks that the buffer ends after its arrays, reads a
+        1.1 sidecar), then the seven 1.0 arrays."""
+        present = [(f.name, getattr(self, f.name)) for f in fields(self) if getattr(self, f.name) is not None]
+        return sorted(present, key=lambda item: item[0] not in LIGHT_ARRAY_DTYPES)
 
 
 ARRAY_DTYPES: Final[dict[str, tuple[str, int]]] = {
@@ -46,6 +74,14 @@ ARRAY_DTYPES: Final[dict[str, tuple[str, int]]] = {
     "samplePositions": ("uint8", 3),
     "sampleColors": ("uint8", 18),
     "sampleExponents": ("int8", 6),
+}
+LIGHT_ARRAY_DTYPES: Final[dict[str, tuple[str, int]]] = {
+    # format 1.1: required when the manifest's minor version is >= 1
+    "leafVis": ("int16", 2),
+    "lightParams": ("float32", 16),
+    "lightInfo": ("int32", 3),
+    "clusterLights": ("int32", 2),
+    "visibleLights": ("uint16", 1),
 }
 
 
@@ -129,6 +165,7 @@ def flatten(world: World) -> tuple[SidecarArrays, tuple[str, ...]]:
         colors = np.ascontiguousarray(s["cube"]["color"]["rgb"], dtype=np.uint8)
         exponents = np.ascontiguousarray(s["cube"]["color"]["exponent"], dtype=np.int8)
     arrays = SidecarArrays(
+        **flatten_lights(world),
         planes=planes,
         nodes=nodes,
         leafBounds=np.ascontiguousarray(world.leaf_bounds, dtype=np.int16),
@@ -138,3 +175,81 @@ def flatten(world: World) -> tuple[SidecarArrays, tuple[str, ...]]:
         sampleExponents=exponents.reshape(-1, 6),
     )
     return arrays, warnings
+
+
+def runtime_lights(world: World) -> np.ndarray:
+    """The world-light records a client adds at run time (surface, point, spot, sky), in lump order:
+    quakelights (never written by VRAD) and skyambient (already in the cube) are dropped."""
+    return world.lights[np.isin(world.lights["type"], RUNTIME_LIGHT_TYPES)]
+
+
+def flatten_lights(world: World) -> dict[str, np.ndarray]:
+    """The five format-1.1 arrays: leafVis, lightParams, lightInfo, clusterLights, visibleLights."""
+    name = world.source.file_name
+    lump = lump_name(WORLDLIGHT_LUMP[world.lights_flavour]) if world.lights_flavour else "world lights"
+    lights = runtime_lights(world)
+    unknown = np.setdiff1d(world.lights["type"], (*RUNTIME_LIGHT_TYPES, *DROPPED_LIGHT_TYPES))
+    if unknown.size:
+        raise BspFormatError(f"{name}: {lump}: expected light types 0..5, found type {int(unknown[0])}")
+    if len(lights) > MAX_LIGHTS:
+        raise BspFormatError(f"{name}: {lump}: expected at most {MAX_LIGHTS} lights, found {len(lights)}")
+    style = lights["style"]
+    bad = np.flatnonzero((style < 0) | (style > MAX_STYLE))
+    if bad.size:
+        raise BspFormatError(f"{name}: {lump}: expected light styles 0..{MAX_STYLE}, found {int(style[bad[0]])}")
+    exponent = lights["exponent"]
+    params = np.column_stack(
+        [
+            lights["origin"],
+            lights["intensity"],
+            lights["normal"],
+            lights["stopdot"],
+            lights["stopdot2"],
+            np.where(exponent == 0, np.float32(1), exponent),  # 0 and 1 both mean linear
+            lights["radius"],
+            lights["constant_attn"],
+            lights["linear_attn"],
+            lights["quadratic_attn"],
+        ]
+    ).astype(np.float32)
+    if not np.all(np.isfinite(params)):
+        raise BspFormatError(f"{name}: {lump}: light {int(np.flatnonzero(~np.isfinite(params).all(1))[0])} "
+                             "has a NaN or infinite field")  # fmt: skip
+    info = np.column_stack([lights["type"], style, lights["flags"] & DWL_FLAGS_INAMBIENTCUBE]).astype(np.int32)
+    cluster_lights, visible = light_lists(world, lights)
+    return {
+        "leafVis": np.ascontiguousarray(world.leaf_vis, dtype=np.int16),
+        "lightParams": params.reshape(-1, 16),
+        "lightInfo": info.reshape(-1, 3),
+        "clusterLights": cluster_lights,
+        "visibleLights": visible,
+    }
+
+
+def light_lists(world: World, lights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(clusterLights int32 [C + 1, 2], visibleLights uint16 [M]): row 0 lists every light, row
+    c + 1 the lights visible from cluster c; identical lists share one range (first occurrence)."""
+    count = len(lights)
+    vis = world.visibility
+    clusters = vis.num_clusters if vis is not None else 0
+    # seen[c, j]: light j is a candidate from cluster c. Skylights are gated by the leaf's sky flags,
+    # not the PVS; a light with no cluster (or one outside the PVS) is visible from everywhere.
+    seen = np.ones((clusters, count), dtype=bool)
+    if vis is not None and count:
+        light_cluster = lights["cluster"].astype(np.int64)
+        inside = (light_cluster >= 0) & (light_cluster < clusters) & (lights["type"] != EMIT_SKYLIGHT)
+        seen[:, inside] = vis.pvs[:, light_cluster[inside]]
+    rows = np.zeros((clusters + 1, 2), dtype=np.int32)
+    parts: list[np.ndarray] = []
+    offsets: dict[bytes, tuple[int, int]] = {}
+    total = 0
+    for row, mask in enumerate([np.ones(count, dtype=bool), *seen]):
+        key = np.packbits(mask).tobytes()
+        if key not in offsets:
+            members = np.flatnonzero(mask).astype(np.uint16)
+            offsets[key] = (total, len(members))
+            parts.append(members)
+            total += len(members)
+        rows[row] = offsets[key]
+    visible = np.concatenate(parts) if parts else np.zeros(0, dtype=np.uint16)
+    return rows, visible.astype(np.uint16)

@@ -11,6 +11,7 @@ import json
 from dataclasses import dataclass
 from typing import Any, Final
 
+from pipeline.bsp.lightstyles import LightStyle
 from pipeline.bsp.source import SourceBsp
 from pipeline.errors import SidecarError
 from pipeline.fields import boolean, field, integer, sha256_hex, string
@@ -18,8 +19,10 @@ from pipeline.sidecar import FORMAT_NAME, FORMAT_VERSION
 
 FORMAT_MAJOR: Final = int(FORMAT_VERSION.split(".")[0])
 CUBE_FACE_ORDER: Final = ("+x", "-x", "+y", "-y", "+z", "-z")
-DTYPES: Final = ("float32", "int32", "int16", "uint8", "int8")
+DTYPES: Final = ("float32", "int32", "int16", "uint16", "uint8", "int8")
 COMPRESSIONS: Final = ("none", "zstd")
+BASE_COUNTS: Final = ("planes", "nodes", "leafs", "samples")
+LIGHT_COUNTS: Final = ("lights", "clusters", "visibleLights")  # format 1.1
 
 
 def check_format_version(data: Any, path: str = "manifest") -> str:
@@ -68,6 +71,41 @@ class Lighting:
             "layout": self.layout,
             "placeholder": self.placeholder,
             "flavoursPresent": list(self.flavours_present),
+        }
+
+
+def minor_version(version: str) -> int:
+    """The minor number of a checked ``"major.minor"`` version."""
+    return int(version.partition(".")[2])
+
+
+@dataclass(frozen=True)
+class WorldLights:
+    """Where the lights came from (format 1.1): the world-light lump's flavour (None: no lights) and
+    record version, whether the map has vis data, and how many skyambient/quakelight records were
+    dropped."""
+
+    flavour: str | None
+    lump_version: int | None
+    visibility: bool
+    dropped: int
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str = "manifest.worldLights") -> WorldLights:
+        flavour = field(data, "flavour", path)
+        if flavour not in ("hdr", "ldr", None):
+            raise SidecarError(f'{path}.flavour: expected "hdr", "ldr" or null, found {flavour!r}')
+        lump_version = field(data, "lumpVersion", path)
+        if lump_version not in (0, 1, None) or isinstance(lump_version, bool):
+            raise SidecarError(f"{path}.lumpVersion: expected 0, 1 or null, found {lump_version!r}")
+        return cls(flavour, lump_version, boolean(data, "visibility", path), integer(data, "dropped", path))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "flavour": self.flavour,
+            "lumpVersion": self.lump_version,
+            "visibility": self.visibility,
+            "dropped": self.dropped,
         }
 
 
@@ -158,6 +196,13 @@ class Manifest:
     counts: dict[str, int]
     buffer: BufferInfo
     arrays: dict[str, ArrayInfo]
+    world_lights: WorldLights | None = None  # format 1.1
+    light_styles: tuple[LightStyle, ...] = ()  # format 1.1
+
+    @property
+    def has_light_arrays(self) -> bool:
+        """Whether the sidecar carries the 1.1 lighting arrays (minor version >= 1)."""
+        return minor_version(self.format_version) >= 1
 
     @classmethod
     def from_dict(cls, data: Any, path: str = "manifest") -> Manifest:
@@ -173,7 +218,9 @@ class Manifest:
             if string(coordinates, key, f"{path}.coordinates") != expected:
                 raise SidecarError(f"{path}.coordinates.{key}: expected {expected!r}")
         counts_data = field(data, "counts", path)
-        counts = {key: integer(counts_data, key, f"{path}.counts") for key in ("planes", "nodes", "leafs", "samples")}
+        lights = minor_version(version) >= 1
+        count_keys = BASE_COUNTS + (LIGHT_COUNTS if lights else ())
+        counts = {key: integer(counts_data, key, f"{path}.counts") for key in count_keys}
         arrays_data = field(data, "arrays", path)
         if not isinstance(arrays_data, dict):
             raise SidecarError(f"{path}.arrays: expected an object, found {type(arrays_data).__name__}")
@@ -186,10 +233,12 @@ class Manifest:
             counts=counts,
             buffer=BufferInfo.from_dict(field(data, "buffer", path)),
             arrays=arrays,
+            world_lights=WorldLights.from_dict(field(data, "worldLights", path)) if lights else None,
+            light_styles=_light_styles(field(data, "lightStyles", path), f"{path}.lightStyles") if lights else (),
         )
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "format": FORMAT_NAME,
             "formatVersion": self.format_version,
             "byteOrder": "little",
@@ -207,10 +256,24 @@ class Manifest:
             "buffer": self.buffer.to_dict(),
             "arrays": {name: info.to_dict() for name, info in self.arrays.items()},
         }
+        if self.world_lights is not None:
+            out["worldLights"] = self.world_lights.to_dict()
+            out["lightStyles"] = [entry.to_dict() for entry in self.light_styles]
+        return out
 
     def to_json_bytes(self) -> bytes:
         """The canonical bytes of ``manifest.json``: key order as written, two-space indent, final newline."""
         return (json.dumps(self.to_dict(), indent=2, ensure_ascii=False) + "\n").encode("utf-8")
+
+
+def _light_styles(data: Any, path: str) -> tuple[LightStyle, ...]:
+    if not isinstance(data, list):
+        raise SidecarError(f"{path}: expected a list, found {type(data).__name__}")
+    entries = tuple(LightStyle.from_dict(item, f"{path}[{i}]") for i, item in enumerate(data))
+    numbers = [entry.style for entry in entries]
+    if numbers != sorted(set(numbers)):
+        raise SidecarError(f"{path}: expected ascending, distinct styles, found {numbers}")
+    return entries
 
 
 def parse_manifest_bytes(data: bytes, where: str) -> Manifest:

@@ -24,7 +24,7 @@ import zstandard
 
 from pipeline.errors import SidecarError
 from pipeline.sidecar import ALIGNMENT, MANIFEST_NAME
-from pipeline.sidecar.flatten import ARRAY_DTYPES, SidecarArrays
+from pipeline.sidecar.flatten import ARRAY_DTYPES, LIGHT_ARRAY_DTYPES, MAX_STYLE, SidecarArrays
 from pipeline.sidecar.manifest import Manifest, parse_manifest_bytes
 
 # A manifest is a few kilobytes; anything far larger is not one.
@@ -52,18 +52,33 @@ class Sidecar:
         return self.manifest.lighting.has_ambient
 
 
+_ALL_ARRAYS: Final = {**ARRAY_DTYPES, **LIGHT_ARRAY_DTYPES}
+_ROWS: Final = {
+    "planes": "planes",
+    "nodes": "nodes",
+    "leafBounds": "leafs",
+    "leafAmbient": "leafs",
+    "samplePositions": "samples",
+    "sampleColors": "samples",
+    "sampleExponents": "samples",
+    "leafVis": "leafs",
+    "lightParams": "lights",
+    "lightInfo": "lights",
+    "visibleLights": "visibleLights",
+}
+
+
 def _expected_shape(name: str, counts: dict[str, int]) -> tuple[int, ...]:
-    rows = {
-        "planes": counts["planes"],
-        "nodes": counts["nodes"],
-        "leafBounds": counts["leafs"],
-        "leafAmbient": counts["leafs"],
-        "samplePositions": counts["samples"],
-        "sampleColors": counts["samples"],
-        "sampleExponents": counts["samples"],
-    }[name]
-    tail = {"sampleColors": (6, 3)}.get(name, (ARRAY_DTYPES[name][1],))
+    rows = counts["clusters"] + 1 if name == "clusterLights" else counts[_ROWS[name]]
+    if name == "visibleLights":
+        return (rows,)
+    tail = {"sampleColors": (6, 3)}.get(name, (_ALL_ARRAYS[name][1],))
     return (rows, *tail)
+
+
+def expected_arrays(manifest: Manifest) -> dict[str, tuple[str, int]]:
+    """The arrays a sidecar of this manifest's version must have: 1.0's seven, plus 1.1's five."""
+    return {**LIGHT_ARRAY_DTYPES, **ARRAY_DTYPES} if manifest.has_light_arrays else dict(ARRAY_DTYPES)
 
 
 def _zstd_bound(size: int) -> int:
@@ -103,7 +118,7 @@ def check_layout(manifest: Manifest, where: str, *, max_byte_length: int = MAX_B
         if manifest.counts[key] < 1:
             raise SidecarError(f"{where}: counts.{key}: expected at least 1 (the tree needs its root), found 0")
     spans: list[tuple[int, int, str]] = []
-    for name, (dtype_name, _) in ARRAY_DTYPES.items():
+    for name, (dtype_name, _) in expected_arrays(manifest).items():
         info = manifest.arrays.get(name)
         path = f"{where}: arrays.{name}"
         if info is None:
@@ -149,7 +164,7 @@ def decode_arrays(manifest: Manifest, buffer: bytes, where: str) -> SidecarArray
             f"{where}: expected a {manifest.buffer.byte_length}-byte buffer, found {len(buffer)}"
         )
     views: dict[str, np.ndarray] = {}
-    for name, (dtype_name, _) in ARRAY_DTYPES.items():
+    for name, (dtype_name, _) in expected_arrays(manifest).items():
         info = manifest.arrays[name]
         shape = _expected_shape(name, manifest.counts)
         dtype = np.dtype(dtype_name).newbyteorder("<")
@@ -199,6 +214,30 @@ def validate_indices(arrays: SidecarArrays, where: str) -> None:
         )
     if not np.all(np.isfinite(arrays.planes)):
         raise SidecarError(f"{where}: arrays.planes: NaN or infinite values")
+    validate_light_indices(arrays, where)
+
+
+def validate_light_indices(arrays: SidecarArrays, where: str) -> None:
+    """The 1.1 arrays: light types 0..3, styles 0..63, finite parameters, list ranges inside
+    visibleLights and light indices inside the lights (nothing to check in a 1.0 sidecar)."""
+    if arrays.lightInfo is None or arrays.lightParams is None:
+        return
+    assert arrays.clusterLights is not None and arrays.visibleLights is not None
+    kind, style = arrays.lightInfo[:, 0], arrays.lightInfo[:, 1]
+    if np.any((kind < 0) | (kind > 3)):
+        raise SidecarError(f"{where}: arrays.lightInfo: a light type is outside 0..3")
+    if np.any((style < 0) | (style > MAX_STYLE)):
+        raise SidecarError(f"{where}: arrays.lightInfo: a light style is outside 0..{MAX_STYLE}")
+    if not np.all(np.isfinite(arrays.lightParams)):
+        raise SidecarError(f"{where}: arrays.lightParams: NaN or infinite values")
+    ranges = arrays.clusterLights.astype(np.int64)
+    total = len(arrays.visibleLights)
+    if np.any((ranges[:, 0] < 0) | (ranges[:, 1] < 0) | (ranges[:, 0] + ranges[:, 1] > total)):
+        raise SidecarError(f"{where}: arrays.clusterLights: a (first, count) range runs outside 0..{total}")
+    if np.any(arrays.visibleLights >= len(arrays.lightInfo)):
+        raise SidecarError(
+            f"{where}: arrays.visibleLights: a light index is outside 0..{len(arrays.lightInfo) - 1}"
+        )
 
 
 def _regular_file(path: Path) -> os.stat_result:

@@ -23,8 +23,8 @@ from pipeline import __version__
 from pipeline.bsp.world import World
 from pipeline.errors import LeafcubeError, SidecarError
 from pipeline.sidecar import ALIGNMENT, BUFFER_NAME, BUFFER_NAME_ZSTD, FORMAT_VERSION, MANIFEST_NAME
-from pipeline.sidecar.flatten import SidecarArrays
-from pipeline.sidecar.manifest import ArrayInfo, BufferInfo, Lighting, Manifest
+from pipeline.sidecar.flatten import SidecarArrays, runtime_lights
+from pipeline.sidecar.manifest import ArrayInfo, BufferInfo, Lighting, Manifest, WorldLights
 
 DEFAULT_ZSTD_LEVEL: Final = 19
 
@@ -64,6 +64,21 @@ def layout_buffer(arrays: SidecarArrays) -> tuple[bytes, dict[str, ArrayInfo]]:
     return b"".join(parts), infos
 
 
+def sidecar_counts(arrays: SidecarArrays) -> dict[str, int]:
+    """The manifest's ``counts`` for these arrays (format 1.1 when they carry the lighting arrays)."""
+    counts = {
+        "planes": len(arrays.planes),
+        "nodes": len(arrays.nodes),
+        "leafs": len(arrays.leafBounds),
+        "samples": len(arrays.samplePositions),
+    }
+    if arrays.lightParams is not None and arrays.clusterLights is not None and arrays.visibleLights is not None:
+        counts["lights"] = len(arrays.lightParams)
+        counts["clusters"] = len(arrays.clusterLights) - 1
+        counts["visibleLights"] = len(arrays.visibleLights)
+    return counts
+
+
 def encode_sidecar(
     world: World, arrays: SidecarArrays, *, compression: str = "none", zstd_level: int = DEFAULT_ZSTD_LEVEL
 ) -> SidecarFiles:
@@ -89,12 +104,7 @@ def encode_sidecar(
             placeholder=side.placeholder if side else False,
             flavours_present=tuple(sorted(world.sides)),
         ),
-        counts={
-            "planes": len(arrays.planes),
-            "nodes": len(arrays.nodes),
-            "leafs": len(arrays.leafBounds),
-            "samples": len(arrays.samplePositions),
-        },
+        counts=sidecar_counts(arrays),
         buffer=BufferInfo(
             uri=uri,
             compression=compression,
@@ -104,6 +114,13 @@ def encode_sidecar(
             stored_sha256=hashlib.sha256(stored).hexdigest(),
         ),
         arrays=infos,
+        world_lights=WorldLights(
+            flavour=world.lights_flavour,
+            lump_version=world.lights_lump_version,
+            visibility=world.visibility is not None,
+            dropped=len(world.lights) - len(runtime_lights(world)),
+        ),
+        light_styles=world.light_styles,
     )
     return SidecarFiles(manifest, {MANIFEST_NAME: manifest.to_json_bytes(), uri: stored})
 

@@ -117,8 +117,9 @@ def test_buffer_uri_outside_the_folder_is_refused(sidecar: Path, uri: str) -> No
 def _claim_counts(data: dict[str, Any], key: str, rows: int) -> None:
     """Set counts[key] to ``rows`` and make every array that depends on it agree, laid out in order."""
     data["counts"][key] = rows
-    tails = {"planes": 4, "nodes": 3, "leafBounds": 6, "leafAmbient": 3, "samplePositions": 3, "sampleColors": 18}
-    sizes = {"float32": 4, "int32": 4, "int16": 2, "uint8": 1, "int8": 1}
+    tails = {"planes": 4, "nodes": 3, "leafBounds": 6, "leafAmbient": 3, "samplePositions": 3, "sampleColors": 18,
+             "leafVis": 2, "lightParams": 16, "lightInfo": 3, "clusterLights": 2}  # fmt: skip
+    sizes = {"float32": 4, "int32": 4, "int16": 2, "uint16": 2, "uint8": 1, "int8": 1}
     rows_of = {
         "planes": "planes",
         "nodes": "nodes",
@@ -127,11 +128,19 @@ def _claim_counts(data: dict[str, Any], key: str, rows: int) -> None:
         "samplePositions": "samples",
         "sampleColors": "samples",
         "sampleExponents": "samples",
+        "leafVis": "leafs",
+        "lightParams": "lights",
+        "lightInfo": "lights",
+        "clusterLights": "clusters",
+        "visibleLights": "visibleLights",
     }
     offset = 0
     for name, info in data["arrays"].items():
-        n = data["counts"][rows_of[name]]
-        info["shape"] = [n, 6, 3] if name == "sampleColors" else [n, tails.get(name, 6)]
+        n = data["counts"][rows_of[name]] + (name == "clusterLights")
+        if name == "visibleLights":
+            info["shape"] = [n]
+        else:
+            info["shape"] = [n, 6, 3] if name == "sampleColors" else [n, tails.get(name, 6)]
         info["count"] = int(np.prod(info["shape"], dtype=object))
         info["byteLength"] = info["count"] * sizes[info["dtype"]]
         offset += -offset % 16
@@ -142,7 +151,11 @@ def _claim_counts(data: dict[str, Any], key: str, rows: int) -> None:
         data["buffer"]["storedByteLength"] = offset
 
 
-@pytest.mark.parametrize(("key", "rows"), [("nodes", 2**31), ("planes", 2**40), ("samples", 10**7), ("leafs", 2**62)])
+@pytest.mark.parametrize(
+    ("key", "rows"),
+    [("nodes", 2**31), ("planes", 2**40), ("samples", 10**7), ("leafs", 2**62), ("lights", 2**40),
+     ("clusters", 2**33), ("visibleLights", 2**34)],
+)  # fmt: skip
 def test_absurd_counts_are_refused_before_anything_is_read(sidecar: Path, key: str, rows: int) -> None:
     _edit(sidecar, lambda d: _claim_counts(d, key, rows))
     _refused(sidecar, "buffer.byteLength", f"over the {MAX_BUFFER_BYTES}-byte limit")

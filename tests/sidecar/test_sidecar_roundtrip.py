@@ -178,7 +178,12 @@ def test_manifest_validates_and_arrays_are_aligned_views(layout: str, compress: 
     )
     assert manifest["buffer"]["compression"] == compress
     arrays = manifest["arrays"]
-    assert list(arrays) == [
+    assert list(arrays) == [  # the 1.1 lighting arrays first, so a 1.0 reader reads the rest unchanged
+        "leafVis",
+        "lightParams",
+        "lightInfo",
+        "clusterLights",
+        "visibleLights",
         "planes",
         "nodes",
         "leafBounds",
@@ -214,6 +219,9 @@ def test_manifest_validates_and_arrays_are_aligned_views(layout: str, compress: 
         "nodes": len(sidecar.arrays.nodes),
         "leafs": len(built.leaves),
         "samples": len(sidecar.arrays.samplePositions),
+        "lights": 0,
+        "clusters": 0,
+        "visibleLights": 0,
     }
 
 
