@@ -123,6 +123,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 
 def _cmd_lookup(args: argparse.Namespace) -> int:
+    from pipeline.lighting import compute_lighting, parse_style_setting, style_values
     from pipeline.lookup import lookup
     from pipeline.sidecar.read import read_sidecar
 
@@ -136,11 +137,23 @@ def _cmd_lookup(args: argparse.Namespace) -> int:
             f"{args.points}: expected an (N, 3) numeric array, found {points.dtype} {points.shape}"
         )
     result = lookup(sidecar.arrays, points.astype(np.float64))
+    out: dict[str, np.ndarray] = {
+        "leaf": result.leaf.astype(np.int32),
+        "lit": result.lit,
+        "cube": result.cube.astype(np.float32),
+    }
+    lights_note = ""
+    if sidecar.arrays.has_light_arrays:
+        values = style_values(sidecar.manifest.light_styles, args.time)
+        for text in args.style:
+            style, value = parse_style_setting(text, args.time)
+            values[style] = value
+        lit = compute_lighting(sidecar.arrays, points.astype(np.float64), values)
+        out.update(lights=lit.lights, scores=lit.scores, litCube=lit.cube)
+        lights_note = f", {int((lit.lights >= 0).sum()):,} local lights"
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(
-        args.output, leaf=result.leaf.astype(np.int32), lit=result.lit, cube=result.cube.astype(np.float32)
-    )
-    print(f"{len(points):,} lookups: {int(result.lit.sum()):,} lit, -> {args.output}", file=sys.stderr)
+    np.savez(args.output, **out)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
+    print(f"{len(points):,} lookups: {int(result.lit.sum()):,} lit{lights_note}, -> {args.output}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -186,11 +199,23 @@ def make_parser() -> argparse.ArgumentParser:
         help="leaf, lit flag and ambient cube for points, from a sidecar",
         description="Look points up in a sidecar. POINTS.npy: (N, 3) float64, Source units. "
         "OUT.npz: leaf (N,) int32, lit (N,) bool, cube (N, 6, 3) float32 linear RGB, "
-        "faces +X -X +Y -Y +Z -Z (zeros where unlit).",
+        "faces +X -X +Y -Y +Z -Z (zeros where unlit). With a format 1.1 sidecar also world lights: "
+        "lights (N, 4) int32 local-light indices by rank (-1: none), scores (N, 4) float64 and "
+        "litCube (N, 6, 3) float32, the cube with every other light folded in.",
     )
     p.add_argument("sidecar", type=Path, help="a sidecar folder")
     p.add_argument("points", type=Path, help="POINTS.npy")
     p.add_argument("-o", "--output", type=Path, required=True, help="OUT.npz")
+    p.add_argument(
+        "--time", type=float, default=0.0, help="seconds since the map started, for animated light styles (default 0)"
+    )
+    p.add_argument(
+        "--style",
+        action="append",
+        default=[],
+        metavar="STYLE=PATTERN|VALUE",
+        help="set a light style: a pattern of a..z at --time, or a value (e.g. 32=a switches style 32 off); repeatable",
+    )
     p = sub.add_parser(
         "inspect",
         help="summary of a BSP or a sidecar",

@@ -123,8 +123,9 @@ def test_lookup_writes_npz(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys:
     line = _one_line(capsys.readouterr().err)
     assert f"{len(points):,} lookups" in line
     got = np.load(result)
-    assert sorted(got.files) == ["cube", "leaf", "lit"]
+    assert sorted(got.files) == ["cube", "leaf", "lights", "lit", "litCube", "scores"]  # a 1.1 sidecar
     n = len(points)
+    assert np.all(got["lights"] == -1) and np.array_equal(got["litCube"], got["cube"])  # rooms has no lights
     assert got["leaf"].dtype == np.int32 and got["leaf"].shape == (n,)
     assert got["lit"].dtype == np.bool_ and got["lit"].shape == (n,)
     assert got["cube"].dtype == np.float32 and got["cube"].shape == (n, 6, 3)
@@ -229,11 +230,11 @@ def test_inspect_sidecar(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys: p
     assert main(["build", str(bsp), "-o", str(out), "--compress", "zstd", "-q"]) == 0
     assert main(["inspect", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "leafcube sidecar 1.0" in text and "from rooms.bsp" in text and "zstd" in text
+    assert "leafcube sidecar 1.1" in text and "from rooms.bsp" in text and "zstd" in text
     for path in (out, out / MANIFEST_NAME):
         assert main(["inspect", str(path), "--json"]) == 0
         info = json.loads(capsys.readouterr().out)
-        assert info["kind"] == "sidecar" and info["formatVersion"] == "1.0"
+        assert info["kind"] == "sidecar" and info["formatVersion"] == "1.1"
         assert info["source"]["fileName"] == "rooms.bsp" and info["source"]["byteLength"] == len(built.data)
         assert info["lighting"]["flavour"] == "hdr" and info["compression"] == "zstd"
         assert info["counts"]["leafs"] == len(built.leaves)

@@ -4,6 +4,12 @@ A trace is one msgpack map: ``format`` "leafcube.trace", ``formatVersion`` "1.0"
 ``manifestSha256`` (hex sha256 of the sidecar's manifest.json bytes), ``sidecarFormatVersion``,
 ``count`` N, and the arrays as bin fields, little-endian: ``positions`` float64 N*3 (Source units),
 ``leaf`` int32 N, ``lit`` uint8 N, ``cube`` float32 N*18 (Source face order, linear RGB).
+
+Version 1.1 adds, optionally and all together (a client recording world lights, sidecar format
+1.1): ``lights`` int32 N*4 (the local lights' indices in rank order, -1 padded), ``litCube``
+float32 N*18 (the folded cube), ``styleSet`` int32 N (the row of ``styleValues`` in force) and
+``styleValues`` float64 Q*64 with ``styleSetCount`` Q (the distinct style-value snapshots). ``cube``
+stays the 1.0 ambient cube. A trace without these fields is cube-only.
 """
 
 from __future__ import annotations
@@ -24,6 +30,8 @@ TRACE_FORMAT: Final = "leafcube.trace"
 TRACE_MAJOR: Final = 1
 # (dtype, values per lookup)
 TRACE_ARRAYS: Final = {"positions": ("<f8", 3), "leaf": ("<i4", 1), "lit": ("u1", 1), "cube": ("<f4", 18)}
+LIGHTING_ARRAYS: Final = {"lights": ("<i4", 4), "litCube": ("<f4", 18), "styleSet": ("<i4", 1)}
+STYLE_COUNT: Final = 64
 # 115 bytes a lookup: 1 GiB is over nine million lookups (a verify run records a hundred thousand).
 MAX_TRACE_BYTES: Final = 1 << 30
 _PATTERNS: Final = {  # as in schemas/trace.schema.json
@@ -44,10 +52,22 @@ class Trace:
     leaf: np.ndarray
     lit: np.ndarray
     cube: np.ndarray
+    lighting: TraceLighting | None = None
 
     @property
     def count(self) -> int:
         return len(self.leaf)
+
+
+@dataclass(frozen=True)
+class TraceLighting:
+    """Recorded world lighting (trace 1.1): ``lights`` int32 [N, 4], ``lit_cube`` float32 [N, 6, 3],
+    ``style_set`` int32 [N] (rows of ``style_values``), ``style_values`` float64 [Q, 64]."""
+
+    lights: np.ndarray
+    lit_cube: np.ndarray
+    style_set: np.ndarray
+    style_values: np.ndarray
 
 
 def _str_field(obj: dict[str, Any], key: str, where: str) -> str:
@@ -90,13 +110,10 @@ def parse_trace(data: bytes, where: str) -> Trace:
             raise TraceError(f"{where}: {key}: expected a bin field, found {type(blob).__name__}")
         expected = count * width * np.dtype(dtype).itemsize
         if len(blob) != expected:
-            raise TraceError(
-                f"{where}: {key}: expected {expected} bytes for {count} lookups, found {len(blob)}"
-            )
-        arrays[key] = (
-            np.frombuffer(blob, dtype=dtype).astype(np.dtype(dtype).newbyteorder("=")).reshape(count, width)
-        )
+            raise TraceError(f"{where}: {key}: expected {expected} bytes for {count} lookups, found {len(blob)}")
+        arrays[key] = np.frombuffer(blob, dtype=dtype).astype(np.dtype(dtype).newbyteorder("=")).reshape(count, width)
     return Trace(
+        lighting=_parse_lighting(obj, count, where),
         format_version=version,
         manifest_sha256=_str_field(obj, "manifestSha256", where),
         sidecar_format_version=_str_field(obj, "sidecarFormatVersion", where),
@@ -104,6 +121,43 @@ def parse_trace(data: bytes, where: str) -> Trace:
         leaf=arrays["leaf"][:, 0],
         lit=arrays["lit"][:, 0].astype(bool),
         cube=arrays["cube"].reshape(count, 6, 3),
+    )
+
+
+def _bin_array(obj: dict[str, Any], key: str, dtype: str, width: int, rows: int, where: str) -> np.ndarray:
+    blob = obj.get(key)
+    if not isinstance(blob, bytes):
+        raise TraceError(f"{where}: {key}: expected a bin field, found {type(blob).__name__}")
+    expected = rows * width * np.dtype(dtype).itemsize
+    if len(blob) != expected:
+        raise TraceError(f"{where}: {key}: expected {expected} bytes for {rows} rows, found {len(blob)}")
+    return np.frombuffer(blob, dtype=dtype).astype(np.dtype(dtype).newbyteorder("=")).reshape(rows, width)
+
+
+def _parse_lighting(obj: dict[str, Any], count: int, where: str) -> TraceLighting | None:
+    """The 1.1 lighting fields: all or none."""
+    keys = (*LIGHTING_ARRAYS, "styleValues", "styleSetCount")
+    present = [key for key in keys if key in obj]
+    if not present:
+        return None
+    if len(present) != len(keys):
+        missing = ", ".join(key for key in keys if key not in obj)
+        raise TraceError(f"{where}: lighting fields come together: missing {missing}")
+    sets = obj["styleSetCount"]
+    if isinstance(sets, bool) or not isinstance(sets, int) or sets < 0:
+        raise TraceError(f"{where}: styleSetCount: expected an integer >= 0, found {_short(sets)}")
+    arrays = {key: _bin_array(obj, key, dtype, width, count, where) for key, (dtype, width) in LIGHTING_ARRAYS.items()}
+    style_values = _bin_array(obj, "styleValues", "<f8", STYLE_COUNT, sets, where)
+    style_set = arrays["styleSet"][:, 0]
+    if count and (style_set.min() < 0 or style_set.max() >= sets):
+        raise TraceError(f"{where}: styleSet: expected rows of styleValues in 0..{sets - 1}")
+    if not np.all(np.isfinite(style_values)):
+        raise TraceError(f"{where}: styleValues: expected finite values")
+    return TraceLighting(
+        lights=arrays["lights"],
+        lit_cube=arrays["litCube"].reshape(count, 6, 3),
+        style_set=style_set,
+        style_values=style_values,
     )
 
 
@@ -132,13 +186,24 @@ def encode_trace(
     lit: np.ndarray,
     cube: np.ndarray,
     sidecar_format_version: str = "1.0",
+    lighting: TraceLighting | None = None,
 ) -> bytes:
     """Encode a trace as the client does (used by tests to make wrong traces on purpose)."""
     count = len(leaf)
+    extra: dict[str, Any] = {}
+    if lighting is not None:
+        extra = {
+            "lights": np.ascontiguousarray(lighting.lights, dtype="<i4").tobytes(),
+            "litCube": np.ascontiguousarray(lighting.lit_cube, dtype="<f4").tobytes(),
+            "styleSet": np.ascontiguousarray(lighting.style_set, dtype="<i4").tobytes(),
+            "styleValues": np.ascontiguousarray(lighting.style_values, dtype="<f8").tobytes(),
+            "styleSetCount": len(lighting.style_values),
+        }
     packed: bytes = msgpack.packb(
         {
+            **extra,
             "format": TRACE_FORMAT,
-            "formatVersion": "1.0",
+            "formatVersion": "1.0" if lighting is None else "1.1",
             "manifestSha256": manifest_sha256,
             "sidecarFormatVersion": sidecar_format_version,
             "count": count,

@@ -1,0 +1,330 @@
+"""World lights at a point: the ambient cube plus up to four local lights, the rest folded in.
+
+This is the Python reference of "Lighting at a point" in :mod:`pipeline.sidecar` (format 1.1),
+vectorised over points: float64 throughout, each expression evaluated in the order the spec writes
+it, so that it gives the JavaScript client's bits (``t ** exponent`` of a spot light aside, which
+libm and V8 may round differently by an ulp). Valve's own selection code is not public: the
+selection here is the reading of the public evidence the spec documents, and it is what
+``leafcube replay`` checks clients against.
+
+Positions are Source units; colours linear RGB; cube faces +X, -X, +Y, -Y, +Z, -Z.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Final, Protocol
+
+import numpy as np
+
+from pipeline.bsp.structs import (
+    DWL_FLAGS_INAMBIENTCUBE,
+    EMIT_POINT,
+    EMIT_SKYLIGHT,
+    EMIT_SPOTLIGHT,
+    EMIT_SURFACE,
+    LEAF_FLAGS_SKY,
+    LEAF_FLAGS_SKY2D,
+)
+from pipeline.errors import LeafcubeError
+from pipeline.lookup import PreparedArrays, lookup
+from pipeline.sidecar.flatten import SidecarArrays
+
+STYLE_COUNT: Final = 64
+LOCAL_LIGHTS: Final = 4
+STYLE_FRAMES_PER_SECOND: Final = 10
+LEAF_SKY_FLAGS: Final = LEAF_FLAGS_SKY | LEAF_FLAGS_SKY2D
+SCORE_RTOL: Final = 1e-9  # scores closer than this may rank either way in another client (pow)
+# Points x candidates per pass: bounds the temporaries at a few tens of MB.
+_PASS_ELEMENTS: Final = 1 << 18
+
+
+class StyleLike(Protocol):
+    @property
+    def style(self) -> int: ...
+    @property
+    def pattern(self) -> str: ...
+    @property
+    def starts_on(self) -> bool: ...
+
+
+def pattern_value(character: str) -> float:
+    """A style pattern character's value: ``(c - 'a') * 22 / 264`` ('m' = 1.0, 'a' = 0)."""
+    return (ord(character) - 97) * 22 / 264
+
+
+def style_values(styles: Iterable[StyleLike], seconds: float = 0.0) -> np.ndarray:
+    """The 64 style values (float64) at ``seconds`` after the start, every light in its start state.
+
+    A style that starts off plays "a"; a pattern plays at 10 characters a second and wraps. Styles
+    not listed (style 0 among them) are 1.0.
+    """
+    values = np.ones(STYLE_COUNT, dtype=np.float64)
+    frame = int(np.floor(seconds * STYLE_FRAMES_PER_SECOND))
+    for entry in styles:
+        pattern = entry.pattern if entry.starts_on else "a"
+        values[entry.style] = pattern_value(pattern[frame % len(pattern)])
+    return values
+
+
+def parse_style_setting(text: str, seconds: float = 0.0) -> tuple[int, float]:
+    """``STYLE=PATTERN`` (a..z, the value at ``seconds``) or ``STYLE=VALUE`` (a number >= 0)."""
+    style_text, sep, setting = text.partition("=")
+    if not sep or not style_text.strip().isdigit() or not 0 <= int(style_text) < STYLE_COUNT:
+        raise LeafcubeError(f"light style {text!r}: expected STYLE=PATTERN or STYLE=VALUE with STYLE 0..63")
+    if setting and all("a" <= c <= "z" for c in setting):
+        frame = int(np.floor(seconds * STYLE_FRAMES_PER_SECOND))
+        return int(style_text), pattern_value(setting[frame % len(setting)])
+    try:
+        value = float(setting)
+    except ValueError:
+        value = -1.0
+    if not (np.isfinite(value) and value >= 0):
+        raise LeafcubeError(f"light style {text!r}: expected a pattern of a..z or a finite value >= 0")
+    return int(style_text), value
+
+
+@dataclass(frozen=True)
+class LightingResult:
+    """Per point: ``leaf`` int32 [N], ``lit`` bool [N], ``ambient_cube`` float32 [N, 6, 3] (the 1.0
+    cube), ``cube`` float32 [N, 6, 3] (the folded cube), ``lights`` int32 [N, 4] (local-light
+    indices by rank, -1 padded), ``scores`` float64 [N, 4] (0 where unused), ``candidates`` int32
+    [N] and ``style_mask`` uint64 [N] (bit s: a light of style s != 0 was considered)."""
+
+    leaf: np.ndarray
+    lit: np.ndarray
+    ambient_cube: np.ndarray
+    cube: np.ndarray
+    lights: np.ndarray
+    scores: np.ndarray
+    candidates: np.ndarray
+    style_mask: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Lights:
+    """The light arrays widened once: float64 parameters, int64 indices."""
+
+    params: np.ndarray  # float64 [K, 16]
+    kind: np.ndarray  # int64 [K]
+    style: np.ndarray  # int64 [K]
+    flags: np.ndarray  # int64 [K]
+    leaf_vis: np.ndarray  # int64 [L, 2]
+    cluster_lights: np.ndarray  # int64 [C + 1, 2]
+    visible: np.ndarray  # int64 [M]
+
+    @classmethod
+    def from_arrays(cls, arrays: SidecarArrays) -> _Lights | None:
+        if (
+            arrays.lightParams is None
+            or arrays.lightInfo is None
+            or arrays.leafVis is None
+            or arrays.clusterLights is None
+            or arrays.visibleLights is None
+            or len(arrays.lightParams) == 0
+        ):
+            return None
+        info = arrays.lightInfo.astype(np.int64)
+        return cls(
+            params=arrays.lightParams.astype(np.float64),
+            kind=info[:, 0],
+            style=info[:, 1],
+            flags=info[:, 2],
+            leaf_vis=arrays.leafVis.astype(np.int64),
+            cluster_lights=arrays.clusterLights.astype(np.int64),
+            visible=arrays.visibleLights.astype(np.int64),
+        )
+
+
+def _list_rows(lights: _Lights, leaves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's clusterLights row and sky flag (spec step 1)."""
+    cluster = lights.leaf_vis[leaves, 0]
+    clusters = len(lights.cluster_lights) - 1
+    row = np.where((cluster >= 0) & (cluster < clusters), cluster + 1, 0)
+    sky = (lights.leaf_vis[leaves, 1] & LEAF_SKY_FLAGS) != 0
+    return row, sky
+
+
+def _gated(lights: _Lights, row: int, sky: bool, lit: bool) -> np.ndarray:
+    """The light indices of list ``row`` that pass the sky and in-ambient-cube gates, in list order."""
+    first, count = lights.cluster_lights[row]
+    listed = lights.visible[first : first + count]
+    keep = np.ones(len(listed), dtype=bool)
+    if not sky:
+        keep &= lights.kind[listed] != EMIT_SKYLIGHT
+    if lit:
+        keep &= (lights.flags[listed] & DWL_FLAGS_INAMBIENTCUBE) == 0
+    return listed[keep]
+
+
+def _candidate_terms(
+    lights: _Lights, points: np.ndarray, cand: np.ndarray, values: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Spec step 2 for points [n, 3] x lights ``cand`` [m]: (valid, score, ux, uy, uz, colour [n, m, 3])."""
+    p = lights.params[cand]
+    kind = lights.kind[cand]
+    ox, oy, oz = p[:, 0], p[:, 1], p[:, 2]
+    nx, ny, nz = p[:, 6], p[:, 7], p[:, 8]
+    stopdot, stopdot2, exponent, radius = p[:, 9], p[:, 10], p[:, 11], p[:, 12]
+    constant, linear, quadratic = p[:, 13], p[:, 14], p[:, 15]
+    x, y, z = points[:, 0:1], points[:, 1:2], points[:, 2:3]
+    sun = kind == EMIT_SKYLIGHT
+    point = kind == EMIT_POINT
+    spot = kind == EMIT_SPOTLIGHT
+    surface = kind == EMIT_SURFACE
+
+    dx = ox - x
+    dy = oy - y
+    dz = oz - z
+    d2 = dx * dx + dy * dy + dz * dz
+    d = np.sqrt(d2)
+    ux = np.where(sun, -nx, dx / d)
+    uy = np.where(sun, -ny, dy / d)
+    uz = np.where(sun, -nz, dz / d)
+    valid = sun | ((d2 != 0) & ~((radius > 0) & (d > radius)))
+
+    den = constant + linear * d + quadratic * d2
+    valid &= ~((point | spot) & ~(den > 0))
+    att = np.where(surface, 1 / np.maximum(1, d2), 1 / den)
+    facing = -(ux * nx + uy * ny + uz * nz)  # spot: dot with the axis; surface: the emitter cosine
+    valid &= ~(spot & (facing <= stopdot2))
+    valid &= ~(surface & (facing <= 0))
+    t = (facing - stopdot2) / (stopdot - stopdot2)
+    cone = np.where(facing >= stopdot, 1.0, np.where(exponent == 1, t, np.power(t, exponent)))
+
+    s = values[lights.style[cand]]
+    k = np.where(sun, s, s * att)
+    k = np.where(spot, k * cone, k)
+    k = np.where(surface, k * facing, k)
+    colour = p[:, 3:6][None, :, :] * k[:, :, None]
+    cr, cg, cb = colour[:, :, 0], colour[:, :, 1], colour[:, :, 2]
+    score = 0.299 * cr + 0.587 * cg + 0.114 * cb
+    valid &= score > 0
+    return valid, np.where(valid, score, -np.inf), ux, uy, uz, colour
+
+
+def compute_lighting(
+    arrays: SidecarArrays,
+    points: np.ndarray,
+    values: np.ndarray | None = None,
+    *,
+    prepared: PreparedArrays | None = None,
+) -> LightingResult:
+    """Spec steps 1-4 for each point (float64 [N, 3] Source units) under style values ``values``
+    (float64 [64]; default all 1.0). A sidecar without lights gives the 1.0 cube and no lights."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    values = np.ones(STYLE_COUNT) if values is None else np.asarray(values, dtype=np.float64)
+    if values.shape != (STYLE_COUNT,):
+        raise ValueError(f"style values: expected {STYLE_COUNT} values, found shape {values.shape}")
+    base = lookup(prepared if prepared is not None else arrays, points)
+    n = len(points)
+    ambient = base.cube.reshape(n, 18)
+    cube = ambient.copy()
+    local = np.full((n, LOCAL_LIGHTS), -1, dtype=np.int32)
+    scores = np.zeros((n, LOCAL_LIGHTS), dtype=np.float64)
+    candidates = np.zeros(n, dtype=np.int32)
+    style_mask = np.zeros(n, dtype=np.uint64)
+    lights = _Lights.from_arrays(arrays)
+    finite = np.all(np.isfinite(points), axis=1)
+    if lights is not None and n:
+        row, sky = _list_rows(lights, base.leaf.astype(np.int64))
+        key = (row * 2 + sky) * 2 + base.lit
+        order = np.flatnonzero(finite)
+        order = order[np.argsort(key[order], kind="stable")]
+        group_starts = np.flatnonzero(np.diff(key[order], prepend=-1))
+        bounds = [*group_starts.tolist(), len(order)]
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            for begin, end in itertools.pairwise(bounds):
+                members = order[begin:end]
+                first = members[0]
+                cand = _gated(lights, int(row[first]), bool(sky[first]), bool(base.lit[first]))
+                styles = lights.style[cand]
+                mask = np.bitwise_or.reduce(np.left_shift(np.uint64(1), styles[styles != 0].astype(np.uint64)))
+                style_mask[members] = mask if styles.size else 0
+                if cand.size == 0:
+                    continue
+                step = max(1, _PASS_ELEMENTS // cand.size)
+                for part in range(0, len(members), step):
+                    idx = members[part : part + step]
+                    _rank_and_fold(
+                        lights, points[idx], cand, values, ambient[idx], idx, cube, local, scores, candidates
+                    )
+    return LightingResult(
+        leaf=base.leaf,
+        lit=base.lit,
+        ambient_cube=base.cube,
+        cube=cube.reshape(n, 6, 3),
+        lights=local,
+        scores=scores,
+        candidates=candidates,
+        style_mask=style_mask,
+    )
+
+
+def _rank_and_fold(
+    lights: _Lights,
+    points: np.ndarray,
+    cand: np.ndarray,
+    values: np.ndarray,
+    ambient: np.ndarray,
+    idx: np.ndarray,
+    cube: np.ndarray,
+    local: np.ndarray,
+    scores: np.ndarray,
+    candidates: np.ndarray,
+) -> None:
+    """Spec steps 3 and 4 for one group of points sharing a candidate list; writes rows ``idx``."""
+    valid, score, ux, uy, uz, colour = _candidate_terms(lights, points, cand, values)
+    # Columns are in ascending light index, so a stable sort on -score breaks ties by lower index.
+    ranked = np.argsort(-score, axis=1, kind="stable")[:, :LOCAL_LIGHTS]
+    top_scores = np.take_along_axis(score, ranked, axis=1)
+    top_valid = np.isfinite(top_scores)
+    width = ranked.shape[1]
+    local[idx, :width] = np.where(top_valid, cand[ranked], -1)
+    scores[idx, :width] = np.where(top_valid, top_scores, 0.0)
+    candidates[idx] = np.count_nonzero(valid, axis=1)
+    fold = valid.copy()
+    rows = np.arange(len(points))[:, None]
+    fold[rows, ranked] = False
+    acc = ambient.astype(np.float64)
+    faces = (ux, -ux, uy, -uy, uz, -uz)
+    for j in np.flatnonzero(fold.any(axis=0)):
+        fj = fold[:, j]
+        for f, axis in enumerate(faces):
+            t = axis[:, j]
+            where = fj & (t > 0)
+            for ch in range(3):
+                np.add(acc[:, 3 * f + ch], colour[:, j, ch] * t, out=acc[:, 3 * f + ch], where=where)
+    cube[idx] = acc.astype(np.float32)
+
+
+def light_scores(
+    arrays: SidecarArrays,
+    points: np.ndarray,
+    light_ids: np.ndarray,
+    values: np.ndarray,
+    leaves: np.ndarray,
+    lit: np.ndarray,
+) -> np.ndarray:
+    """The spec's score of light ``light_ids[i, k]`` at ``points[i]`` (float64 [N, k]); NaN where that
+    light is not a candidate there (not in the leaf's list, gated, skipped) or the index is -1.
+
+    Used by the verifier to accept two near-equal scores ranked the other way by another client.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    out = np.full(light_ids.shape, np.nan)
+    lights = _Lights.from_arrays(arrays)
+    if lights is None:
+        return out
+    row, sky = _list_rows(lights, leaves.astype(np.int64))
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for i in np.flatnonzero(np.any(light_ids >= 0, axis=1) & np.all(np.isfinite(points), axis=1)):
+            cand = _gated(lights, int(row[i]), bool(sky[i]), bool(lit[i]))
+            valid, score, *_ = _candidate_terms(lights, points[i : i + 1], cand, values)
+            by_light = {int(c): float(s) for c, s, v in zip(cand, score[0], valid[0], strict=True) if v}
+            for k, light in enumerate(light_ids[i]):
+                if light >= 0 and int(light) in by_light:
+                    out[i, k] = by_light[int(light)]
+    return out
