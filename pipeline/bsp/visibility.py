@@ -12,12 +12,13 @@ What is accepted, and why
 - A zero run that overshoots the end of its row is clamped to the row, as the engine's decoder does
   (it warns "Vis decompression overrun"). VVIS never writes one: none of the 14 real maps with vis
   data has one (measured: every row ends exactly on a token boundary, and rows lie back to back).
-- Everything else that is malformed raises :class:`~pipeline.errors.BspFormatError`: a lump shorter
-  than its header, a negative ``numclusters``, more than ``MAX_MAP_CLUSTERS`` (65,536) or so many
-  that the decoded [C, C] matrix would exceed :func:`~pipeline.bsp.lzma.inflate_limit` of the file
-  (the same allowance an LZMA lump gets; 874 clusters, the largest real map here, need 0.8 MB), an
-  offset inside the header or past the lump, and a row whose data runs past the end of the lump.
-  PAS offsets are range-checked too, though only the PVS is decoded.
+- Everything else that is malformed raises :class:`~pipeline.errors.BspFormatError`: a lump over
+  ``MAX_MAP_VISIBILITY`` (16 MiB, VVIS's own limit) or shorter than its header, a negative
+  ``numclusters``, more than ``MAX_MAP_CLUSTERS`` (65,536) or so many that the decoded [C, C]
+  matrix would exceed :func:`~pipeline.bsp.lzma.inflate_limit` of the file (the same allowance an
+  LZMA lump gets; 874 clusters, the largest real map here, need 0.8 MB), an offset inside the
+  header or past the lump, and a row whose data runs past the end of the lump. PAS offsets are
+  range-checked too, though only the PVS is decoded.
 
 Decoding is vectorised: the token stream from the first PVS row to as far as the PVS rows can reach
 is parsed once, and each row is a gather from it (cs_crackhouse, 874 clusters: about 4 ms). A row may
@@ -38,9 +39,10 @@ from pipeline.bsp.lzma import inflate_limit
 from pipeline.bsp.structs import LUMP_VISIBILITY
 from pipeline.errors import BspFormatError
 
-__all__ = ["MAX_MAP_CLUSTERS", "Visibility", "read_visibility"]
+__all__ = ["MAX_MAP_CLUSTERS", "MAX_MAP_VISIBILITY", "Visibility", "read_visibility"]
 
 MAX_MAP_CLUSTERS: Final = 65536  # bspfile.h
+MAX_MAP_VISIBILITY: Final = 0x1000000  # bspfile.h: the most VVIS writes (16 MiB)
 _DVIS_PVS: Final = 0
 _DVIS_PAS: Final = 1
 _CHUNK: Final = 1 << 20  # decoded bytes gathered at a time (bounds the int64 index arrays)
@@ -61,6 +63,10 @@ def read_visibility(bsp: BspFile) -> Visibility | None:
         return None
     where = bsp.where(LUMP_VISIBILITY)
     int32 = np.dtype(">i4" if bsp.big_endian else "<i4")
+    if len(data) > MAX_MAP_VISIBILITY:
+        raise BspFormatError(
+            f"{where}: expected at most {MAX_MAP_VISIBILITY} bytes (MAX_MAP_VISIBILITY), found {len(data)}"
+        )
     if len(data) < 4:
         raise BspFormatError(f"{where}: expected at least 4 bytes (int32 numclusters), found {len(data)}")
     clusters = int(np.frombuffer(data, dtype=int32, count=1)[0])
@@ -119,46 +125,52 @@ class _TokenStream:
     decoder steps over a position only from a zero byte just before it), so all parses agree from
     there on and differ only inside runs of zero bytes, by parity. A row that starts off this parse
     rejoins it within one token, which :meth:`_entry` works out from the end of the zero run.
+
+    Kept per position, about 10 bytes each at the peak: ``is_start`` (a token starts here) and
+    ``ends`` (uint32: decoded bytes up to and including the token here; at most 255 * n / 2, which
+    fits for a lump within MAX_MAP_VISIBILITY).
     """
 
     def __init__(self, buf: np.ndarray[Any, np.dtype[np.uint8]]) -> None:
         n = len(buf)
         self.buf = buf
-        zeros = np.flatnonzero(buf == 0)  # few: VVIS writes a zero only to start a zero run
-        first = np.flatnonzero(np.diff(zeros, prepend=-2) != 1)  # index in zeros of each run's first zero
-        self.run_start = zeros[first]
-        run_length = np.diff(first, append=len(zeros))
-        self.run_end = self.run_start + run_length  # exclusive
-        # Inside a run the parse starts a token at even offsets; after an odd run the next byte is the
-        # count of the run's last zero token, not a token.
-        in_run = zeros - np.repeat(self.run_start, run_length)
-        is_start = buf != 0
-        odd = self.run_end[(run_length % 2 == 1) & (self.run_end < n)]
-        is_start[odd] = False
-        is_start[zeros[in_run % 2 == 0]] = True
-        self.starts = np.flatnonzero(is_start)
-        self.values = buf[self.starts]
-        counts = np.ones(len(self.starts), dtype=np.int64)
-        zero_tokens = np.flatnonzero(self.values == 0)
-        count_at = self.starts[zero_tokens] + 1
-        # A zero byte that ends the buffer has no count: it yields nothing, so a row needing it runs out.
-        counts[zero_tokens] = np.where(count_at < n, buf[np.minimum(count_at, n - 1)], 0)
-        self.ends = np.cumsum(counts)  # decoded offset just past each token
-        self.total = int(self.ends[-1]) if len(self.ends) else 0
+        zero = buf == 0
+        # Offset parity of each zero byte in its run (from the last non-zero byte before it): the
+        # parse starts a zero token at even offsets, and the byte after it is that token's count.
+        index = np.arange(n, dtype=np.int32)
+        parity = np.where(zero, np.int32(-1), index)
+        np.maximum.accumulate(parity, out=parity)
+        np.subtract(index, parity, out=parity)
+        np.bitwise_and(parity, 1, out=parity)  # 1: even offset in the run (offset = index - last - 1)
+        del index
+        zero_token = zero & parity.astype(np.bool_)
+        del parity
+        self.is_start = zero_token | (~zero & ~np.concatenate(([False], zero_token[:-1])))
+        del zero
+        counts = self.is_start.view(np.uint8).copy()  # a literal yields one byte
+        # A zero token's count is the next byte; one that ends the buffer has none and yields nothing.
+        counts[zero_token] = np.concatenate((buf[1:], np.zeros(1, np.uint8)))[zero_token]
+        del zero_token
+        self.ends = np.cumsum(counts, dtype=np.uint32)
+        self.counts = counts
+        self.total = int(self.ends[-1]) if n else 0
+        self._nonzero: np.ndarray[Any, np.dtype[np.int64]] | None = None
 
     def _decoded_at(self, positions: np.ndarray[Any, np.dtype[np.int64]]) -> np.ndarray[Any, np.dtype[np.int64]]:
-        """Decoded offset where the parse's token at each position starts (``len(buf)``: the total)."""
-        token = np.searchsorted(self.starts, positions)
-        before = np.concatenate(([0], self.ends))
-        return before[token]
+        """Decoded offset where the token starting at each position begins (``len(buf)``: the total)."""
+        inside = np.minimum(positions, len(self.buf) - 1)
+        before = self.ends[inside].astype(np.int64) - self.counts[inside]
+        return np.where(positions < len(self.buf), before, self.total)
 
     def _entry(self, pos: int) -> tuple[int, int, int]:
         """(prefix value, prefix count, position where the parse is rejoined) for a row off the parse."""
         buf, n = self.buf, len(self.buf)
         if buf[pos] != 0:  # the count byte of the parse's zero token before it: a literal here
             return int(buf[pos]), 1, pos + 1
-        run = int(np.searchsorted(self.run_start, pos, side="right")) - 1
-        end = int(self.run_end[run])  # pos is inside this zero run, off the parse's parity
+        if self._nonzero is None:
+            self._nonzero = np.flatnonzero(buf)
+        after = int(np.searchsorted(self._nonzero, pos))
+        end = int(self._nonzero[after]) if after < len(self._nonzero) else n  # pos is in the zero run up to here
         if end >= n:
             return 0, 0, n  # the run (and the data) ends without a count
         if (end - pos) % 2 == 1:  # the last zero token here takes the byte after the run as its count
@@ -174,9 +186,7 @@ class _TokenStream:
         prefix_value = np.zeros(count, dtype=np.uint8)
         prefix_count = np.zeros(count, dtype=np.int64)
         rejoin = starts.copy()
-        token = np.searchsorted(self.starts, starts)
-        off_parse = np.flatnonzero(self.starts[np.minimum(token, len(self.starts) - 1)] != starts)
-        for r in off_parse:  # never in a real map: VVIS rows start where the previous one ends
+        for r in np.flatnonzero(~self.is_start[starts]):  # never in a real map: rows start where one ends
             prefix_value[r], prefix_count[r], rejoin[r] = self._entry(int(starts[r]))
         main = self._decoded_at(rejoin)  # decoded offset where each row continues after its prefix
         needed = np.maximum(row_bytes - prefix_count, 0)
@@ -189,10 +199,11 @@ class _TokenStream:
         for lo in range(0, count, step):
             hi = min(count, lo + step)
             # Column j is the prefix for j < prefix_count (a longer prefix is cut off at the row's
-            # end, as the engine clamps an overrun), else decoded byte main + j - prefix_count.
+            # end, as the engine clamps an overrun), else decoded byte main + j - prefix_count: the
+            # first position whose token ends past it holds it (a literal's value, or 0).
             pos = main[lo:hi, None] + columns[None, :] - prefix_count[lo:hi, None]
             in_prefix = pos < main[lo:hi, None]
-            token = np.searchsorted(self.ends, np.where(in_prefix, 0, pos), side="right")
-            literal = self.values[np.minimum(token, len(self.values) - 1)]
-            out[lo:hi] = np.where(in_prefix, prefix_value[lo:hi, None], literal)
+            where = np.searchsorted(self.ends, np.where(in_prefix, 0, pos).astype(np.uint32), side="right")
+            value = self.buf[np.minimum(where, len(self.buf) - 1)]
+            out[lo:hi] = np.where(in_prefix, prefix_value[lo:hi, None], value)
         return out, lacking

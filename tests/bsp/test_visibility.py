@@ -357,6 +357,14 @@ def test_hostile_lump(name: str, words: tuple[str, ...], big: bool, tmp_path: Pa
     assert "\n" not in message
 
 
+def test_lump_over_max_map_visibility(tmp_path: Path) -> None:
+    """An LZMA lump inflating past VVIS's 16 MiB limit (the file is big enough for the LZMA allowance)."""
+    lump = Lump(struct.pack("<i", 1) + struct.pack("<ii", 12, 12) + b"\x01" * (16 << 20), 0, True)
+    data = write_bsp({s.LUMP_ENTITIES: b"{}\x00", s.LUMP_VISIBILITY: lump, 40: b"\x00" * (600 << 10)})
+    with pytest.raises(BspFormatError, match=r"^big\.bsp: lump 4 \(visibility\): .*MAX_MAP_VISIBILITY.*found 16777228"):
+        _read(tmp_path, data, "big.bsp")
+
+
 def test_decompression_bomb_is_cheap(tmp_path: Path) -> None:
     """4096 clusters sharing one 512-byte row of count-1 zero runs: a 16 MiB matrix from 34 KB, in well under
     a few seconds (a per-byte Python decoder takes several)."""
