@@ -23,8 +23,9 @@ WORLDLIGHT_DTYPES: Final[dict[int, np.dtype[Any]]] = {0: DWORLDLIGHT_V0_T, 1: DW
 def read_world_lights(bsp: BspFile, lump: int) -> np.ndarray[Any, np.dtype[np.void]]:
     """Every record of world-light ``lump`` (15 or 54) as little-endian DWORLDLIGHT_V1_T.
 
-    Version-0 records are widened with ``shadow_cast_offset`` = 0. An empty lump gives an empty
-    array (whatever its version field says). Raises :class:`BspFormatError` for a version other than
+    Version-0 records are widened with ``shadow_cast_offset`` = 0; version-1 records of a
+    little-endian file come back as a read-only view of the lump. An empty lump gives an empty
+    array (whatever its version field says: there are no records to misread). Raises :class:`BspFormatError` for a version other than
     0 or 1 and for a length that is not a whole number of records.
     """
     version = bsp.entry(lump).version
