@@ -1,6 +1,7 @@
 /**
  * leafcube client core: parse a sidecar (manifest.json + arrays.bin[.zst]) into zero-copy typed-array
- * views and look up Source leaf ambient cubes with the exact arithmetic of the sidecar format 1.0.
+ * views, look up Source leaf ambient cubes with the exact arithmetic of the sidecar format 1.0, and (format 1.1)
+ * light a point with the map's world lights ({@link AmbientSidecar#computeLighting}, see ./lighting.js).
  *
  * This module has no three.js dependency: it runs in browsers, workers and Node alike.
  *
@@ -19,10 +20,33 @@
 
 import { Decompress } from 'fzstd';
 
+import { LightStyles, LightingResult, WorldLights, clearLighting, lightStylesProblem } from './lighting.js';
+
+export {
+  BUILTIN_LIGHT_STYLES,
+  LEAF_FLAGS_RADIAL,
+  LEAF_FLAGS_SKY,
+  LEAF_FLAGS_SKY2D,
+  LIGHT_FLAG_IN_AMBIENT_CUBE,
+  LIGHT_POINT,
+  LIGHT_SKY,
+  LIGHT_SPOT,
+  LIGHT_STYLE_COUNT,
+  LIGHT_STYLE_RATE,
+  LIGHT_SURFACE,
+  LightStyles,
+  LightingResult,
+  MAX_LOCAL_LIGHTS,
+  lightStyleValue,
+} from './lighting.js';
+
 /** The `format` string of a sidecar manifest. */
 export const FORMAT_NAME = 'leafcube.sidecar';
-/** The sidecar format version this reader implements. It reads any `1.x`. */
-export const FORMAT_VERSION = '1.0';
+/**
+ * The sidecar format version this reader implements (1.1: world lights). It reads any `1.x`: a 1.0 sidecar has
+ * no lights, and the arrays of a minor version above 1.1 that it does not know are ignored.
+ */
+export const FORMAT_VERSION = '1.1';
 /** The major format version this reader accepts. */
 export const SUPPORTED_MAJOR_VERSION = 1;
 /** Every array starts at a multiple of this many bytes from the start of the uncompressed buffer. */
@@ -35,6 +59,8 @@ export const CUBE_FACE_ORDER = Object.freeze(['+x', '-x', '+y', '-y', '+z', '-z'
  * 31 MiB, so absurd counts are refused before anything is allocated.
  */
 export const MAX_BUFFER_BYTES = 256 * 1024 * 1024;
+/** The most world lights a sidecar may have (visibleLights holds uint16 indices). */
+export const MAX_LIGHTS = 65535;
 /** The most bytes of manifest.json this reader parses (a real one is a few kilobytes). */
 export const MAX_MANIFEST_BYTES = 1024 * 1024;
 /** No zstd frame inflates more than this (a 128 KiB block takes at least 4 bytes, as an RLE block). */
@@ -46,11 +72,12 @@ const PREFIX = 'AmbientSidecar: ';
 
 const PLATFORM_IS_LITTLE_ENDIAN = new Uint8Array(new Uint16Array([1]).buffer)[0] === 1;
 
-/** @type {Readonly<Record<string, Int8ArrayConstructor | Uint8ArrayConstructor | Int16ArrayConstructor | Int32ArrayConstructor | Float32ArrayConstructor>>} */
+/** @type {Readonly<Record<string, Int8ArrayConstructor | Uint8ArrayConstructor | Int16ArrayConstructor | Uint16ArrayConstructor | Int32ArrayConstructor | Float32ArrayConstructor>>} */
 const DTYPES = Object.freeze({
   int8: Int8Array,
   uint8: Uint8Array,
   int16: Int16Array,
+  uint16: Uint16Array,
   int32: Int32Array,
   float32: Float32Array,
 });
@@ -69,6 +96,18 @@ const ARRAY_SPECS = Object.freeze([
   ['sampleExponents', 'int8', (c) => [c.samples, 6]],
 ]);
 
+/**
+ * The arrays format 1.1 adds (required when the minor version is >= 1; they come first in the buffer).
+ * @type {ReadonlyArray<readonly [string, string, (c: SidecarCounts) => number[]]>}
+ */
+const LIGHT_ARRAY_SPECS = Object.freeze([
+  ['leafVis', 'int16', (c) => [c.leafs, 2]],
+  ['lightParams', 'float32', (c) => [c.lights, 16]],
+  ['lightInfo', 'int32', (c) => [c.lights, 3]],
+  ['clusterLights', 'int32', (c) => [c.clusters + 1, 2]],
+  ['visibleLights', 'uint16', (c) => [c.visibleLights]],
+]);
+
 /** `QUANT[q] === q / 255`, the same float64 operation the format prescribes, done once. */
 const QUANT = new Float64Array(256);
 for (let q = 0; q < 256; q++) QUANT[q] = q / 255;
@@ -81,6 +120,9 @@ const SHA256_HEX = /^[0-9a-f]{64}$/;
  * @property {number} nodes N
  * @property {number} leafs L
  * @property {number} samples S
+ * @property {number} lights K (format 1.1; 0 for a 1.0 sidecar)
+ * @property {number} clusters C (format 1.1; 0 for a 1.0 sidecar or a map without vis data)
+ * @property {number} visibleLights M (format 1.1; 0 for a 1.0 sidecar)
  */
 
 /**
@@ -92,6 +134,12 @@ const SHA256_HEX = /^[0-9a-f]{64}$/;
  * @property {Uint8Array} samplePositions [S, 3] quantised in the source leaf's bounds
  * @property {Uint8Array} sampleColors [S, 6, 3] r, g, b per face (+X, -X, +Y, -Y, +Z, -Z)
  * @property {Int8Array} sampleExponents [S, 6] signed exponent per face
+ * @property {Int16Array} [leafVis] [L, 2] cluster (-1: none), flags (0x1 SKY, 0x2 RADIAL, 0x4 SKY2D) (1.1)
+ * @property {Float32Array} [lightParams] [K, 16] origin, intensity, normal, stopdot, stopdot2, exponent, radius,
+ *   constant, linear, quadratic attenuation (1.1)
+ * @property {Int32Array} [lightInfo] [K, 3] type, style, flags (1.1)
+ * @property {Int32Array} [clusterLights] [C + 1, 2] first, count into visibleLights; row 0: every light (1.1)
+ * @property {Uint16Array} [visibleLights] [M] light indices, ascending within each list (1.1)
  */
 
 /**
@@ -215,6 +263,7 @@ function checkFormat(manifest) {
  * @typedef {object} SidecarLayout Everything the manifest says about the buffer, checked for consistency.
  * @property {string} version
  * @property {SidecarCounts} counts
+ * @property {boolean} hasLights minor version >= 1: the 1.1 light arrays are present
  * @property {boolean} hasAmbient
  * @property {'none' | 'zstd'} compression
  * @property {number} byteLength uncompressed buffer length
@@ -236,8 +285,9 @@ function checkMaxByteLength(v) {
 
 /**
  * Checks the whole manifest (format first) against itself: counts, lighting, coordinates, buffer (a plain file
- * name, at most `maxByteLength` bytes decoded, lengths a zstd frame can hold), and every array's dtype, shape,
- * count, byteLength, alignment and bounds, and that the buffer ends within 16 bytes of its last array.
+ * name, at most `maxByteLength` bytes decoded, lengths a zstd frame can hold), lightStyles (1.1), and every known
+ * array's dtype, shape, count, byteLength, alignment and bounds (the 1.1 light arrays too when the minor version
+ * is >= 1), and that the buffer ends within 16 bytes of the last of them.
  * @param {Record<string, any>} manifest
  * @param {number} [maxByteLength]
  * @returns {SidecarLayout}
@@ -245,13 +295,28 @@ function checkMaxByteLength(v) {
 function checkLayout(manifest, maxByteLength = MAX_BUFFER_BYTES) {
   const version = checkFormat(manifest);
 
+  const hasLights = Number(version.split('.')[1]) >= 1;
+
   const c = manifest.counts;
   if (!isPlainObject(c)) fail('manifest counts is missing');
-  for (const key of ['planes', 'nodes', 'leafs', 'samples']) {
+  const countKeys = ['planes', 'nodes', 'leafs', 'samples'];
+  if (hasLights) countKeys.push('lights', 'clusters', 'visibleLights');
+  for (const key of countKeys) {
     if (!isCount(c[key])) fail(`counts.${key} must be a non-negative integer, got ${JSON.stringify(c[key])}`);
   }
+  if (hasLights && c.lights > MAX_LIGHTS) {
+    fail(`counts.lights ${c.lights} is over ${MAX_LIGHTS}: visibleLights holds uint16 light indices`);
+  }
   /** @type {SidecarCounts} */
-  const counts = Object.freeze({ planes: c.planes, nodes: c.nodes, leafs: c.leafs, samples: c.samples });
+  const counts = Object.freeze({
+    planes: c.planes,
+    nodes: c.nodes,
+    leafs: c.leafs,
+    samples: c.samples,
+    lights: hasLights ? c.lights : 0,
+    clusters: hasLights ? c.clusters : 0,
+    visibleLights: hasLights ? c.visibleLights : 0,
+  });
   if (counts.nodes < 1) fail('counts.nodes is 0: the tree needs at least its root node');
   if (counts.planes < 1) fail('counts.planes is 0: the nodes need at least one plane');
   if (counts.leafs < 1) fail('counts.leafs is 0: the tree needs at least one leaf');
@@ -311,11 +376,21 @@ function checkLayout(manifest, maxByteLength = MAX_BUFFER_BYTES) {
     }
   }
 
+  if (hasLights) {
+    if (manifest.lightStyles !== undefined) {
+      const problem = lightStylesProblem(manifest.lightStyles);
+      if (problem !== null) fail(`manifest ${problem}`);
+    }
+    if (manifest.worldLights !== undefined && !isPlainObject(manifest.worldLights)) {
+      fail('manifest worldLights must be an object');
+    }
+  }
+
   const a = manifest.arrays;
   if (!isPlainObject(a)) fail('manifest arrays is missing');
   /** @type {ArrayLayout[]} */
   const arrays = [];
-  for (const [name, dtype, shapeOf] of ARRAY_SPECS) {
+  for (const [name, dtype, shapeOf] of hasLights ? [...LIGHT_ARRAY_SPECS, ...ARRAY_SPECS] : ARRAY_SPECS) {
     const entry = a[name];
     if (!isPlainObject(entry)) fail(`arrays.${name} is missing`);
     const where = `arrays.${name}`;
@@ -359,6 +434,7 @@ function checkLayout(manifest, maxByteLength = MAX_BUFFER_BYTES) {
   return {
     version,
     counts,
+    hasLights,
     hasAmbient: lighting.hasAmbient,
     compression: b.compression,
     byteLength: b.byteLength,
@@ -611,7 +687,8 @@ export class AmbientSidecar {
   #positions;
   /** @type {Float64Array} decoded `colour * 2 ** exponent`, [S, 18] */
   #colors;
-  /** @type {Float64Array} scratch accumulators for one lookup */
+  /** @type {WorldLights | null} the 1.1 lights (null for a 1.0 sidecar) */
+  #lights = null;
 
   /**
    * @param {Record<string, any>} manifest the parsed manifest.json
@@ -630,9 +707,9 @@ export class AmbientSidecar {
 
     /** The parsed manifest.json. */
     this.manifest = manifest;
-    /** The manifest's formatVersion, e.g. "1.0". */
+    /** The manifest's formatVersion, e.g. "1.1". */
     this.formatVersion = layout.version;
-    /** P, N, L, S. @type {Readonly<SidecarCounts>} */
+    /** P, N, L, S and (1.1) K, C, M. @type {Readonly<SidecarCounts>} */
     this.counts = layout.counts;
     /** `lighting.hasAmbient`: false for a map without ambient light (every leaf unlit). */
     this.hasAmbient = layout.hasAmbient;
@@ -650,6 +727,20 @@ export class AmbientSidecar {
     this.arrays = /** @type {Readonly<SidecarArrays>} */ (Object.freeze(views));
 
     validateIndices(this.arrays, this.counts);
+    if (layout.hasLights) {
+      const { leafVis, lightParams, lightInfo, clusterLights, visibleLights } = /** @type {Required<SidecarArrays>} */ (this.arrays);
+      this.#lights = new WorldLights({ leafVis, lightParams, lightInfo, clusterLights, visibleLights }, this.counts, fail);
+    }
+    /** K, the number of world lights (0 for a 1.0 sidecar). */
+    this.lightCount = this.counts.lights;
+    /** Whether the sidecar has world lights (K > 0). */
+    this.hasLights = this.lightCount > 0;
+    /**
+     * The 64 light style values {@link AmbientSidecar#computeLighting} uses, from `manifest.lightStyles` (none
+     * in 1.0: the built-in defaults). Animate or switch them here.
+     * @type {LightStyles}
+     */
+    this.lightStyles = new LightStyles(layout.hasLights && manifest.lightStyles !== undefined ? manifest.lightStyles : []);
 
     const { planes, nodes, leafBounds, leafAmbient, samplePositions, sampleColors, sampleExponents } = this.arrays;
     this.#planes = Float64Array.from(planes);
@@ -667,6 +758,54 @@ export class AmbientSidecar {
   /** Alias of {@link AmbientSidecar#hasAmbient}. */
   get lit() {
     return this.hasAmbient;
+  }
+
+  /**
+   * The lighting at a point (Source units): the 1.0 ambient cube, and the map's world lights the engine adds on
+   * top of it, with the current {@link AmbientSidecar#lightStyles} values, exactly as the format's "Lighting at a
+   * point" prescribes (float64, its operation order, float32 results): the candidates are the lights of the
+   * leaf's cluster list (the sun only in a leaf that sees the sky, lights already in a lit leaf's cube skipped)
+   * whose colour at the point has a luminance > 0; the four brightest (ties: lower index) are the local lights,
+   * for the shader, and every other candidate is folded into `out.cube`. Allocates nothing.
+   *
+   * The selection is the public-evidence reading of the engine, marked [inferred] in the spec
+   * (pipeline/sidecar/__init__.py, "World lights" and "Lighting at a point"): Valve's own code is not public.
+   * A 1.0 sidecar (or one without lights) gives `out.cube` = `out.ambientCube` and no local lights; so does a NaN
+   * or infinite position (reported unlit, with zero cubes).
+   *
+   * @param {number} x Source units
+   * @param {number} y
+   * @param {number} z
+   * @param {LightingResult} out receives everything (its arrays are reused; keep one per entity)
+   * @returns {LightingResult} `out`
+   * @throws {TypeError} "AmbientSidecar: ..." when `out` is not a LightingResult
+   * @example
+   * import { parseSidecarAsync, LightingResult } from 'leafcube-client/core';
+   * const sidecar = await parseSidecarAsync(manifestBytes, arrays);
+   * const lighting = new LightingResult();             // one per entity, reused
+   * sidecar.lightStyles.advance(clock.elapsedTime);    // animated / switched styles
+   * sidecar.computeLighting(x, y, z, lighting);        // Source units (threeToSourcePosition)
+   * uploadCube(lighting.cube);                         // ambient + folded lights, faces +X, -X, +Y, -Y, +Z, -Z
+   * for (let i = 0; i < lighting.count; i++) {         // up to four local lights, brightest first
+   *   const type = lighting.type[i];                   // 0 surface, 1 point, 2 spot, 3 sun
+   *   const color = lighting.color.subarray(3 * i, 3 * i + 3);
+   *   // position, direction, attenuation (c, l, q, radius), cone (stopdot, stopdot2, exponent) likewise
+   * }
+   */
+  computeLighting(x, y, z, out) {
+    if (!(out instanceof LightingResult)) throw new TypeError(`${PREFIX}computeLighting needs a LightingResult to write into`);
+    const leaf = this.findLeaf(x, y, z);
+    out.leaf = leaf;
+    out.lit = this.sampleAmbientCubeInLeaf(leaf, x, y, z, out.ambientCube, 0);
+    const lights = this.#lights;
+    if (lights === null || !(Number.isFinite(x) && Number.isFinite(y) && Number.isFinite(z))) {
+      // No lights, and none at a NaN or infinite position, which is reported unlit (as pipeline/lighting.py).
+      clearLighting(out);
+    } else {
+      // The spec's `lit`: the leaf's sample count (not the position's finiteness, which only zeroes the cube).
+      lights.evaluate(leaf, this.#ambient[3 * leaf + 2] > 0, x, y, z, this.lightStyles.values, out);
+    }
+    return out;
   }
 
   /**

@@ -50,7 +50,9 @@ describe('parseSidecar: format and version', () => {
   it('parses the fixture into zero-copy views', () => {
     const s = parseSidecar(good.manifest, good.stored);
     assert.ok(s instanceof AmbientSidecar);
-    assert.deepEqual({ ...s.counts }, { planes: 3, nodes: 3, leafs: 4, samples: 3 });
+    assert.deepEqual({ ...s.counts }, { planes: 3, nodes: 3, leafs: 4, samples: 3, lights: 0, clusters: 0, visibleLights: 0 });
+    assert.equal(s.lightCount, 0);
+    assert.equal(s.hasLights, false);
     assert.equal(s.formatVersion, '1.0');
     assert.equal(s.hasAmbient, true);
     assert.equal(s.lit, true);
@@ -71,14 +73,16 @@ describe('parseSidecar: format and version', () => {
   });
 
   it('accepts any 1.x version and refuses other majors', () => {
-    assert.equal(withManifest((m) => (m.formatVersion = '1.1'))().formatVersion, '1.1');
-    assert.equal(withManifest((m) => (m.formatVersion = '1.42'))().formatVersion, '1.42');
+    assert.equal(withManifest((m) => (m.formatVersion = '1.0'))().formatVersion, '1.0');
+    // From 1.1 on the light arrays and counts are required.
+    assert.throws(withManifest((m) => (m.formatVersion = '1.1')), ERR(/counts\.lights must be a non-negative integer/));
+    assert.throws(withManifest((m) => (m.formatVersion = '1.42')), ERR(/counts\.lights/));
     assert.throws(withManifest((m) => (m.formatVersion = '2.0')), ERR(/version 2\.0 is not supported.*1\.x/));
     assert.throws(withManifest((m) => (m.formatVersion = '0.9')), ERR(/version 0\.9 is not supported/));
     assert.throws(withManifest((m) => (m.formatVersion = 1)), ERR(/not "MAJOR\.MINOR"/));
     assert.throws(withManifest((m) => (m.formatVersion = '1')), ERR(/not "MAJOR\.MINOR"/));
     assert.throws(withManifest((m) => delete m.formatVersion), ERR(/formatVersion undefined/));
-    assert.equal(FORMAT_VERSION, '1.0');
+    assert.equal(FORMAT_VERSION, '1.1');
   });
 
   it('checks format and version before anything else', () => {

@@ -1,6 +1,8 @@
 /**
  * Test fixtures: a small hand-designed sidecar built in memory exactly per the format 1.0 spec
- * (pipeline/sidecar/__init__.py), independently of the client code, plus a literal reference lookup.
+ * (pipeline/sidecar/__init__.py), independently of the client code, plus a literal reference lookup; and
+ * format 1.1 sidecars with world lights (LIGHT_TREE, withLights) and a literal reference of the spec's
+ * "Lighting at a point" (referenceLighting), written from the docstring without sharing code with the client.
  *
  * The tree (Source units):
  *
@@ -80,6 +82,15 @@ export const NO_AMBIENT_TREE = {
   sampleExponents: [],
 };
 
+/** The format 1.1 light arrays, first in the buffer (the spec's order). */
+const LIGHT_SPECS = [
+  ['leafVis', 'int16', Int16Array],
+  ['lightParams', 'float32', Float32Array],
+  ['lightInfo', 'int32', Int32Array],
+  ['clusterLights', 'int32', Int32Array],
+  ['visibleLights', 'uint16', Uint16Array],
+];
+
 const SPECS = [
   ['planes', 'float32', Float32Array, 4],
   ['nodes', 'int32', Int32Array, 3],
@@ -127,11 +138,14 @@ export function rawZstdFrame(content, declaredSize, { checksum = false } = {}) {
 /**
  * Builds a sidecar per the spec: arrays back to back at 16-byte offsets with zero gaps, a manifest with every
  * sha256. Returns the manifest (object, text, bytes), the uncompressed buffer and the stored file.
+ * A tree with `leafVis` (see {@link withLights}) gives a format 1.1 sidecar: the five light arrays first, the
+ * counts lights, clusters, visibleLights, and the manifest's worldLights and lightStyles.
  * @param {Tree} [tree]
  * @param {{ compression?: 'none' | 'zstd', formatVersion?: string, hasAmbient?: boolean }} [options]
  */
 export async function buildSidecar(tree = TREE, options = {}) {
   const compression = options.compression ?? 'none';
+  const lit = tree.leafVis !== undefined;
   const counts = {
     planes: tree.planes.length,
     nodes: tree.nodes.length,
@@ -147,10 +161,26 @@ export async function buildSidecar(tree = TREE, options = {}) {
     sampleColors: [counts.samples, 6, 3],
     sampleExponents: [counts.samples, 6],
   };
+  const specs = [...SPECS];
+  if (lit) {
+    Object.assign(counts, {
+      lights: tree.lightParams.length,
+      clusters: tree.clusterLights.length - 1,
+      visibleLights: tree.visibleLights.length,
+    });
+    Object.assign(shapes, {
+      leafVis: [counts.leafs, 2],
+      lightParams: [counts.lights, 16],
+      lightInfo: [counts.lights, 3],
+      clusterLights: [counts.clusters + 1, 2],
+      visibleLights: [counts.visibleLights],
+    });
+    specs.unshift(...LIGHT_SPECS);
+  }
   const typed = {};
   let offset = 0;
   const arrays = {};
-  for (const [name, dtype, Type] of SPECS) {
+  for (const [name, dtype, Type] of specs) {
     const flat = tree[name].flat(2);
     const values = new Type(flat);
     typed[name] = values;
@@ -166,7 +196,7 @@ export async function buildSidecar(tree = TREE, options = {}) {
   }
   const byteLength = Math.ceil(offset / 16) * 16;
   const raw = new Uint8Array(byteLength);
-  for (const [name] of SPECS) {
+  for (const [name] of specs) {
     const a = arrays[name];
     raw.set(new Uint8Array(typed[name].buffer), a.byteOffset);
     a.sha256 = sha256(raw.subarray(a.byteOffset, a.byteOffset + a.byteLength));
@@ -175,7 +205,7 @@ export async function buildSidecar(tree = TREE, options = {}) {
   const hasAmbient = options.hasAmbient ?? counts.samples > 0;
   const manifest = {
     format: 'leafcube.sidecar',
-    formatVersion: options.formatVersion ?? '1.0',
+    formatVersion: options.formatVersion ?? (lit ? '1.1' : '1.0'),
     byteOrder: 'little',
     generator: 'leafcube-client test fixture',
     source: {
@@ -202,6 +232,12 @@ export async function buildSidecar(tree = TREE, options = {}) {
       colour: 'linear',
     },
     counts,
+    ...(lit
+      ? {
+          worldLights: { flavour: 'hdr', lumpVersion: 0, visibility: counts.clusters > 0, dropped: 0 },
+          lightStyles: tree.lightStyles ?? [],
+        }
+      : {}),
     buffer: {
       uri: compression === 'zstd' ? 'arrays.bin.zst' : 'arrays.bin',
       compression,
@@ -321,4 +357,288 @@ export function randomTree(seed) {
       : [-1, 0, 0];
   }
   return tree;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Format 1.1: world lights.
+
+/**
+ * A tree for the lighting tests (Source units), TREE's with leaf 2 split at x = 32:
+ *
+ *   node 0: plane 0 (x >= 0) ? node 1 : node 3
+ *   node 1: plane 1 (y >= 16) ? leaf 1 : node 2
+ *   node 2: plane 3 (x >= 32) ? leaf 4 : leaf 2
+ *   node 3: plane 2 (z >= -8) ? leaf 3 : leaf 0
+ *
+ *   leaf 0  x < 0, z < -8          solid, unlit          cluster -1  flags 0
+ *   leaf 1  x >= 0, y >= 16        samples 0, 1          cluster 0   SKY (0x1)
+ *   leaf 2  0 <= x < 32, y < 16    borrows leaf 1        cluster 1   0 (indoors)
+ *   leaf 3  x < 0, z >= -8         sample 2              cluster 2   SKY2D (0x4)
+ *   leaf 4  x >= 32, y < 16        unlit (open)          cluster 7   RADIAL (0x2) (cluster >= C: every light)
+ *
+ * LIGHT_PVS: cluster 0 sees 0, 1; cluster 1 sees 0, 1; cluster 2 sees 2 (C = 3).
+ */
+export const LIGHT_TREE = {
+  planes: [
+    [1, 0, 0, 0],
+    [0, 1, 0, 16],
+    [0, 0, 1, -8],
+    [1, 0, 0, 32],
+  ],
+  nodes: [
+    [0, 1, 3],
+    [1, -2, 2],
+    [3, -5, -3],
+    [2, -4, -1],
+  ],
+  leafBounds: [
+    [-64, -64, -64, 0, 64, -8],
+    [0, 16, -64, 64, 64, 64],
+    [0, -64, -64, 32, 16, 64],
+    [-64, -64, -8, 0, 64, 64],
+    [32, -64, -64, 64, 16, 64],
+  ],
+  leafAmbient: [
+    [-1, 0, 0],
+    [1, 0, 2],
+    [1, 0, 2],
+    [3, 2, 1],
+    [-1, 0, 0],
+  ],
+  samplePositions: TREE.samplePositions,
+  sampleColors: TREE.sampleColors,
+  sampleExponents: TREE.sampleExponents,
+};
+/** leafVis of LIGHT_TREE: cluster, flags per leaf. */
+export const LIGHT_LEAF_VIS = [[-1, 0], [0, 1], [1, 0], [2, 4], [7, 2]];
+/** The PVS of LIGHT_TREE's clusters: LIGHT_PVS[c] lists the clusters c sees. */
+export const LIGHT_PVS = [[0, 1], [0, 1], [2]];
+
+const TYPE_NUMBER = { surface: 0, point: 1, spot: 2, sky: 3 };
+
+/**
+ * A world light as the fixture describes it; every field has a default (a point light at the origin with
+ * 1 / d^2 falloff, style 0, cluster -1).
+ * @param {object} fields
+ */
+export function light(fields) {
+  return {
+    type: 'point',
+    origin: [0, 0, 0],
+    intensity: [1, 1, 1],
+    normal: [0, 0, -1],
+    stopdot: 0,
+    stopdot2: 0,
+    exponent: 1,
+    radius: 0,
+    constant: 0,
+    linear: 0,
+    quadratic: 1,
+    style: 0,
+    flags: 0,
+    cluster: -1,
+    ...fields,
+  };
+}
+
+/**
+ * A copy of `tree` with the format 1.1 arrays for `lights`, built by the spec's rules: row 0 of clusterLights
+ * lists every light; row c + 1 the skylights, the lights whose cluster is -1 or >= C, and those whose cluster
+ * is in pvs[c]; identical lists share one range of visibleLights.
+ * @param {Tree} tree
+ * @param {{ lights: object[], leafVis: number[][], pvs?: number[][], lightStyles?: object[] }} spec
+ */
+export function withLights(tree, { lights, leafVis, pvs = [], lightStyles = [] }) {
+  const C = pvs.length;
+  const lists = [lights.map((_, j) => j)];
+  for (let c = 0; c < C; c++) {
+    lists.push(lights.flatMap((l, j) =>
+      l.type === 'sky' || l.cluster < 0 || l.cluster >= C || pvs[c].includes(l.cluster) ? [j] : []));
+  }
+  const visibleLights = [];
+  const ranges = new Map();
+  const clusterLights = lists.map((list) => {
+    const key = list.join(',');
+    if (!ranges.has(key)) {
+      ranges.set(key, [visibleLights.length, list.length]);
+      visibleLights.push(...list);
+    }
+    return [...ranges.get(key)];
+  });
+  return {
+    ...tree,
+    leafVis,
+    lightParams: lights.map((l) => [
+      ...l.origin, ...l.intensity, ...l.normal, l.stopdot, l.stopdot2, l.exponent, l.radius,
+      l.constant, l.linear, l.quadratic,
+    ]),
+    lightInfo: lights.map((l) => [TYPE_NUMBER[l.type], l.style, l.flags]),
+    clusterLights,
+    visibleLights,
+    lightStyles,
+  };
+}
+
+/** LIGHT_TREE with these lights, LIGHT_LEAF_VIS and LIGHT_PVS. */
+export function lightTree(lights, options = {}) {
+  return withLights(LIGHT_TREE, { lights, leafVis: LIGHT_LEAF_VIS, pvs: LIGHT_PVS, ...options });
+}
+
+/** The 64 default style values of the spec with no manifest styles: 'm' = 1 but 1..12 first characters, 63 'a'. */
+export function defaultStyleValues() {
+  const first = 'mmammjnmmamam'; // styles 0..12: the first character of each built-in pattern (world.cpp)
+  const sv = new Float64Array(64).fill(1);
+  for (let s = 0; s < first.length; s++) sv[s] = ((first.charCodeAt(s) - 97) * 22) / 264;
+  sv[63] = 0;
+  return sv;
+}
+
+/**
+ * "Lighting at a point", read literally from the spec over the nested 1.1 tree (float32 values as stored).
+ * @param {object} tree a tree made by withLights
+ * @param {number} x
+ * @param {number} y
+ * @param {number} z
+ * @param {ArrayLike<number>} sv the 64 style values
+ */
+export function referenceLighting(tree, x, y, z, sv) {
+  // 1. The 1.0 lookup; lit = count > 0; the list of the leaf's cluster.
+  const { leaf, lit: lit10, cube: cube0 } = referenceLookup(tree, x, y, z);
+  const none = { leaf, lit: lit10, ambientCube: cube0, cube: cube0, candidates: 0, folded: 0, styleMask: [0, 0], local: [] };
+  // "clients report NaN/inf positions unlit": no lights there either (as pipeline/lighting.py reads it).
+  if (![x, y, z].every(Number.isFinite)) return none;
+  const lit = tree.leafAmbient[leaf][2] > 0;
+  const [cluster, flags] = tree.leafVis[leaf];
+  const C = tree.clusterLights.length - 1;
+  const [first, count] = tree.clusterLights[0 <= cluster && cluster < C ? cluster + 1 : 0];
+  const list = tree.visibleLights.slice(first, first + count);
+
+  // 2. The candidates.
+  const styleMask = [0, 0];
+  const candidates = [];
+  for (const j of list) {
+    const [type, style, lflags] = tree.lightInfo[j];
+    if (type === 3 && (flags & 0x5) === 0) continue;
+    if (lflags & 1 && lit) continue;
+    if (style !== 0) styleMask[style >> 5] = (styleMask[style >> 5] | (1 << (style & 31))) >>> 0;
+    const s = sv[style];
+    const [ox, oy, oz, r, g, b, nx, ny, nz, stopdot, stopdot2, exponent, radius, constant, linear, quadratic] =
+      tree.lightParams[j].map(Math.fround);
+    let ux, uy, uz, k;
+    if (type === 3) {
+      [ux, uy, uz] = [-nx, -ny, -nz];
+      k = s;
+    } else {
+      const dx = ox - x;
+      const dy = oy - y;
+      const dz = oz - z;
+      const d2 = dx * dx + dy * dy + dz * dz;
+      if (d2 === 0) continue;
+      const d = Math.sqrt(d2);
+      [ux, uy, uz] = [dx / d, dy / d, dz / d];
+      if (radius > 0 && d > radius) continue;
+      if (type === 1 || type === 2) {
+        const den = constant + linear * d + quadratic * d2;
+        if (!(den > 0)) continue;
+        const att = 1 / den;
+        if (type === 1) {
+          k = s * att;
+        } else {
+          const dot = -(ux * nx + uy * ny + uz * nz);
+          if (dot <= stopdot2) continue;
+          let cone;
+          if (dot >= stopdot) {
+            cone = 1;
+          } else {
+            const t = (dot - stopdot2) / (stopdot - stopdot2);
+            cone = exponent === 1 ? t : t ** exponent;
+          }
+          k = s * att * cone;
+        }
+      } else {
+        const att = 1 / Math.max(1, d2);
+        const e = -(ux * nx + uy * ny + uz * nz);
+        if (e <= 0) continue;
+        k = s * att * e;
+      }
+    }
+    const [cr, cg, cb] = [r * k, g * k, b * k];
+    const score = 0.299 * cr + 0.587 * cg + 0.114 * cb;
+    if (!(score > 0)) continue;
+    candidates.push({ j, type, s, u: [ux, uy, uz], c: [cr, cg, cb], score });
+  }
+
+  // 3. Rank: score descending, ties by lower index; four local lights.
+  const ranked = [...candidates].sort((a, b) => (b.score - a.score) || (a.j - b.j));
+  const local = ranked.slice(0, 4);
+
+  // 4. Fold every other candidate, in list order.
+  const acc = Array.from(cube0);
+  for (const cand of candidates) {
+    if (local.includes(cand)) continue;
+    const [ux, uy, uz] = cand.u;
+    const ts = [ux, -ux, uy, -uy, uz, -uz];
+    for (let f = 0; f < 6; f++) {
+      if (ts[f] > 0) for (let ch = 0; ch < 3; ch++) acc[3 * f + ch] += cand.c[ch] * ts[f];
+    }
+  }
+  return {
+    leaf,
+    lit: lit10,
+    ambientCube: cube0,
+    cube: Float32Array.from(acc),
+    candidates: candidates.length,
+    folded: candidates.length - local.length,
+    styleMask,
+    local: local.map(({ j, type, s, score }) => {
+      const p = tree.lightParams[j].map(Math.fround);
+      return {
+        index: j,
+        type,
+        score,
+        position: type === 3 ? [0, 0, 0] : p.slice(0, 3),
+        direction: p.slice(6, 9),
+        color: p.slice(3, 6).map((v) => Math.fround(v * s)),
+        attenuation: type === 3 ? [1, 0, 0, 0] : type === 0 ? [0, 0, 1, p[12]] : [p[13], p[14], p[15], p[12]],
+        cone: type === 2 ? p.slice(9, 12) : type === 0 ? [1, 0, 1] : [-1, -2, 1],
+      };
+    }),
+  };
+}
+
+/**
+ * Pseudo-random lights of every type around a box, with styles, flags, radii, clusters in [-1, clusters].
+ * @param {number} seed
+ * @param {number} n
+ * @param {{ clusters?: number, extent?: number }} [options]
+ */
+export function randomLights(seed, n, { clusters = 3, extent = 128 } = {}) {
+  let state = seed >>> 0;
+  const random = () => ((state = (Math.imul(state, 1664525) + 1013904223) >>> 0) / 2 ** 32);
+  const pick = (xs) => xs[Math.floor(random() * xs.length)];
+  const unit = () => {
+    const v = [random() - 0.5, random() - 0.5, random() - 0.5];
+    const len = Math.hypot(...v);
+    return v.map((c) => c / len);
+  };
+  return Array.from({ length: n }, () => {
+    const type = pick(['point', 'point', 'spot', 'spot', 'surface', 'sky']);
+    const outer = random() * 0.9;
+    return light({
+      type,
+      origin: [0, 1, 2].map(() => (random() - 0.5) * 2 * extent),
+      intensity: [random() * 40, random() * 40, random() * 40],
+      normal: unit(),
+      stopdot: outer + (1 - outer) * random(),
+      stopdot2: outer,
+      exponent: pick([1, 1, 2, 0.5, 3.7]),
+      radius: pick([0, 0, 0, 50 + random() * 200]),
+      constant: pick([0, 1, 0.5]),
+      linear: pick([0, 0.01, 0.1]),
+      quadratic: pick([1, 0.01, 0.0001]),
+      style: pick([0, 0, 0, 1, 5, 32, 33, 40]),
+      flags: random() < 0.2 ? 1 : 0,
+      cluster: Math.floor(random() * (clusters + 2)) - 1,
+    });
+  });
 }
