@@ -1,6 +1,7 @@
 /**
- * Recording lookups for verification: each lookup's position, leaf, lit flag and cube, kept in growable typed
- * arrays and written as a msgpack "leafcube.trace" that the Python side can compare against its own lookups.
+ * Recording lookups for verification: each lookup's position, leaf, lit flag and cube (and, with
+ * `{ lighting: true }`, its world lighting), kept in growable typed arrays and written as a msgpack
+ * "leafcube.trace" that the Python side can compare against its own lookups.
  *
  * Trace format 1.0, a msgpack map:
  * ```
@@ -8,16 +9,33 @@
  *   "count": N, "positions": bin(float64 LE, N*3), "leaf": bin(int32 LE, N), "lit": bin(uint8, N),
  *   "cube": bin(float32 LE, N*18) }
  * ```
+ * Trace format 1.1 (a recorder made with `{ lighting: true }`) has formatVersion "1.1" and adds, all together:
+ * ```
+ *   "lights": bin(int32 LE, N*4)          local-light indices in rank order, -1 padded
+ *   "litCube": bin(float32 LE, N*18)      the folded cube (LightingResult.cube)
+ *   "styleSet": bin(int32 LE, N)          the row of styleValues in force for each lookup
+ *   "styleValues": bin(float64 LE, Q*64)  distinct style-value snapshots (a row is appended whenever the
+ *                                         sidecar's lightStyles.version changed since the last record)
+ *   "styleSetCount": Q
+ * ```
+ * `cube` stays the 1.0 ambient cube (LightingResult.ambientCube) and `lit` the 1.0 lit flag. A recorder without
+ * lighting writes exactly the 1.0 trace.
  *
  * @module leafcube-client/recorder
  */
 
 import { encode, decode } from '@msgpack/msgpack';
 
+import { LightingResult } from './lighting.js';
+
 /** The `format` string of a trace. */
 export const TRACE_FORMAT_NAME = 'leafcube.trace';
-/** The trace format version written. */
+/** The trace format version a recorder without lighting writes ("1.0", readable by every 1.x verifier). */
 export const TRACE_FORMAT_VERSION = '1.0';
+/** The trace format version a recorder with `{ lighting: true }` writes. */
+export const TRACE_FORMAT_VERSION_LIGHTING = '1.1';
+/** The keys trace 1.1 adds, all present or all absent. */
+const LIGHTING_KEYS = ['lights', 'litCube', 'styleSet', 'styleValues', 'styleSetCount'];
 
 const PREFIX = 'LookupRecorder: ';
 const INITIAL_CAPACITY = 64;
@@ -30,10 +48,20 @@ const INITIAL_CAPACITY = 64;
  * Records lookups against one sidecar (identified by its manifestSha256). The hot path allocates only when the
  * arrays grow (capacity doubles, so appends are amortised O(1)).
  *
+ * With `{ lighting: true }` each record is a {@link AmbientSidecar#computeLighting} at the sidecar's current
+ * `lightStyles`, and the trace (format 1.1) also holds the local lights, the folded cube and the style values
+ * in force.
+ *
  * @example
  * const recorder = new LookupRecorder();
  * for (const [x, y, z] of points) recorder.record(sidecar, x, y, z);
  * await fs.writeFile('trace.msgpack', recorder.toMsgpack());
+ * @example
+ * const recorder = new LookupRecorder(sidecar, { lighting: true });
+ * sidecar.lightStyles.setOn('lamp_hall', false);
+ * for (const [x, y, z] of points) recorder.record(sidecar, x, y, z);
+ * sidecar.lightStyles.advance(2.5);             // a new row of styleValues for the records after this
+ * for (const [x, y, z] of points) recorder.record(sidecar, x, y, z);
  */
 export class LookupRecorder {
   #count = 0;
@@ -50,18 +78,46 @@ export class LookupRecorder {
   #manifestSha256 = null;
   /** @type {string | null} */
   #sidecarFormatVersion = null;
+  #lighting = false;
+  /** @type {Int32Array} */
+  #lights = new Int32Array(0);
+  /** @type {Float32Array} */
+  #litCube = new Float32Array(0);
+  /** @type {Int32Array} */
+  #styleSet = new Int32Array(0);
+  /** @type {Float64Array} */
+  #styleValues = new Float64Array(0);
+  #styleSetCount = 0;
+  /** @type {object | null} the LightStyles the last row was taken from */
+  #lastStyles = null;
+  #lastVersion = -1;
+  /** @type {LightingResult | null} */
+  #result = null;
 
   /**
    * @param {AmbientSidecar} [sidecar] binds the recorder to this sidecar now (otherwise the first record does)
-   * @param {{ initialCapacity?: number }} [options]
+   * @param {{ initialCapacity?: number, lighting?: boolean }} [options] `lighting`: record computeLighting
+   *   results too (trace format 1.1)
    */
   constructor(sidecar, options = {}) {
     const capacity = options.initialCapacity ?? INITIAL_CAPACITY;
     if (!(Number.isSafeInteger(capacity) && capacity >= 1)) {
       throw new RangeError(`${PREFIX}initialCapacity must be a positive integer, got ${capacity}`);
     }
+    const lighting = options.lighting ?? false;
+    if (typeof lighting !== 'boolean') throw new TypeError(`${PREFIX}options.lighting must be a boolean`);
+    this.#lighting = lighting;
+    if (lighting) {
+      this.#result = new LightingResult();
+      this.#styleValues = new Float64Array(64 * 4);
+    }
     this.#grow(capacity);
     if (sidecar !== undefined) this.#bind(sidecar);
+  }
+
+  /** Whether this recorder records lighting (made with `{ lighting: true }`; trace format 1.1). */
+  get lighting() {
+    return this.#lighting;
   }
 
   /** Number of lookups recorded. */
@@ -99,6 +155,31 @@ export class LookupRecorder {
     return this.#cube.subarray(0, 18 * this.#count);
   }
 
+  /** Lighting only: local-light indices of each lookup, [count, 4] int32, -1 padded (a view). */
+  get lights() {
+    return this.#lights.subarray(0, 4 * this.#count);
+  }
+
+  /** Lighting only: the folded cube of each lookup, [count, 18] float32 (a view). */
+  get litCube() {
+    return this.#litCube.subarray(0, 18 * this.#count);
+  }
+
+  /** Lighting only: the styleValues row in force for each lookup, int32 (a view). */
+  get styleSet() {
+    return this.#styleSet.subarray(0, this.#count);
+  }
+
+  /** Lighting only: the distinct style-value snapshots, [styleSetCount, 64] float64 (a view). */
+  get styleValues() {
+    return this.#styleValues.subarray(0, 64 * this.#styleSetCount);
+  }
+
+  /** Lighting only: the number of styleValues rows. */
+  get styleSetCount() {
+    return this.#styleSetCount;
+  }
+
   /**
    * Looks a point up in `sidecar` and records it.
    * @param {AmbientSidecar} sidecar must be the same sidecar (same manifestSha256) for every record
@@ -112,8 +193,34 @@ export class LookupRecorder {
     if (this.#manifestSha256 === null || sidecar.manifestSha256 !== this.#manifestSha256) this.#bind(sidecar);
     const i = this.#count;
     if (i === this.#capacity) this.#grow(2 * this.#capacity);
-    const leaf = sidecar.findLeaf(x, y, z);
-    const lit = sidecar.sampleAmbientCubeInLeaf(leaf, x, y, z, this.#cube, 18 * i);
+    let leaf;
+    let lit;
+    if (this.#lighting) {
+      const r = /** @type {LightingResult} */ (this.#result);
+      sidecar.computeLighting(x, y, z, r);
+      leaf = r.leaf;
+      lit = r.lit;
+      this.#cube.set(r.ambientCube, 18 * i);
+      this.#litCube.set(r.cube, 18 * i);
+      this.#lights.set(r.index, 4 * i);
+      const styles = sidecar.lightStyles;
+      if (styles !== this.#lastStyles || styles.version !== this.#lastVersion || this.#styleSetCount === 0) {
+        const q = this.#styleSetCount;
+        if (64 * (q + 1) > this.#styleValues.length) {
+          const grown = new Float64Array(2 * this.#styleValues.length);
+          grown.set(this.#styleValues);
+          this.#styleValues = grown;
+        }
+        this.#styleValues.set(styles.values, 64 * q);
+        this.#styleSetCount = q + 1;
+        this.#lastStyles = styles;
+        this.#lastVersion = styles.version;
+      }
+      this.#styleSet[i] = this.#styleSetCount - 1;
+    } else {
+      leaf = sidecar.findLeaf(x, y, z);
+      lit = sidecar.sampleAmbientCubeInLeaf(leaf, x, y, z, this.#cube, 18 * i);
+    }
     this.#positions[3 * i] = x;
     this.#positions[3 * i + 1] = y;
     this.#positions[3 * i + 2] = z;
@@ -123,9 +230,12 @@ export class LookupRecorder {
     return lit;
   }
 
-  /** Forgets every record (keeps the capacity and the sidecar binding). */
+  /** Forgets every record and style-value row (keeps the capacity and the sidecar binding). */
   clear() {
     this.#count = 0;
+    this.#styleSetCount = 0;
+    this.#lastStyles = null;
+    this.#lastVersion = -1;
   }
 
   /**
@@ -138,9 +248,10 @@ export class LookupRecorder {
       throw new Error(`${PREFIX}nothing recorded and no sidecar given: the trace needs the manifestSha256`);
     }
     const n = this.#count;
-    return encode({
+    /** @type {Record<string, unknown>} */
+    const trace = {
       format: TRACE_FORMAT_NAME,
-      formatVersion: TRACE_FORMAT_VERSION,
+      formatVersion: this.#lighting ? TRACE_FORMAT_VERSION_LIGHTING : TRACE_FORMAT_VERSION,
       manifestSha256: this.#manifestSha256,
       sidecarFormatVersion: this.#sidecarFormatVersion,
       count: n,
@@ -148,7 +259,15 @@ export class LookupRecorder {
       leaf: bytesOf(this.#leaf, n),
       lit: bytesOf(this.#lit, n),
       cube: bytesOf(this.#cube, 18 * n),
-    });
+    };
+    if (this.#lighting) {
+      trace.lights = bytesOf(this.#lights, 4 * n);
+      trace.litCube = bytesOf(this.#litCube, 18 * n);
+      trace.styleSet = bytesOf(this.#styleSet, n);
+      trace.styleValues = bytesOf(this.#styleValues, 64 * this.#styleSetCount);
+      trace.styleSetCount = this.#styleSetCount;
+    }
+    return encode(trace);
   }
 
   /** @param {AmbientSidecar} sidecar */
@@ -180,6 +299,17 @@ export class LookupRecorder {
     this.#leaf = leaf;
     this.#lit = lit;
     this.#cube = cube;
+    if (this.#lighting) {
+      const lights = new Int32Array(4 * capacity);
+      const litCube = new Float32Array(18 * capacity);
+      const styleSet = new Int32Array(capacity);
+      lights.set(this.#lights.subarray(0, 4 * n));
+      litCube.set(this.#litCube.subarray(0, 18 * n));
+      styleSet.set(this.#styleSet.subarray(0, n));
+      this.#lights = lights;
+      this.#litCube = litCube;
+      this.#styleSet = styleSet;
+    }
     this.#capacity = capacity;
   }
 }
@@ -203,6 +333,11 @@ function bytesOf(array, length) {
  * @property {Int32Array} leaf
  * @property {Uint8Array} lit
  * @property {Float32Array} cube [count, 18]
+ * @property {Int32Array} [lights] (1.1, lighting) [count, 4] local-light indices, -1 padded
+ * @property {Float32Array} [litCube] (1.1, lighting) [count, 18] the folded cube
+ * @property {Int32Array} [styleSet] (1.1, lighting) the styleValues row of each lookup, in [0, styleSetCount)
+ * @property {Float64Array} [styleValues] (1.1, lighting) [styleSetCount, 64]
+ * @property {number} [styleSetCount] (1.1, lighting)
  */
 
 /**
@@ -236,7 +371,8 @@ export function decodeTrace(bytes) {
     // new Uint8Array(raw) copies (raw.slice() would not for a Node Buffer) into a fresh, aligned buffer.
     return /** @type {InstanceType<C>} */ (new Type(new Uint8Array(raw).buffer));
   };
-  return {
+  /** @type {Trace} */
+  const trace = {
     format: t.format,
     formatVersion: t.formatVersion,
     manifestSha256: t.manifestSha256,
@@ -247,4 +383,28 @@ export function decodeTrace(bytes) {
     lit: field('lit', Uint8Array, n),
     cube: field('cube', Float32Array, 18 * n),
   };
+  const present = LIGHTING_KEYS.filter((key) => t[key] !== undefined);
+  if (present.length > 0) {
+    if (present.length !== LIGHTING_KEYS.length) {
+      throw bad(`the lighting fields come all together: has ${present.join(', ')}, lacks ` +
+        `${LIGHTING_KEYS.filter((key) => t[key] === undefined).join(', ')}`);
+    }
+    const q = t.styleSetCount;
+    if (!(Number.isSafeInteger(q) && q >= 0)) throw bad('styleSetCount must be a non-negative integer');
+    trace.lights = field('lights', Int32Array, 4 * n);
+    trace.litCube = field('litCube', Float32Array, 18 * n);
+    trace.styleSet = field('styleSet', Int32Array, n);
+    trace.styleValues = field('styleValues', Float64Array, 64 * q);
+    trace.styleSetCount = q;
+    for (let i = 0; i < n; i++) {
+      if (!(trace.styleSet[i] >= 0 && trace.styleSet[i] < q)) {
+        throw bad(`styleSet[${i}] is ${trace.styleSet[i]}, outside [0, ${q})`);
+      }
+    }
+    for (let i = 0; i < 4 * n; i++) {
+      if (trace.lights[i] < -1) throw bad(`lights[${i}] is ${trace.lights[i]}, below -1`);
+    }
+    if (!trace.styleValues.every(Number.isFinite)) throw bad('styleValues must be finite');
+  }
+  return trace;
 }

@@ -3,9 +3,15 @@ import { describe, it } from 'node:test';
 
 import { decode } from '@msgpack/msgpack';
 
-import { parseSidecar, parseSidecarAsync } from '../src/core.js';
-import { LookupRecorder, TRACE_FORMAT_NAME, TRACE_FORMAT_VERSION, decodeTrace } from '../src/recorder.js';
-import { NO_AMBIENT_TREE, buildSidecar, sha256 } from './fixture.mjs';
+import { LightingResult, parseSidecar, parseSidecarAsync } from '../src/core.js';
+import {
+  LookupRecorder,
+  TRACE_FORMAT_NAME,
+  TRACE_FORMAT_VERSION,
+  TRACE_FORMAT_VERSION_LIGHTING,
+  decodeTrace,
+} from '../src/recorder.js';
+import { NO_AMBIENT_TREE, buildSidecar, lightTree, randomLights, sha256 } from './fixture.mjs';
 
 const fixture = await buildSidecar();
 const sidecar = await parseSidecarAsync(fixture.manifestBytes, fixture.stored);
@@ -104,5 +110,135 @@ describe('LookupRecorder', () => {
     assert.throws(() => decodeTrace(encode({ format: 'leafcube.trace', formatVersion: '2.0' })), /not supported/);
     const good = decode(new LookupRecorder(sidecar).toMsgpack());
     assert.throws(() => decodeTrace(encode({ ...good, count: 1 })), /positions must be bin of 24 bytes/);
+  });
+});
+
+const litFixture = await buildSidecar(lightTree(randomLights(31, 20), {
+  lightStyles: [{ style: 32, pattern: 'abcm', startsOn: true, targetnames: ['lamp'] }],
+}));
+
+describe('LookupRecorder with lighting', () => {
+  const LIT_POINTS = [[16, 0, 0], [16, 32, 0], [-16, 0, 0], [48, 0, 0], [-16, 0, -32], [NaN, 0, 0], [5, -40, 20]];
+
+  it('records computeLighting: the 1.0 fields, local lights, the folded cube and the style rows', async () => {
+    const s = await parseSidecarAsync(litFixture.manifestBytes, litFixture.stored);
+    const recorder = new LookupRecorder(s, { lighting: true, initialCapacity: 1 });
+    assert.equal(recorder.lighting, true);
+    const expected = [];
+    const r = new LightingResult();
+    for (let pass = 0; pass < 3; pass++) {
+      if (pass === 1) s.lightStyles.advance(0.1); // b: a new row
+      if (pass === 2) s.lightStyles.advance(0.15); // still b: no change, no new row
+      for (const [x, y, z] of LIT_POINTS) {
+        s.computeLighting(x, y, z, r);
+        expected.push({ leaf: r.leaf, lit: r.lit, ambient: Float32Array.from(r.ambientCube), cube: Float32Array.from(r.cube), index: Int32Array.from(r.index) });
+        assert.equal(recorder.record(s, x, y, z), r.lit);
+      }
+    }
+    const n = 3 * LIT_POINTS.length;
+    assert.equal(recorder.count, n);
+    assert.equal(recorder.styleSetCount, 2);
+    assert.equal(recorder.styleValues.length, 128);
+    assert.equal(recorder.styleValues[32], 0);
+    assert.equal(recorder.styleValues[64 + 32], 22 / 264);
+    assert.deepEqual(Array.from(recorder.styleSet), [...new Array(7).fill(0), ...new Array(14).fill(1)]);
+    expected.forEach((e, i) => {
+      assert.equal(recorder.leaf[i], e.leaf);
+      assert.equal(recorder.lit[i], e.lit ? 1 : 0);
+      assert.deepEqual(recorder.cube.subarray(18 * i, 18 * i + 18), e.ambient, 'cube is the 1.0 cube');
+      assert.deepEqual(recorder.litCube.subarray(18 * i, 18 * i + 18), e.cube);
+      assert.deepEqual(recorder.lights.subarray(4 * i, 4 * i + 4), e.index);
+    });
+    assert.ok(recorder.lights.some((j) => j >= 0), 'some points have local lights');
+
+    const bytes = recorder.toMsgpack();
+    const raw = decode(bytes);
+    assert.deepEqual(Object.keys(raw), [
+      'format', 'formatVersion', 'manifestSha256', 'sidecarFormatVersion', 'count', 'positions', 'leaf', 'lit', 'cube',
+      'lights', 'litCube', 'styleSet', 'styleValues', 'styleSetCount',
+    ]);
+    assert.equal(raw.formatVersion, TRACE_FORMAT_VERSION_LIGHTING);
+    assert.equal(raw.formatVersion, '1.1');
+    assert.equal(raw.sidecarFormatVersion, '1.1');
+    assert.equal(raw.lights.byteLength, n * 16);
+    assert.equal(raw.litCube.byteLength, n * 72);
+    assert.equal(raw.styleSet.byteLength, n * 4);
+    assert.equal(raw.styleValues.byteLength, 2 * 64 * 8);
+    assert.equal(raw.styleSetCount, 2);
+
+    const trace = decodeTrace(bytes);
+    assert.deepEqual(trace.lights, recorder.lights);
+    assert.deepEqual(trace.litCube, recorder.litCube);
+    assert.deepEqual(trace.styleSet, recorder.styleSet);
+    assert.deepEqual(trace.styleValues, recorder.styleValues);
+    assert.equal(trace.styleSetCount, 2);
+    assert.deepEqual(trace.cube, recorder.cube);
+
+    recorder.clear();
+    assert.equal(recorder.styleSetCount, 0);
+    recorder.record(s, 1, 2, 3);
+    assert.equal(recorder.styleSetCount, 1, 'a fresh row after clear');
+    assert.deepEqual(recorder.styleValues, s.lightStyles.values);
+  });
+
+  it('records a 1.0 sidecar with lighting as no lights (trace 1.1), and without it writes 1.0 as before', async () => {
+    const lighting = new LookupRecorder(sidecar, { lighting: true });
+    const plain = new LookupRecorder(sidecar);
+    for (const [x, y, z] of points(20)) {
+      lighting.record(sidecar, x, y, z);
+      plain.record(sidecar, x, y, z);
+    }
+    assert.deepEqual(lighting.cube, plain.cube);
+    assert.deepEqual(lighting.litCube, plain.cube);
+    assert.ok(lighting.lights.every((j) => j === -1));
+    assert.equal(decode(lighting.toMsgpack()).formatVersion, '1.1');
+    const raw = decode(plain.toMsgpack());
+    assert.equal(raw.formatVersion, '1.0');
+    assert.equal(raw.lights, undefined);
+    assert.equal(plain.lighting, false);
+    assert.equal(plain.styleSetCount, 0);
+    assert.equal(decodeTrace(plain.toMsgpack()).lights, undefined);
+    assert.throws(() => new LookupRecorder(sidecar, { lighting: 'yes' }), /^TypeError: LookupRecorder: options\.lighting must be a boolean/);
+  });
+
+  it('refuses lighting fields that do not come together or do not agree', async () => {
+    const { encode } = await import('@msgpack/msgpack');
+    const s = await parseSidecarAsync(litFixture.manifestBytes, litFixture.stored);
+    const recorder = new LookupRecorder(s, { lighting: true });
+    for (const [x, y, z] of LIT_POINTS) recorder.record(s, x, y, z);
+    const good = decode(recorder.toMsgpack());
+    const without = (key) => Object.fromEntries(Object.entries(good).filter(([k]) => k !== key));
+    assert.throws(() => decodeTrace(encode(without('styleValues'))), /decodeTrace: the lighting fields come all together: .*lacks styleValues/);
+    assert.throws(() => decodeTrace(encode({ ...good, styleSetCount: 2 })), /styleValues must be bin of 1024 bytes/);
+    assert.throws(() => decodeTrace(encode({ ...good, styleSetCount: -1 })), /styleSetCount must be a non-negative integer/);
+    const badSet = new Uint8Array(good.styleSet);
+    badSet[0] = 1;
+    assert.throws(() => decodeTrace(encode({ ...good, styleSet: badSet })), /styleSet\[0\] is 1, outside \[0, 1\)/);
+    const nan = new Uint8Array(good.styleValues);
+    new DataView(nan.buffer).setFloat64(8, NaN, true);
+    assert.throws(() => decodeTrace(encode({ ...good, styleValues: nan })), /styleValues must be finite/);
+    assert.throws(() => decodeTrace(encode({ ...good, lights: new Uint8Array(4) })), /lights must be bin of 112 bytes/);
+  });
+
+  it('allocates nothing per record beyond growth', async (t) => {
+    if (typeof globalThis.gc !== 'function') {
+      t.skip('run node with --expose-gc (npm test does)');
+      return;
+    }
+    const s = await parseSidecarAsync(litFixture.manifestBytes, litFixture.stored);
+    const recorder = new LookupRecorder(s, { lighting: true, initialCapacity: 40_000 });
+    const run = () => {
+      recorder.clear();
+      for (let i = 0; i < 20_000; i++) recorder.record(s, (i % 100) - 50, (i % 37) * 3 - 50, (i % 11) * 10 - 50);
+    };
+    run();
+    let grown = Infinity;
+    for (let k = 0; k < 3; k++) {
+      globalThis.gc();
+      const before = process.memoryUsage().heapUsed;
+      run();
+      grown = Math.min(grown, process.memoryUsage().heapUsed - before);
+    }
+    assert.ok(grown < 16 << 10, `heap grew by ${grown} bytes over 20000 records`);
   });
 });
