@@ -7,8 +7,8 @@ import { after, before, describe, it } from 'node:test';
 import { fileURLToPath } from 'node:url';
 
 import { parseSidecarAsync } from '../src/core.js';
-import { decodeTrace } from '../src/recorder.js';
-import { TREE, buildSidecar, clone, sha256 } from './fixture.mjs';
+import { LookupRecorder, decodeTrace } from '../src/recorder.js';
+import { TREE, buildSidecar, clone, light, lightTree, randomLights, sha256 } from './fixture.mjs';
 
 const TRACE = fileURLToPath(new URL('../bin/trace.mjs', import.meta.url));
 
@@ -29,6 +29,7 @@ async function writeSidecar(dir, fixture, manifestBytes = fixture.manifestBytes)
 }
 
 let tmp;
+const LIT_POINTS = [[16, 0, 0], [16, 32, 0], [-16, 0, 0], [48, 0, 0], [-16, 0, -32], [NaN, 0, 0], [20, 0, -10], [10, 10, 10]];
 const POINTS = [
   [10, 20, 0], [10, 0, 0], [-10, 0, 0], [-10, 0, -20], [0, 16, -64], [NaN, 0, 0], [Infinity, 5, 5], [0, 0, 0],
   [12.5, 17.25, -3.125], [-63.5, 63.5, 63.5],
@@ -50,6 +51,18 @@ before(async () => {
   await writeFile(path.join(tmp, 'odd.f64'), new Uint8Array(25));
   const short = { ...plain, stored: plain.stored.slice(0, plain.stored.length - 16) };
   await writeSidecar(path.join(tmp, 'short'), short);
+  const lit = await buildSidecar(lightTree([
+    ...randomLights(41, 12),
+    light({ origin: [16, 0, 20], style: 32, intensity: [50, 50, 50] }),
+    light({ origin: [20, 0, -20], style: 33, intensity: [50, 50, 50] }),
+  ], {
+    lightStyles: [
+      { style: 32, pattern: 'mzaz', startsOn: true, targetnames: ['lamp', 'hall'] },
+      { style: 33, pattern: 'm', startsOn: false, targetnames: ['cellar'] },
+    ],
+  }), { compression: 'zstd' });
+  await writeSidecar(path.join(tmp, 'lit'), lit);
+  await writeFile(path.join(tmp, 'lit.f64'), new Uint8Array(Float64Array.from(LIT_POINTS.flat()).buffer));
   await writeSidecar(path.join(tmp, 'dirbuffer'), plain);
   await rm(path.join(tmp, 'dirbuffer', plain.manifest.buffer.uri));
   await mkdir(path.join(tmp, 'dirbuffer', plain.manifest.buffer.uri));
@@ -112,6 +125,92 @@ describe('bin/trace.mjs', () => {
       assert.equal(code, 2, `${args.join(' ')}: ${stderr}`);
       assert.match(stderr, /^trace: [^\n]*\n$/, 'one line');
       assert.match(stderr, re);
+    }
+  });
+
+  /** Runs trace.mjs --lighting with these options and compares with an in-process recorder after `setUp`. */
+  async function compareLighting(options, setUp) {
+    const dir = path.join(tmp, 'lit');
+    const out = path.join(tmp, 'lit.msgpack');
+    const { code, stderr } = await run(dir, path.join(tmp, 'lit.f64'), '-o', out, '--lighting', ...options);
+    assert.equal(code, 0, stderr);
+    assert.match(stderr, /^trace: 8 points \(\d+ lit, \d+ unlit, \d+ leafs\) .* lighting: 14 lights, \d+ points with local lights, \d+ style settings, t = [\d.]+ s; -> /);
+    const trace = decodeTrace(await readFile(out));
+    assert.equal(trace.formatVersion, '1.1');
+    assert.equal(trace.sidecarFormatVersion, '1.1');
+    const sidecar = await parseSidecarAsync(await readFile(path.join(dir, 'manifest.json')), await readFile(path.join(dir, 'arrays.bin.zst')));
+    setUp(sidecar.lightStyles);
+    const recorder = new LookupRecorder(sidecar, { lighting: true });
+    for (const [x, y, z] of LIT_POINTS) recorder.record(sidecar, x, y, z);
+    const expected = decodeTrace(recorder.toMsgpack());
+    for (const key of ['leaf', 'lit', 'cube', 'lights', 'litCube', 'styleSet', 'styleValues']) {
+      assert.deepEqual(trace[key], expected[key], key);
+    }
+    assert.equal(trace.styleSetCount, 1);
+    return trace;
+  }
+
+  it('records lighting with --lighting (default styles)', async () => {
+    const trace = await compareLighting([], () => {});
+    assert.equal(trace.styleValues[32], 1, 'mzaz at m');
+    assert.equal(trace.styleValues[33], 0, 'starts off');
+    assert.ok(trace.lights.some((j) => j >= 0));
+  });
+
+  it('sets styles with --style, --on, --off and --time', async () => {
+    const trace = await compareLighting(
+      ['--style', '33=az', '--on', 'cellar', '--style=lamp=0.25', '--off', '5', '--style', '40=2', '--time', '0.35'],
+      (styles) => {
+        styles.setPattern(33, 'az');
+        styles.setOn('cellar', true);
+        styles.setValue(32, 0.25);
+        styles.setOn(5, false);
+        styles.setValue(40, 2);
+        styles.advance(0.35);
+      },
+    );
+    assert.equal(trace.styleValues[33], 1, 'cellar on: m (after az)');
+    assert.equal(trace.styleValues[32], 0.25);
+    assert.equal(trace.styleValues[5], 0);
+    assert.equal(trace.styleValues[40], 2);
+    await compareLighting(['--time=1.25'], (styles) => styles.advance(1.25));
+    await compareLighting(['--style', '32=b', '--time', '3'], (styles) => {
+      styles.setPattern(32, 'b');
+      styles.advance(3);
+    });
+  });
+
+  it('refuses bad lighting options with exit 2 and one line', async () => {
+    const lit = path.join(tmp, 'lit');
+    const points = path.join(tmp, 'lit.f64');
+    const out = path.join(tmp, 'bad-lit.msgpack');
+    const cases = [
+      [['--style', '32=z'], /--style, --on, --off and --time need --lighting/],
+      [['--time', '1'], /need --lighting/],
+      [['--lighting', '--style'], /--style needs STYLE=PATTERN/],
+      [['--lighting', '--style', '32'], /--style 32: expected STYLE=PATTERN or STYLE=VALUE/],
+      [['--lighting', '--style', '32='], /expected STYLE=PATTERN/],
+      [['--lighting', '--style', '64=m'], /style 64 is not in 0\.\.63/],
+      [['--lighting', '--style', 'nobody=m'], /no light style has the targetname "nobody"/],
+      [['--lighting', '--style', '32=mZ'], /--style 32=mZ: not a pattern of 'a'\.\.'z' or a number/],
+      [['--lighting', '--style', '32=-1'], /--style 32: LightStyles: a style value must be a finite number >= 0/],
+      [['--lighting', '--on'], /--on needs a style number or targetname/],
+      [['--lighting', '--off', 'nobody'], /no light style has the targetname/],
+      [['--lighting', '--time', 'soon'], /--time soon: not a finite number of seconds/],
+      [['--lighting', '--time', 'Infinity'], /not a finite number/],
+    ];
+    for (const [options, re] of cases) {
+      const { code, stderr } = await run(lit, points, '-o', out, ...options);
+      assert.equal(code, 2, `${options.join(' ')}: ${stderr}`);
+      assert.match(stderr, /^trace: [^\n]*\n$/, 'one line');
+      assert.match(stderr, re);
+    }
+  });
+
+  it('documents the lighting options in --help', async () => {
+    const { stdout } = await run('--help');
+    for (const option of ['--lighting', '--style STYLE=P', '--on STYLE', '--off STYLE', '--time SECONDS']) {
+      assert.ok(stdout.includes(option), option);
     }
   });
 
