@@ -1,7 +1,8 @@
 /**
  * Hostile sidecars for the client core: each is rejected at load with an "AmbientSidecar: ..." Error before any
- * large allocation, and lookups never throw or loop, whatever the position. Ends with a seeded mutation fuzz of
- * manifests and buffers (a fixed number of cases, counted) and bin/trace.mjs on hostile sidecar folders.
+ * large allocation, and lookups (and, format 1.1, computeLighting) never throw or loop, whatever the position.
+ * Ends with a seeded mutation fuzz of manifests and buffers of 1.0 and 1.1 sidecars (a fixed number of cases,
+ * counted) and bin/trace.mjs on hostile sidecar folders.
  */
 
 import assert from 'node:assert/strict';
@@ -12,11 +13,21 @@ import path from 'node:path';
 import { after, before, describe, it } from 'node:test';
 import { fileURLToPath } from 'node:url';
 
-import { MAX_BUFFER_BYTES, MAX_MANIFEST_BYTES, parseManifest, parseSidecar, parseSidecarAsync } from '../src/core.js';
-import { TREE, buildSidecar, clone, randomTree, rawZstdFrame } from './fixture.mjs';
+import {
+  LightingResult,
+  MAX_BUFFER_BYTES,
+  MAX_MANIFEST_BYTES,
+  parseManifest,
+  parseSidecar,
+  parseSidecarAsync,
+} from '../src/core.js';
+import { TREE, buildSidecar, clone, lightTree, randomLights, randomTree, rawZstdFrame, withLights } from './fixture.mjs';
 
 const good = await buildSidecar();
 const goodZstd = await buildSidecar(TREE, { compression: 'zstd' });
+const goodLit = await buildSidecar(lightTree(randomLights(51, 24), {
+  lightStyles: [{ style: 32, pattern: 'mza', startsOn: true, targetnames: ['lamp'] }],
+}));
 const ERR = (re) => (e) => e instanceof Error && e.message.startsWith('AmbientSidecar: ') && re.test(e.message);
 
 /** The good fixture's manifest, edited. */
@@ -30,14 +41,19 @@ function edited(edit, source = good) {
 function claimCounts(m, key, rows) {
   m.counts[key] = rows;
   const size = { float32: 4, int32: 4, int16: 2, uint8: 1, int8: 1 };
+  size.uint16 = 2;
   const rowsOf = {
     planes: 'planes', nodes: 'nodes', leafBounds: 'leafs', leafAmbient: 'leafs',
     samplePositions: 'samples', sampleColors: 'samples', sampleExponents: 'samples',
+    leafVis: 'leafs', lightParams: 'lights', lightInfo: 'lights', visibleLights: 'visibleLights',
   };
-  const tail = { planes: [4], nodes: [3], leafBounds: [6], leafAmbient: [3], samplePositions: [3], sampleColors: [6, 3], sampleExponents: [6] };
+  const tail = {
+    planes: [4], nodes: [3], leafBounds: [6], leafAmbient: [3], samplePositions: [3], sampleColors: [6, 3], sampleExponents: [6],
+    leafVis: [2], lightParams: [16], lightInfo: [3], clusterLights: [2], visibleLights: [],
+  };
   let offset = 0;
   for (const [name, a] of Object.entries(m.arrays)) {
-    a.shape = [m.counts[rowsOf[name]], ...tail[name]];
+    a.shape = [name === 'clusterLights' ? m.counts.clusters + 1 : m.counts[rowsOf[name]], ...tail[name]];
     a.count = a.shape.reduce((x, y) => x * y, 1);
     a.byteLength = a.count * size[a.dtype];
     offset = Math.ceil(offset / 16) * 16;
@@ -76,6 +92,24 @@ describe('hostile manifests', () => {
       assert.ok(process.memoryUsage().arrayBuffers - before < 64 << 20);
     });
   }
+
+  for (const [key, rows] of [['visibleLights', 2 ** 31], ['clusters', 2 ** 31], ['leafs', 2 ** 28]]) {
+    it(`refuses a 1.1 counts.${key} = ${rows} (laid out consistently) before allocating`, () => {
+      const before = process.memoryUsage().arrayBuffers;
+      const m = claimCounts(edited(() => {}, goodLit), key, rows);
+      assert.throws(() => parseSidecar(m, goodLit.stored), ERR(/buffer\.byteLength \d+ is over the \d+-byte limit/));
+      assert.ok(process.memoryUsage().arrayBuffers - before < 64 << 20);
+    });
+  }
+
+  it('refuses light counts that are not safe integers, and over 65535 lights', () => {
+    for (const key of ['lights', 'clusters', 'visibleLights']) {
+      for (const v of [2 ** 53, -1, 1.5, '3', null, undefined]) {
+        assert.throws(() => parseSidecar(edited((m) => (m.counts[key] = v), goodLit), goodLit.stored), ERR(new RegExp(`counts\\.${key}`)));
+      }
+    }
+    assert.throws(() => parseSidecar(claimCounts(edited(() => {}, goodLit), 'lights', 65536), goodLit.stored), ERR(/over 65535/));
+  });
 
   it('refuses counts that are not safe integers', () => {
     for (const v of [2 ** 53, 1e300, Infinity, NaN, -0.5, '3', null]) {
@@ -165,14 +199,26 @@ describe('hostile arrays', () => {
   });
 });
 
+/** A random tree with 30 random lights and random clusters and leaf flags. */
+function randomLitTree(seed) {
+  const base = randomTree(seed);
+  return withLights(base, {
+    lights: randomLights(seed, 30, { clusters: 5, extent: 4000 }),
+    leafVis: base.leafBounds.map((_, i) => [((i * 7) % 7) - 1, i % 8]),
+    pvs: [[0, 1], [1], [2, 3], [3, 4], [0, 4]],
+  });
+}
+
 const randomSidecars = await Promise.all([1, 2, 3, 4, 5].map((seed) => buildSidecar(randomTree(seed))));
+const randomLitSidecars = await Promise.all([1, 2].map((seed) => buildSidecar(randomLitTree(seed))));
 
 describe('lookups at hostile positions', () => {
-  const sidecars = [good, ...randomSidecars].map((s) => parseSidecar(s.manifest, s.stored));
+  const sidecars = [good, goodLit, ...randomSidecars, ...randomLitSidecars].map((s) => parseSidecar(s.manifest, s.stored));
   const odd = [NaN, Infinity, -Infinity, 0, -0, Number.MAX_VALUE, -Number.MAX_VALUE, Number.MIN_VALUE, 1e308, -1e-308];
 
-  it('never throws or loops; NaN and infinite positions are unlit with zeros', () => {
+  it('never throws or loops; NaN and infinite positions are unlit with zeros and no lights', () => {
     const out = new Float32Array(18);
+    const lighting = new LightingResult();
     let lookups = 0;
     for (const s of sidecars) {
       for (const x of odd) {
@@ -182,9 +228,18 @@ describe('lookups at hostile positions', () => {
             assert.ok(Number.isInteger(leaf) && leaf >= 0 && leaf < s.counts.leafs);
             out.fill(7);
             const lit = s.sampleAmbientCube(x, y, z, out);
+            s.computeLighting(x, y, z, lighting);
+            assert.equal(lighting.leaf, leaf);
+            assert.ok(lighting.count >= 0 && lighting.count <= 4 && lighting.folded >= 0);
             if (![x, y, z].every(Number.isFinite)) {
               assert.equal(lit, false);
               assert.ok(out.every((v) => v === 0));
+              assert.equal(lighting.count + lighting.candidates, 0);
+              assert.ok(lighting.cube.every((v) => v === 0));
+            } else {
+              // Huge finite positions: the lights add no NaN of their own. (The 1.0 cube itself is NaN where every
+              // sample weight 1 / (d^2 + 1) underflows to 0, |coordinate| > ~1e154: the spec's 0 / 0.)
+              assert.ok(lighting.cube.every((v, i) => !Number.isNaN(v) || Number.isNaN(lighting.ambientCube[i])), `cube at ${[x, y, z]}`);
             }
             lookups++;
           }
@@ -213,9 +268,13 @@ describe('seeded mutation fuzz', () => {
 
   it(`runs ${CASES} mutated sidecars: each parses (and looks up) or throws an AmbientSidecar error`, async () => {
     const r = rng(20240611);
-    const seeds = [good, goodZstd, await buildSidecar(randomTree(7)), await buildSidecar(randomTree(8), { compression: 'zstd' })];
-    const counts = { parsed: 0, refused: 0 };
+    const seeds = [
+      good, goodZstd, await buildSidecar(randomTree(7)), await buildSidecar(randomTree(8), { compression: 'zstd' }),
+      goodLit, await buildSidecar(randomLitTree(9)), await buildSidecar(randomLitTree(10), { compression: 'zstd' }),
+    ];
+    const counts = { parsed: 0, refused: 0, lit: 0 };
     const out = new Float32Array(18);
+    const lighting = new LightingResult();
     for (let n = 0; n < CASES; n++) {
       const seed = r.pick(seeds);
       const m = clone(seed.manifest);
@@ -247,16 +306,20 @@ describe('seeded mutation fuzz', () => {
         continue;
       }
       counts.parsed++;
+      if (s.hasLights) counts.lit++;
       for (let j = 0; j < 20; j++) {
         const p = j < 3 ? [NaN, Infinity, -Infinity][j] : (r.next() - 0.5) * 20000;
         const leaf = s.findLeaf(p, (r.next() - 0.5) * 200, (r.next() - 0.5) * 200);
         assert.ok(leaf >= 0 && leaf < s.counts.leafs);
         s.sampleAmbientCube(p, 0, 0, out);
+        s.computeLighting(p, (r.next() - 0.5) * 200, 0, lighting);
+        assert.ok(lighting.count >= 0 && lighting.count <= 4);
       }
     }
     assert.equal(counts.parsed + counts.refused, CASES);
-    assert.ok(counts.parsed > 100 && counts.refused > 1000, JSON.stringify(counts));
-    console.log(`# hostile fuzz: ${CASES} cases, ${counts.parsed} parsed and looked up, ${counts.refused} refused`);
+    assert.ok(counts.parsed > 100 && counts.refused > 1000 && counts.lit > 50, JSON.stringify(counts));
+    console.log(`# hostile fuzz: ${CASES} cases, ${counts.parsed} parsed and looked up (${counts.lit} with lights), ` +
+      `${counts.refused} refused`);
   });
 });
 
