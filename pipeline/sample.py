@@ -12,6 +12,15 @@ indexed ambient layout. Coordinates are Source units (Z up); walls are 64 units 
   raised open alcove ``room_c_alcove`` (y 960..1088, z 128..192) with no samples: it borrows room C's.
 - Solid leaves borrow the samples of the nearest room; the floor slab ``floor`` points to itself
   (no ambient light). Leaf 0 is vbsp's solid error leaf and borrows from ``room_a_west``.
+
+World lights (format 1.1), the same in lumps 15 and 54, with a visibility lump: the rooms are
+clusters 0..6 (room A west/east, corridor west/east, room C, its alcove, room B); room A sees the
+corridor's west half, the corridor sees room C and its east half room B, so room B's spot is not a
+candidate in room A. ``room_a_west`` has a skylight window (LEAF_FLAGS_SKY): only there does the
+sun count. Lights: a ceiling lamp, two wall sconces and a switchable desk lamp (style 32,
+targetname ``desk_lamp``) in room A (with the sun, five candidates there: one is folded), a
+flickering fluorescent tube (style 10) in the corridor, a ceiling panel (surface light) in room C
+with a dim in-ambient-cube panel beside it, a spot in room B, and the sun.
 """
 
 from __future__ import annotations
@@ -19,6 +28,14 @@ from __future__ import annotations
 import math
 from typing import Final
 
+from pipeline.bsp.structs import (
+    DWL_FLAGS_INAMBIENTCUBE,
+    EMIT_POINT,
+    EMIT_SKYLIGHT,
+    EMIT_SPOTLIGHT,
+    EMIT_SURFACE,
+    LEAF_FLAGS_SKY,
+)
 from pipeline.bsp.testmap import (
     UNLIT,
     Borrow,
@@ -27,6 +44,7 @@ from pipeline.bsp.testmap import (
     Leaf,
     Sample,
     Split,
+    WorldLight,
     build_map,
     format_origin,
 )
@@ -65,11 +83,25 @@ def _samples(tint: str, positions: list[tuple[int, int, int]], hdr: bool) -> lis
     return [Sample(pos, _cube(tint, hdr, i)) for i, pos in enumerate(positions)]
 
 
-def _room(name: str, tint: str, positions: list[tuple[int, int, int]]) -> Leaf:
+_CLUSTERS: Final = {
+    "room_a_west": 0,
+    "room_a_east": 1,
+    "corridor_west": 2,
+    "corridor_east": 3,
+    "room_c": 4,
+    "room_c_alcove": 5,
+    "room_b": 6,
+}
+_SEES: Final = {0: {0, 1}, 1: {0, 1, 2}, 2: {1, 2, 3, 4}, 3: {2, 3, 4, 6}, 4: {2, 3, 4, 5}, 5: {4, 5}, 6: {3, 6}}
+
+
+def _room(name: str, tint: str, positions: list[tuple[int, int, int]], flags: int = 0) -> Leaf:
     return Leaf(
         samples=_samples(tint, positions, hdr=False),
         hdr_samples=_samples(tint, positions, hdr=True),
         name=name,
+        cluster=_CLUSTERS[name],
+        flags=flags,
     )
 
 
@@ -86,7 +118,7 @@ def _tree() -> Split:
         X,
         256,
         _room("room_a_east", "warm", _GRID4),
-        _room("room_a_west", "warm", [*_GRID4, (128, 128, 32), (128, 128, 224)]),
+        _room("room_a_west", "warm", [*_GRID4, (128, 128, 32), (128, 128, 224)], flags=LEAF_FLAGS_SKY),
     )
     corridor = Split(
         Z,
@@ -113,7 +145,7 @@ def _tree() -> Split:
                 Split(
                     Z,
                     128,
-                    Leaf(samples=Borrow("room_c"), name="room_c_alcove"),
+                    Leaf(samples=Borrow("room_c"), name="room_c_alcove", cluster=_CLUSTERS["room_c_alcove"]),
                     _wall("alcove_base", "room_c"),
                 ),
                 _room(
@@ -185,7 +217,32 @@ def _entities() -> list[dict[str, str]]:
         {"classname": "prop_physics", "origin": format_origin(384, 128, 20), "model": crate},
         {"classname": "prop_physics", "origin": format_origin(1280, 256, 20), "model": crate},
         {"classname": "prop_physics", "origin": format_origin(800, 720, 20), "model": crate},
-    ]
+        {"classname": "light", "targetname": "desk_lamp", "style": "32", "origin": format_origin(440, 96, 48),
+         "_light": "255 220 160 60"},
+    ]  # fmt: skip
+
+
+def _lights() -> list[WorldLight]:
+    """Intensities are linear, the cube's scale: VRAD stores ``_light`` brightness / 255 times the
+    attenuation normalisation, so a point light of 0.3 * 100^2 gives 0.3 at 100 units."""
+    cos = math.cos
+    return [
+        WorldLight(EMIT_POINT, (128.0, 384.0, 224.0), (20000.0, 16000.0, 11000.0)),  # room A ceiling lamp
+        WorldLight(EMIT_POINT, (440.0, 96.0, 48.0), (4500.0, 3900.0, 2800.0), style=32),  # desk lamp
+        WorldLight(EMIT_POINT, (24.0, 128.0, 160.0), (3000.0, 2600.0, 2000.0)),  # room A west wall sconce
+        WorldLight(EMIT_POINT, (488.0, 400.0, 160.0), (2400.0, 2200.0, 1800.0)),  # room A east wall sconce
+        WorldLight(EMIT_POINT, (800.0, 256.0, 120.0), (3000.0, 3500.0, 3750.0), style=10),  # corridor tube
+        WorldLight(
+            EMIT_SPOTLIGHT, (1312.0, 256.0, 250.0), (45000.0, 47500.0, 55000.0), normal=(0.0, 0.0, -1.0),
+            stopdot=cos(math.radians(25)), stopdot2=cos(math.radians(40)), exponent=1.5,
+        ),  # room B spot, pointing down
+        WorldLight(EMIT_SURFACE, (800.0, 640.0, 190.0), (12000.0, 13000.0, 12000.0), normal=(0.0, 0.0, -1.0)),
+        WorldLight(
+            EMIT_SURFACE, (720.0, 800.0, 190.0), (40.0, 40.0, 40.0), normal=(0.0, 0.0, -1.0),
+            flags=DWL_FLAGS_INAMBIENTCUBE,
+        ),  # dim panel VRAD already baked into room C's samples
+        WorldLight(EMIT_SKYLIGHT, (0.0, 0.0, 0.0), (1.6, 1.5, 1.3), normal=(0.36, 0.24, -0.9), cluster=-1),
+    ]  # fmt: skip
 
 
 def sample_map() -> BuiltMap:
@@ -198,6 +255,8 @@ def sample_map() -> BuiltMap:
         hdr="compiled",
         version=20,
         entities=_entities(),
+        lights=_lights(),
+        visibility=_SEES,
         error_leaf=Leaf(contents=SOLID, cluster=0, area=0, samples=Borrow("room_a_west")),
     )
 

@@ -240,6 +240,11 @@ def test_inspect_sidecar(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys: p
         assert info["counts"]["leafs"] == len(built.leaves)
         assert info["storedBytes"] == (out / "arrays.bin.zst").stat().st_size
         assert set(info["arrays"]) == {
+            "leafVis",
+            "lightParams",
+            "lightInfo",
+            "clusterLights",
+            "visibleLights",
             "planes",
             "nodes",
             "leafBounds",
