@@ -1,6 +1,7 @@
 /**
- * leafcube-client: load a leafcube sidecar and look up Source leaf ambient cubes in three.js.
- * Subpaths without three.js: "leafcube-client/core", "leafcube-client/space", "leafcube-client/recorder".
+ * leafcube-client: load a leafcube sidecar and look up Source leaf ambient cubes (and, format 1.1, world lights)
+ * in three.js. Subpaths without three.js: "leafcube-client/core", "leafcube-client/lighting",
+ * "leafcube-client/space", "leafcube-client/recorder".
  * @module leafcube-client
  */
 

@@ -1,10 +1,11 @@
 /**
  * leafcube-client: load a leafcube sidecar and look up Source leaf ambient cubes in three.js.
  *
- * Subpath exports (no three.js needed): `leafcube-client/core` (parsing and lookups), `leafcube-client/space`
- * (Source <-> three.js conversions), `leafcube-client/recorder` (lookup traces). This entry adds the three.js
- * loader and `leafcube-client/three` (materials lit by ambient cubes, entities, instanced crowds) and re-exports
- * all of them.
+ * Subpath exports (no three.js needed): `leafcube-client/core` (parsing, lookups, computeLighting; it re-exports
+ * LightingResult and LightStyles), `leafcube-client/lighting` (those and the evaluation itself),
+ * `leafcube-client/space` (Source <-> three.js conversions), `leafcube-client/recorder` (lookup traces). This
+ * entry adds the three.js loader and `leafcube-client/three` (materials lit by ambient cubes, entities, instanced
+ * crowds) and re-exports all of them.
  *
  * @module leafcube-client
  */

@@ -1,12 +1,33 @@
 /**
- * leafcube client core: parse a sidecar and look up Source leaf ambient cubes (no three.js dependency).
+ * leafcube client core: parse a sidecar, look up Source leaf ambient cubes and (format 1.1) light a point with the
+ * map's world lights (no three.js dependency).
  * @module leafcube-client/core
  */
 
+import type { LightingResult, LightStyles } from './lighting.js';
+
+export {
+  BUILTIN_LIGHT_STYLES,
+  LEAF_FLAGS_RADIAL,
+  LEAF_FLAGS_SKY,
+  LEAF_FLAGS_SKY2D,
+  LIGHT_FLAG_IN_AMBIENT_CUBE,
+  LIGHT_POINT,
+  LIGHT_SKY,
+  LIGHT_SPOT,
+  LIGHT_STYLE_COUNT,
+  LIGHT_STYLE_RATE,
+  LIGHT_SURFACE,
+  LightStyleEntry,
+  LightStyles,
+  LightingResult,
+  lightStyleValue,
+} from './lighting.js';
+
 /** The `format` string of a sidecar manifest: "leafcube.sidecar". */
 export declare const FORMAT_NAME: 'leafcube.sidecar';
-/** The sidecar format version this reader implements ("1.0"); it reads any 1.x. */
-export declare const FORMAT_VERSION: '1.0';
+/** The sidecar format version this reader implements ("1.1": world lights); it reads any 1.x (1.0: no lights). */
+export declare const FORMAT_VERSION: '1.1';
 /** The major format version this reader accepts (1). */
 export declare const SUPPORTED_MAJOR_VERSION: 1;
 /** Every array starts at a multiple of this many bytes (16) in the uncompressed buffer. */
@@ -17,16 +38,21 @@ export declare const CUBE_FACE_ORDER: readonly ['+x', '-x', '+y', '-y', '+z', '-
 export declare const MAX_BUFFER_BYTES: number;
 /** The most bytes of manifest.json the reader parses (1 MiB). */
 export declare const MAX_MANIFEST_BYTES: number;
+/** The most world lights a sidecar may have (65535: visibleLights holds uint16 indices). */
+export declare const MAX_LIGHTS: 65535;
 
-/** P planes, N nodes, L leafs, S samples. */
+/** P planes, N nodes, L leafs, S samples; (1.1) K lights, C clusters, M visible-light entries (0 in a 1.0 sidecar). */
 export interface SidecarCounts {
   readonly planes: number;
   readonly nodes: number;
   readonly leafs: number;
   readonly samples: number;
+  readonly lights: number;
+  readonly clusters: number;
+  readonly visibleLights: number;
 }
 
-/** Zero-copy views of every array of a sidecar (format 1.0). */
+/** Zero-copy views of every array of a sidecar (the 1.1 ones only in a 1.1 sidecar). */
 export interface SidecarArrays {
   /** [P, 4] normal x, y, z, dist. */
   readonly planes: Float32Array;
@@ -42,6 +68,19 @@ export interface SidecarArrays {
   readonly sampleColors: Uint8Array;
   /** [S, 6] signed exponent of each face. */
   readonly sampleExponents: Int8Array;
+  /** (1.1) [L, 2] cluster (-1: none), flags (0x1 SKY, 0x2 RADIAL, 0x4 SKY2D). */
+  readonly leafVis?: Int16Array;
+  /**
+   * (1.1) [K, 16] origin xyz, intensity rgb, normal xyz, stopdot, stopdot2, exponent, radius, constant, linear,
+   * quadratic attenuation.
+   */
+  readonly lightParams?: Float32Array;
+  /** (1.1) [K, 3] type (0 surface, 1 point, 2 spot, 3 sky), style 0..63, flags (0x1 INAMBIENTCUBE). */
+  readonly lightInfo?: Int32Array;
+  /** (1.1) [C + 1, 2] first, count into visibleLights; row 0 is every light, row c + 1 cluster c's. */
+  readonly clusterLights?: Int32Array;
+  /** (1.1) [M] light indices, ascending within each list. */
+  readonly visibleLights?: Uint16Array;
 }
 
 /** Options of {@link parseSidecar} and {@link parseSidecarAsync}. */
@@ -105,10 +144,16 @@ export declare class AmbientSidecar {
   );
   /** The parsed manifest.json. */
   readonly manifest: Record<string, any>;
-  /** The manifest's formatVersion, e.g. "1.0". */
+  /** The manifest's formatVersion, e.g. "1.1". */
   readonly formatVersion: string;
-  /** P, N, L, S. */
+  /** P, N, L, S and (1.1) K, C, M. */
   readonly counts: SidecarCounts;
+  /** K, the number of world lights (0 for a 1.0 sidecar). */
+  readonly lightCount: number;
+  /** Whether the sidecar has world lights (K > 0). */
+  readonly hasLights: boolean;
+  /** The style values computeLighting uses, from manifest.lightStyles (1.0: the built-in defaults). */
+  readonly lightStyles: LightStyles;
   /** lighting.hasAmbient: false for a map without ambient light. */
   readonly hasAmbient: boolean;
   /** Alias of hasAmbient. */
@@ -131,4 +176,26 @@ export declare class AmbientSidecar {
   sampleAmbientCube(x: number, y: number, z: number, out: CubeOutput, offset?: number): boolean;
   /** Like sampleAmbientCube for a point already known to be in `leaf` (no tree walk). */
   sampleAmbientCubeInLeaf(leaf: number, x: number, y: number, z: number, out: CubeOutput, offset?: number): boolean;
+  /**
+   * The lighting at a point (Source units) with the current `lightStyles`: the 1.0 ambient cube, and the world
+   * lights of the leaf's cluster list (the sun only where the leaf sees the sky; lights already in a lit leaf's
+   * cube skipped) whose colour at the point has a luminance > 0. The four brightest (ties: lower index) are the
+   * local lights, for the shader; every other candidate is folded into `out.cube`. Exact float64 arithmetic in
+   * the spec's order, float32 results; allocates nothing. A 1.0 sidecar, a sidecar without lights, and a NaN or
+   * infinite position give no lights (`cube` = `ambientCube`).
+   *
+   * The selection is the public-evidence reading of the engine, marked [inferred] in the spec
+   * (pipeline/sidecar/__init__.py, "World lights" and "Lighting at a point").
+   * @returns `out`
+   * @throws TypeError "AmbientSidecar: ..." when `out` is not a LightingResult
+   * @example
+   * const lighting = new LightingResult();          // one per entity, reused
+   * sidecar.lightStyles.advance(clock.elapsedTime);
+   * sidecar.computeLighting(x, y, z, lighting);     // Source units
+   * uploadCube(lighting.cube);                      // ambient + folded lights
+   * for (let i = 0; i < lighting.count; i++) {      // up to four local lights, brightest first
+   *   // lighting.type[i], position / direction / color (3 * i), attenuation (4 * i), cone (3 * i)
+   * }
+   */
+  computeLighting(x: number, y: number, z: number, out: LightingResult): LightingResult;
 }

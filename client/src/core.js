@@ -36,7 +36,6 @@ export {
   LIGHT_SURFACE,
   LightStyles,
   LightingResult,
-  MAX_LOCAL_LIGHTS,
   lightStyleValue,
 } from './lighting.js';
 

@@ -1,5 +1,6 @@
 /**
- * Recording lookups into a msgpack "leafcube.trace" (format 1.0).
+ * Recording lookups into a msgpack "leafcube.trace" (format 1.0; 1.1 with `{ lighting: true }`: the local lights,
+ * the folded cube and the style values too).
  * @module leafcube-client/recorder
  */
 
@@ -7,8 +8,10 @@ import type { AmbientSidecar } from './core.js';
 
 /** The `format` string of a trace: "leafcube.trace". */
 export declare const TRACE_FORMAT_NAME: 'leafcube.trace';
-/** The trace format version written: "1.0". */
+/** The trace format version a recorder without lighting writes: "1.0". */
 export declare const TRACE_FORMAT_VERSION: '1.0';
+/** The trace format version a recorder with `{ lighting: true }` writes: "1.1". */
+export declare const TRACE_FORMAT_VERSION_LIGHTING: '1.1';
 
 /** A decoded trace, with aligned typed arrays. */
 export interface Trace {
@@ -22,14 +25,39 @@ export interface Trace {
   leaf: Int32Array;
   /** 0 or 1. */
   lit: Uint8Array;
-  /** [count, 18] float32, Source face order. */
+  /** [count, 18] float32, Source face order (the 1.0 ambient cube). */
   cube: Float32Array;
+  /** (1.1, lighting) [count, 4] local-light indices in rank order, -1 padded. */
+  lights?: Int32Array;
+  /** (1.1, lighting) [count, 18] the folded cube. */
+  litCube?: Float32Array;
+  /** (1.1, lighting) the styleValues row of each lookup, in [0, styleSetCount). */
+  styleSet?: Int32Array;
+  /** (1.1, lighting) [styleSetCount, 64] distinct style-value snapshots. */
+  styleValues?: Float64Array;
+  /** (1.1, lighting) Q. */
+  styleSetCount?: number;
 }
 
-/** Records lookups against one sidecar in growable typed arrays (capacity doubles). */
+/**
+ * Records lookups against one sidecar in growable typed arrays (capacity doubles). With `{ lighting: true }` each
+ * record is a computeLighting at the sidecar's current lightStyles (trace 1.1).
+ */
 export declare class LookupRecorder {
   /** @param sidecar binds the recorder now (otherwise the first record does) */
-  constructor(sidecar?: AmbientSidecar, options?: { initialCapacity?: number });
+  constructor(sidecar?: AmbientSidecar, options?: { initialCapacity?: number; lighting?: boolean });
+  /** Whether this recorder records lighting (trace 1.1). */
+  readonly lighting: boolean;
+  /** Lighting: [count, 4] local-light indices, -1 padded (a view). */
+  readonly lights: Int32Array;
+  /** Lighting: [count, 18] folded cubes (a view). */
+  readonly litCube: Float32Array;
+  /** Lighting: the styleValues row of each lookup (a view). */
+  readonly styleSet: Int32Array;
+  /** Lighting: [styleSetCount, 64] style-value snapshots (a view). */
+  readonly styleValues: Float64Array;
+  /** Lighting: the number of styleValues rows. */
+  readonly styleSetCount: number;
   /** Number of lookups recorded. */
   readonly count: number;
   /** manifestSha256 of the sidecar recorded against, or null before binding. */
@@ -50,7 +78,7 @@ export declare class LookupRecorder {
    * @returns lit
    */
   record(sidecar: AmbientSidecar, x: number, y: number, z: number): boolean;
-  /** Forgets every record (keeps capacity and binding). */
+  /** Forgets every record and style row (keeps capacity and binding). */
   clear(): void;
   /** The trace as msgpack bytes. */
   toMsgpack(): Uint8Array;

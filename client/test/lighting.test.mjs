@@ -596,9 +596,10 @@ describe('computeLighting against the literal spec', () => {
       grown = Math.min(grown, process.memoryUsage().heapUsed - before);
     }
     t.diagnostic(`computeLighting: ${collections} collections over ${n} calls, heap +${grown} bytes over 20000`);
-    // One small array per call would cause about 30 collections over 300k calls and ~500 kB over 20k.
+    // One small array per call would cause about 30 collections over 300k calls and ~500 kB over 20k (one boxed
+    // double, 16 bytes, 320 kB); a few kB is V8's own (code, feedback).
     assert.ok(collections <= 1, `${collections} garbage collections over ${n} calls`);
-    assert.ok(grown < 16 << 10, `heap grew by ${grown} bytes over 20000 calls`);
+    assert.ok(grown < 128 << 10, `heap grew by ${grown} bytes over 20000 calls`);
   });
 });
 

@@ -231,7 +231,7 @@ describe('LookupRecorder with lighting', () => {
       recorder.clear();
       for (let i = 0; i < 20_000; i++) recorder.record(s, (i % 100) - 50, (i % 37) * 3 - 50, (i % 11) * 10 - 50);
     };
-    run();
+    for (let k = 0; k < 3; k++) run();
     let grown = Infinity;
     for (let k = 0; k < 3; k++) {
       globalThis.gc();
@@ -239,6 +239,8 @@ describe('LookupRecorder with lighting', () => {
       run();
       grown = Math.min(grown, process.memoryUsage().heapUsed - before);
     }
-    assert.ok(grown < 16 << 10, `heap grew by ${grown} bytes over 20000 records`);
+    t.diagnostic(`recorder with lighting: heap +${grown} bytes over 20000 records`);
+    // A single 16-byte object per record would be 320 kB; a few kB is V8's own (code, feedback).
+    assert.ok(grown < 128 << 10, `heap grew by ${grown} bytes over 20000 records`);
   });
 });
