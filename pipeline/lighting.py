@@ -19,6 +19,7 @@ from typing import Final, Protocol
 
 import numpy as np
 
+from pipeline.bsp.lightstyles import BUILTIN_PATTERNS, TESTING_STYLE
 from pipeline.bsp.structs import (
     DWL_FLAGS_INAMBIENTCUBE,
     EMIT_POINT,
@@ -58,11 +59,15 @@ def pattern_value(character: str) -> float:
 def style_values(styles: Iterable[StyleLike], seconds: float = 0.0) -> np.ndarray:
     """The 64 style values (float64) at ``seconds`` after the start, every light in its start state.
 
-    A style that starts off plays "a"; a pattern plays at 10 characters a second and wraps. Styles
-    not listed (style 0 among them) are 1.0.
+    ``styles`` (the manifest's ``lightStyles``) override the engine's defaults: the built-in patterns
+    of styles 1..12, "a" for style 63 and "m" (1.0) for every other style, style 0 among them. A
+    style that starts off plays "a"; a pattern plays at 10 characters a second and wraps.
     """
     values = np.ones(STYLE_COUNT, dtype=np.float64)
     frame = int(np.floor(seconds * STYLE_FRAMES_PER_SECOND))
+    for style, pattern in enumerate(BUILTIN_PATTERNS):
+        values[style] = pattern_value(pattern[frame % len(pattern)])
+    values[TESTING_STYLE] = 0.0
     for entry in styles:
         pattern = entry.pattern if entry.starts_on else "a"
         values[entry.style] = pattern_value(pattern[frame % len(pattern)])

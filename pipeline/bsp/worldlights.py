@@ -25,8 +25,9 @@ def read_world_lights(bsp: BspFile, lump: int) -> np.ndarray[Any, np.dtype[np.vo
 
     Version-0 records are widened with ``shadow_cast_offset`` = 0; version-1 records of a
     little-endian file come back as a read-only view of the lump. An empty lump gives an empty
-    array (whatever its version field says: there are no records to misread). Raises :class:`BspFormatError` for a version other than
-    0 or 1 and for a length that is not a whole number of records.
+    array (whatever its version field says: there are no records to misread). Raises
+    :class:`BspFormatError` for a version other than 0 or 1 and for a length that is not a whole
+    number of records.
     """
     version = bsp.entry(lump).version
     dtype = WORLDLIGHT_DTYPES.get(version)

@@ -102,7 +102,8 @@ were dropped) and ``lightStyles``: for every non-zero style a light uses, ascend
 default ``pattern`` (a string of 'a'..'z'), ``startsOn`` and the ``targetnames`` of the light
 entities with that style. Styles 1..12 are the engine's built-in patterns (``world.cpp``); a style
 >= 32 comes from its light entity as the server's ``CLight::Spawn`` does: ``pattern`` if set, else
-the ``defaultstyle`` pattern when > 0, else "m"; spawnflag 1 starts it off (pattern "a"). Any
+the ``defaultstyle`` pattern when > 0, else "m"; spawnflag 1 starts it off (it plays "a" until
+turned on; ``pattern`` is what it plays when on). Any
 other style is "m" [inferred]. A style's value is ``(c - 'a') * 22 / 264`` for the current
 character c ('m' = 1.0, 'a' = 0), played at 10 characters a second from time 0 [inferred]; a client
 may also set a value directly.
