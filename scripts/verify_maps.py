@@ -1,7 +1,8 @@
 """``make verify``: every shared map through the whole loop, one summary table at the end.
 
-For each map: build the sidecar, run the JS client (client/bin/trace.mjs) on 100k random points
-in the world bounds plus every entity origin, and replay the trace against the BSP. Exit 1 on any
+For each map: build the sidecar, run the JS client (client/bin/trace.mjs --lighting, styles at
+1.25 s) on 100k random points in the world bounds plus every entity origin, and replay the trace
+against the BSP: leaf, lit, cube, local lights and folded cube. Exit 1 on any
 mismatch or failed step; maps leafcube does not read (v25) are listed as refused.
 """
 
@@ -45,6 +46,9 @@ def verify_map(bsp: Path, out: Path, points_per_map: int) -> dict[str, object]:
             str(points_file),
             "-o",
             str(trace_file),
+            "--lighting",
+            "--time",
+            "1.25",
         ],
         capture_output=True,
         text=True,
@@ -59,6 +63,7 @@ def verify_map(bsp: Path, out: Path, points_per_map: int) -> dict[str, object]:
         "flavour": world.flavour or "unlit",
         "lookups": report.lookups,
         "litLookups": int(trace.lit.sum()),
+        "localLights": int((trace.lighting.lights >= 0).sum()) if trace.lighting is not None else 0,
         **report.counts,
         "sidecar": "this BSP" if report.sidecar["matches"] else "stale",
         "seconds": time.perf_counter() - t0,
@@ -88,17 +93,18 @@ def main() -> int:
         rows.append(row)
     header = (
         f"{'map':<30} {'status':<8} {'flavour':<7} {'lookups':>8} {'lit':>8} "
-        f"{'leaf':>5} {'lit':>4} {'borrow':>6} {'cube':>5} {'sidecar':<9} {'s':>5}"
+        f"{'locals':>8} {'leaf':>5} {'lit':>4} {'borrow':>6} {'cube':>5} {'lights':>6} {'fold':>5} {'sidecar':<9} "
+        f"{'s':>5}"
     )
-    print("\n" + " " * 57 + "mismatches by stage")
+    print("\n" + " " * 66 + "mismatches by stage")
     print(header)
     print("-" * len(header))
     for r in rows:
         if "lookups" in r:
             print(
                 f"{r['map']:<30} {r['status']:<8} {r['flavour']:<7} {r['lookups']:>8,} {r['litLookups']:>8,} "
-                f"{r['leaf']:>5} {r['lit']:>4} {r['borrowed leaf']:>6} {r['cube']:>5} {r['sidecar']:<9} "
-                f"{r['seconds']:>5.1f}"
+                f"{r['localLights']:>8,} {r['leaf']:>5} {r['lit']:>4} {r['borrowed leaf']:>6} {r['cube']:>5} "
+                f"{r['lights']:>6} {r['folded cube']:>5} {r['sidecar']:<9} {r['seconds']:>5.1f}"
             )
         else:
             print(f"{r['map']:<30} {r['status']:<8} {r.get('detail', '')}")
