@@ -93,3 +93,26 @@ def test_real_map_lighting_matches_the_plain_reading(bsp: Path | None) -> None:
             # A spot's t ** exponent may differ in the last bit between numpy and libm.
             np.testing.assert_allclose(got.scores[i][: len(lights)], want.scores, rtol=1e-12, err_msg=where)
             np.testing.assert_allclose(got.cube[i].ravel(), want.cube, rtol=2.5e-7, atol=0, err_msg=where)
+
+
+def test_the_xbox_360_map_lights_big_endian_lzma_lumps() -> None:
+    # Lump 54 (version 1, LZMA) and the vis lump (LZMA) of a big-endian file.
+    require_real_maps()
+    from conftest import SHARED_MAPS
+
+    bsp = SHARED_MAPS / "edge" / "shack.360.bsp"
+    assert bsp.is_file(), f"{bsp} is listed in PROVENANCE.md"
+    result = build_in_memory(bsp)
+    info = result.files.manifest.world_lights
+    assert info is not None and (info.flavour, info.lump_version, info.visibility) == ("hdr", 1, True)
+    arrays = result.arrays
+    assert arrays.lightInfo is not None
+    assert arrays.lightInfo[:, 0].tolist() == [2, 3]  # spot and sun; the skyambient is dropped
+    assert info.dropped == 1 and len(arrays.clusterLights) == 151  # type: ignore[arg-type]
+    points = np.random.default_rng(9).uniform(result.world.world_mins, result.world.world_maxs, (400, 3))
+    got = compute_lighting(arrays, points, style_values(()))
+    assert (got.lights >= 0).any()
+    for i, point in enumerate(points):
+        want = plain_lighting(arrays, tuple(point), list(style_values(())))
+        assert [int(v) for v in got.lights[i] if v >= 0] == want.lights
+        np.testing.assert_allclose(got.cube[i].ravel(), want.cube, rtol=2.5e-7, atol=0)

@@ -238,6 +238,14 @@ def validate_light_indices(arrays: SidecarArrays, where: str) -> None:
         raise SidecarError(
             f"{where}: arrays.visibleLights: a light index is outside 0..{len(arrays.lightInfo) - 1}"
         )
+    # Strictly ascending within each list (as the clients require): a list then holds each light once.
+    lights = arrays.visibleLights.astype(np.int64)
+    rising = np.diff(lights) > 0
+    for first, count in ranges[ranges[:, 1] > 1].tolist():
+        if not rising[first : first + count - 1].all():
+            raise SidecarError(
+                f"{where}: arrays.visibleLights: the list at {first} (+{count}) is not strictly ascending"
+            )
 
 
 def _regular_file(path: Path) -> os.stat_result:
