@@ -39,7 +39,9 @@ from pipeline.bsp import structs as s
 from pipeline.build import build_in_memory
 from pipeline.cli import main
 from pipeline.errors import LeafcubeError
+from pipeline.lighting import compute_lighting
 from pipeline.lookup import lookup
+from pipeline.sample import sample_map_bytes
 from pipeline.sidecar.read import decode_arrays, validate_indices
 
 # Examples per test, about 25 s together; LEAFCUBE_FUZZ_SCALE=10 runs ten times as many (still deterministic).
@@ -48,7 +50,7 @@ BUDGET = {"designed": int(2500 * SCALE), "real": int(1500 * SCALE)}
 TIME_LIMIT = 10  # seconds for one case (a build of the largest seed takes about 10 ms)
 SAVE_EVERY = 25  # every so many cases, the file is kept for the subprocess batch at the end
 REAL_SEEDS = ("mp_lobby_tf2.bsp", "l4d2_tooltextures.bsp", "test2_tf2.bsp", "edge/shack.360.bsp")
-USED_LUMPS = (0, 1, 5, 8, 10, 14, 51, 52, 53, 55, 56)
+USED_LUMPS = (0, 1, 4, 5, 8, 10, 14, 15, 51, 52, 53, 54, 55, 56)
 
 RAN: dict[str, int] = {"designed": 0, "real": 0, "built": 0, "refused": 0}
 
@@ -83,6 +85,7 @@ def _designed_seeds() -> dict[str, bytes]:
         "inline": build_rooms("inline").data,
         "l4d2": build_rooms("indexed", version=21, l4d2_order=True, compress=(5, 10, 52, 55)).data,
         "big-endian": build_rooms("indexed", big_endian=True, compress=(1, 56)).data,
+        "sample-with-lights": sample_map_bytes(),  # world lights (v0), styles and a visibility lump
     }
 
 
@@ -108,7 +111,13 @@ FIELDS: dict[int, tuple[int, list[tuple[int, str]]]] = {
     52: (4, [(0, "H"), (2, "H")]),
     55: (28, [(24, "B"), (3, "b")]),
     56: (28, [(24, "B"), (3, "b")]),
+    s.LUMP_VISIBILITY: (4, [(0, "i")]),  # numclusters, then the row offsets, then the rows
 }
+# dworldlight_t version 0 (88 bytes; the version-1 seed is LZMA-compressed, so never field-mutated).
+_WORLDLIGHT_FIELDS = [(0, "f"), (12, "f"), (24, "f"), (36, "i"), (40, "i"), (44, "i"), (48, "f"), (52, "f"),
+                      (56, "f"), (60, "f"), (64, "f"), (72, "f"), (76, "i")]  # fmt: skip
+FIELDS[s.LUMP_WORLDLIGHTS] = (88, _WORLDLIGHT_FIELDS)
+FIELDS[s.LUMP_WORLDLIGHTS_HDR] = (88, _WORLDLIGHT_FIELDS)
 
 
 def _real_seeds() -> dict[str, bytes]:
@@ -271,6 +280,10 @@ def check_one(label: str, data: bytes, scratch: Path, saved: Path, kind: str) ->
             got = lookup(arrays, POINTS)
             assert got.leaf.min() >= 0 and got.leaf.max() < len(arrays.leafBounds)
             assert not got.lit[-6:-1].any()  # NaN and infinite positions are unlit
+            lit = compute_lighting(arrays, POINTS)
+            assert arrays.lightParams is not None
+            assert lit.lights.min() >= -1 and lit.lights.max() < len(arrays.lightParams)
+            assert np.all(lit.lights[-6:-1] == -1)  # no lights at NaN or infinite positions
         err = io.StringIO()
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
             code = main(["build", str(path), "-o", str(scratch / f"{kind}-out"), "-q"])
