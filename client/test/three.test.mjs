@@ -1,31 +1,51 @@
 import assert from 'node:assert/strict';
 import { describe, it } from 'node:test';
+import v8 from 'node:v8';
 
 import * as THREE from 'three';
 
-import { parseSidecar } from '../src/core.js';
+import { LightingResult, parseSidecar } from '../src/core.js';
 import { SOURCE_UNITS_PER_METRE, sourceToThreePosition } from '../src/space.js';
+import { WebGLUniformsGroups } from 'three/src/renderers/webgl/WebGLUniformsGroups.js';
 import {
   AMBIENT_CUBE_BLOCK_NAME,
   AmbientCubeEntity,
   AmbientCubeUniforms,
   INSTANCE_CUBE_ATTRIBUTES,
+  INSTANCE_LIGHTS_PER_ROW,
+  INSTANCE_LIGHTS_UNIFORM,
+  PACKED_LIGHTS_FLOATS,
   bindAmbientCube,
+  copyLightingResult,
+  createLightingResult,
+  describeLocalLight,
+  disposeInstanceLights,
   evaluateAmbientCube,
+  evaluateLocalLights,
   getBoundAmbientCube,
   getFallbackAmbientCube,
+  getInstanceLights,
   isAmbientCubeMaterial,
+  packLocalLights,
   patchAmbientCubeMaterial,
+  refreshInstanceCubes,
   setInstanceCube,
+  setInstanceLighting,
   setupInstanceCubes,
+  setupInstanceLights,
+  styleMaskChanged,
+  touchedStyleChanged,
   updateInstanceCubes,
 } from '../src/three/index.js';
 import * as all from '../index.js';
-import { buildSidecar } from './fixture.mjs';
+import { buildSidecar, light, lightTree } from './fixture.mjs';
 
 const plain = await buildSidecar();
 const sidecar = parseSidecar(plain.manifestBytes, plain.stored);
 const CUBE = Float32Array.from({ length: 18 }, (_, i) => (i + 1) / 20);
+
+const MATERIALS = [[THREE.MeshLambertMaterial, 'lambert'], [THREE.MeshStandardMaterial, 'standard'],
+  [THREE.MeshPhysicalMaterial, 'physical'], [THREE.MeshPhongMaterial, 'phong'], [THREE.MeshToonMaterial, 'toon']];
 
 /** Runs a patched material's onBeforeCompile on its ShaderLib source. */
 function compile(material, lib, parameters = {}) {
@@ -59,13 +79,14 @@ describe('patchAmbientCubeMaterial', () => {
     }
   });
 
-  it('injects the uniform block and the irradiance before lights_fragment_maps (Lambert and Standard)', () => {
-    for (const [Ctor, lib] of [[THREE.MeshLambertMaterial, 'lambert'], [THREE.MeshStandardMaterial, 'standard'],
-      [THREE.MeshPhysicalMaterial, 'physical'], [THREE.MeshPhongMaterial, 'phong'], [THREE.MeshToonMaterial, 'toon']]) {
+  it('injects the uniform block and the irradiance (cube + local lights) between lights_fragment_begin and _maps', () => {
+    for (const [Ctor, lib] of MATERIALS) {
       const m = patchAmbientCubeMaterial(new Ctor());
       const s = compile(m, lib);
       assert.match(s.fragmentShader, new RegExp(`uniform ${AMBIENT_CUBE_BLOCK_NAME} \\{`));
-      const inject = s.fragmentShader.indexOf('irradiance = PI * leafcubeAmbient(');
+      const inject = s.fragmentShader.indexOf(
+        'irradiance = PI * ( leafcubeAmbient( leafcubeNormal ) + leafcubeLocalLights( leafcubePosition, leafcubeNormal ) );');
+      assert.ok(inject > s.fragmentShader.indexOf('#include <lights_fragment_begin>'), lib);
       assert.ok(inject > 0 && inject < s.fragmentShader.indexOf('#include <lights_fragment_maps>'), lib);
       assert.ok(!s.fragmentShader.includes('#define LEAFCUBE_INSTANCED'));
       const inst = compile(m, lib, { instancing: true });
@@ -85,7 +106,7 @@ describe('patchAmbientCubeMaterial', () => {
     m.customProgramCacheKey = () => 'own-key';
     m.onBeforeRender = () => seen.push('render');
     patchAmbientCubeMaterial(m, { fallbackCube: CUBE });
-    assert.equal(m.customProgramCacheKey(), 'leafcube-ambient-cube/1|own-key');
+    assert.equal(m.customProgramCacheKey(), 'leafcube-ambient-cube/2|own-key');
     const s = compile(m, 'standard');
     assert.ok(s.fragmentShader.startsWith('// own') && s.fragmentShader.includes('leafcubeAmbient('));
     m.onBeforeRender(null, null, null, new THREE.BufferGeometry(), new THREE.Mesh());
@@ -288,5 +309,574 @@ describe('updateInstanceCubes', () => {
     sidecar.sampleAmbientCube(40, 30, 0, cube);
     const a0 = mesh.geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[0]).array;
     assert.deepEqual(Array.from(a0.subarray(0, 3)), Array.from(cube.subarray(0, 3)));
+  });
+});
+
+// --- local lights (format 1.1) ---------------------------------------------------------------------------------
+
+/**
+ * A hand-made LightingResult-shaped object (plain typed arrays, as js-api.md lists them).
+ * @param {Array<{ type: number, position?: number[], direction?: number[], color: number[],
+ *   attenuation?: number[], cone?: number[], index?: number, score?: number }>} lights
+ */
+function handResult(lights, { cube = CUBE, styleMask = [0, 0], leaf = 7, lit = true } = {}) {
+  const r = {
+    leaf, lit, count: lights.length, folded: 0, candidates: lights.length,
+    ambientCube: Float32Array.from(cube), cube: Float32Array.from(cube),
+    index: new Int32Array(4).fill(-1), type: new Int32Array(4).fill(-1),
+    position: new Float32Array(12), direction: new Float32Array(12), color: new Float32Array(12),
+    attenuation: new Float32Array(16), cone: new Float32Array(12), score: new Float64Array(4),
+    styleMask: Uint32Array.from(styleMask),
+  };
+  lights.forEach((l, i) => {
+    r.index[i] = l.index ?? i;
+    r.type[i] = l.type;
+    r.position.set(l.position ?? [0, 0, 0], 3 * i);
+    r.direction.set(l.direction ?? [0, 0, 0], 3 * i);
+    r.color.set(l.color, 3 * i);
+    r.attenuation.set(l.attenuation ?? (l.type === 3 ? [1, 0, 0, 0] : l.type === 0 ? [0, 0, 1, 0] : [0, 0, 1, 0]), 4 * i);
+    r.cone.set(l.cone ?? (l.type === 0 ? [1, 0, 1] : [-1, -2, 1]), 3 * i);
+    r.score[i] = l.score ?? 1 / (i + 1);
+  });
+  return r;
+}
+
+const s45 = Math.SQRT1_2;
+/** One of each type, Source space, around the origin. */
+const MIXED = [
+  { type: 1, position: [40, 10, 20], color: [900, 600, 300], attenuation: [0, 0, 1, 0] },
+  { type: 2, position: [-30, 0, 50], direction: [s45, 0, -s45], color: [400, 800, 200],
+    attenuation: [1, 0.02, 0.5, 200], cone: [0.95, 0.8, 2] },
+  { type: 3, direction: [0.48, -0.6, -0.64], color: [0.3, 0.25, 0.2], attenuation: [1, 0, 0, 0] },
+  { type: 0, position: [0, -50, 10], direction: [0, 1, 0], color: [300, 300, 600], attenuation: [0, 0, 1, 120] },
+];
+
+/**
+ * The patched GLSL's leafcubeLocalLights() written out from the packed floats (three world space, scene units): an
+ * emulation of the shader, to check the packing against the Source-space CPU reference.
+ */
+function shaderLocalLights(packed, P, N) {
+  const count = packed[0];
+  const scale = packed[1];
+  const sum = [0, 0, 0];
+  const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  for (let i = 0; i < 4 && i < count; i++) {
+    const L = (k) => Array.from(packed.subarray(4 + 20 * i + 4 * k, 8 + 20 * i + 4 * k));
+    const [lp, ld, lc, la, lk] = [L(0), L(1), L(2), L(3), L(4)];
+    let D;
+    let dist;
+    if (lp[3] > 2.5) {
+      D = [-ld[0], -ld[1], -ld[2]];
+      dist = 1;
+    } else {
+      const t = [0, 1, 2].map((k) => (lp[k] - P[k]) * scale);
+      const d2 = dot(t, t);
+      const d = Math.sqrt(d2);
+      D = d > 0 ? t.map((x) => x / d) : [0, 0, 0];
+      if (ld[3] > 0 && d > ld[3]) dist = 0;
+      else if (lp[3] < 0.5) dist = 1 / Math.max(1, d2);
+      else {
+        const den = la[0] + la[1] * d + la[2] * d2;
+        dist = den > 0 ? 1 / den : 0;
+      }
+    }
+    const c = -dot(D, ld);
+    const cone = c <= lk[1] ? 0 : c >= lk[0] ? 1 : ((c - lk[1]) / (lk[0] - lk[1])) ** lk[2];
+    const w = dist * cone * Math.max(0, dot(N, D));
+    for (let k = 0; k < 3; k++) sum[k] += lc[k] * w;
+  }
+  return sum;
+}
+
+describe('local lights: the shader program', () => {
+  it('declares the lights in the block (std140: cube 0-95, info 96-111, lights 112-431) for every material', () => {
+    for (const [Ctor, lib] of MATERIALS) {
+      const m = patchAmbientCubeMaterial(new Ctor());
+      const f = compile(m, lib).fragmentShader;
+      assert.match(f, /vec4 leafcubeCube\[ 6 \];\s*vec4 leafcubeLightInfo;[^\n]*\n\s*vec4 leafcubeLights\[ 20 \];/, lib);
+      assert.ok(f.includes('vec3 leafcubeLocalLights( const in vec3 P, const in vec3 N )'), lib);
+      assert.ok(f.includes('#define LEAFCUBE_LIGHT( i, k ) leafcubeLights[ 5 * ( i ) + ( k ) ]'), lib);
+      assert.ok(f.includes('vec3 leafcubePosition = ( vec4( geometryPosition - viewMatrix[ 3 ].xyz, 0.0 ) * viewMatrix ).xyz;'));
+      // Everything is declared after <common> (PI, the block) and used after <lights_fragment_begin> (geometry*).
+      assert.ok(f.indexOf('leafcubeLocalLights(') > f.indexOf('#include <common>'));
+    }
+    // The std140 offsets three computes for the group match the GLSL declaration.
+    const u = new AmbientCubeUniforms(CUBE);
+    const gl = { createBuffer: () => ({}), bindBuffer() {}, bufferData() {}, bufferSubData() {}, UNIFORM_BUFFER: 0x8a11 };
+    const groups = new WebGLUniformsGroups(gl, { render: { frame: 0 } }, {}, { updateUBOMapping() {}, uniformBlockBinding() {} });
+    groups.update(u.group, { program: {} });
+    assert.deepEqual(u.group.uniforms.map((x) => x.__offset), [0, 96, 112]);
+    assert.equal(u.group.__size, 432);
+  });
+
+  it('reads per-instance lights from a texture at gl_InstanceID in the instanced program', () => {
+    for (const [Ctor, lib] of MATERIALS) {
+      const m = patchAmbientCubeMaterial(new Ctor());
+      const inst = compile(m, lib, { instancing: true });
+      assert.ok(inst.vertexShader.includes('flat varying int vLeafcubeInstance;'));
+      assert.ok(inst.vertexShader.includes('vLeafcubeInstance = gl_InstanceID;'));
+      assert.ok(inst.fragmentShader.includes(`uniform highp sampler2D ${INSTANCE_LIGHTS_UNIFORM};`));
+      assert.ok(inst.fragmentShader.includes('flat varying int vLeafcubeInstance;'));
+      assert.ok(inst.uniforms[INSTANCE_LIGHTS_UNIFORM]?.value?.isDataTexture, `${lib}: the sampler uniform`);
+      assert.equal(compile(m, lib).uniforms[INSTANCE_LIGHTS_UNIFORM], undefined, 'not in the plain program');
+    }
+  });
+
+  it('throws clearly when lights_fragment_begin lacks the position it needs', () => {
+    const original = THREE.ShaderChunk.lights_fragment_begin;
+    THREE.ShaderChunk.lights_fragment_begin = original.replace('vec3 geometryPosition = - vViewPosition;', '');
+    try {
+      assert.throws(() => patchAmbientCubeMaterial(new THREE.MeshToonMaterial()),
+        /^Error: AmbientCubeMaterial: ShaderChunk.lights_fragment_begin has no "vec3 geometryPosition = - vViewPosition;"/);
+    } finally {
+      THREE.ShaderChunk.lights_fragment_begin = original;
+    }
+    const m = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial());
+    const fragmentShader = THREE.ShaderLib.lambert.fragmentShader.replace('#include <lights_fragment_begin>', '');
+    assert.throws(() => m.onBeforeCompile({ vertexShader: THREE.ShaderLib.lambert.vertexShader, fragmentShader }, null),
+      /^Error: AmbientCubeMaterial: the fragment shader has no "#include <lights_fragment_begin>"/);
+  });
+});
+
+describe('local lights: packing and the CPU reference', () => {
+  it('packs Source lights into three world space, positions in scene units, zeros after count', () => {
+    const r = handResult(MIXED.slice(0, 2));
+    const scale = SOURCE_UNITS_PER_METRE;
+    const p = packLocalLights(r, scale, new Float32Array(PACKED_LIGHTS_FLOATS));
+    assert.deepEqual(Array.from(p.subarray(0, 4)), [2, Math.fround(scale), 0, 0]);
+    const f = Math.fround;
+    const s32 = f(scale); // a Float32Array holds the float32 scale, and positions are divided by it (as the shader multiplies)
+    assert.deepEqual(Array.from(p.subarray(4, 8)), [f(40 / s32), f(20 / s32), f(-10 / s32), 1]);
+    assert.deepEqual(Array.from(p.subarray(24, 28)), [f(-30 / s32), f(50 / s32), f(0 / s32), 2]);
+    assert.deepEqual(Array.from(p.subarray(28, 32)), [f(s45), f(-s45), 0, 200]); // direction (x, z, -y), radius
+    assert.deepEqual(Array.from(p.subarray(32, 36)), [400, 800, 200, 0]);
+    assert.deepEqual(Array.from(p.subarray(36, 40)), [1, f(0.02), 0.5, 0]);
+    assert.deepEqual(Array.from(p.subarray(40, 44)), [f(0.95), f(0.8), 2, 0]);
+    assert.ok(p.subarray(44).every((v) => v === 0));
+    assert.throws(() => packLocalLights({ ...r, count: 5 }, 1, p), /^RangeError: packLocalLights: count must be an integer in \[0, 4\], got 5/);
+    assert.throws(() => packLocalLights(r, 0, p), /^RangeError: packLocalLights: scale/);
+  });
+
+  it('the shader formula on packed three-space data equals the Source-space reference (any scale)', () => {
+    const r = handResult(MIXED);
+    const rand = (() => { let a = 7; return () => ((a = (a * 16807) % 2147483647) / 2147483647); })();
+    const out = [0, 0, 0];
+    for (const scale of [1, SOURCE_UNITS_PER_METRE]) {
+      const packed = packLocalLights(r, scale, new Float64Array(PACKED_LIGHTS_FLOATS));
+      let nonZero = 0;
+      for (let k = 0; k < 400; k++) {
+        const P = [rand() * 80 - 40, rand() * 80 - 40, rand() * 80 - 20]; // Source
+        let n = [rand() - 0.5, rand() - 0.5, rand() - 0.5];
+        const len = Math.hypot(...n);
+        n = n.map((x) => x / len);
+        evaluateLocalLights(r, P[0], P[1], P[2], n[0], n[1], n[2], out);
+        const got = shaderLocalLights(packed, [P[0] / scale, P[2] / scale, -P[1] / scale], [n[0], n[2], -n[1]]);
+        for (let c = 0; c < 3; c++) assert.ok(Math.abs(got[c] - out[c]) <= 1e-6 * (1 + Math.abs(out[c])), `${k} ${c}: ${got} vs ${out}`);
+        if (out[0] > 0) nonZero++;
+      }
+      assert.ok(nonZero > 200, `${nonZero} lit samples`);
+    }
+  });
+
+  it('follows js-api.md term by term: N.D, inverse square, cone, radius, sun, surface emitter cosine', () => {
+    const out = [0, 0, 0];
+    // point 10 units up, quadratic: 1/100; facing it fully, sideways nothing.
+    const point = handResult([{ type: 1, position: [0, 0, 10], color: [100, 50, 0] }]);
+    assert.deepEqual(evaluateLocalLights(point, 0, 0, 0, 0, 0, 1, out), [1, 0.5, 0]);
+    assert.deepEqual(evaluateLocalLights(point, 0, 0, 0, 1, 0, 0, out), [0, 0, 0]);
+    // spot pointing down with a 0.9 / 0.8 cone: inside, in the penumbra (linear), outside.
+    const spot = handResult([{ type: 2, position: [0, 0, 10], direction: [0, 0, -1], color: [100, 100, 100],
+      attenuation: [0, 0, 1, 0], cone: [0.9, 0.8, 1] }]);
+    assert.deepEqual(evaluateLocalLights(spot, 0, 0, 0, 0, 0, 1, out), [1, 1, 1]);
+    const x = 10 * Math.tan(Math.acos(0.85)); // dot 0.85: half way
+    evaluateLocalLights(spot, x, 0, 0, 0, 0, 1, out);
+    const d2 = x * x + 100;
+    assert.ok(Math.abs(out[0] - 100 / d2 * 0.5 * 0.85) < 1e-6, String(out)); // float32 cone values
+    assert.deepEqual(evaluateLocalLights(spot, 20, 0, 0, 0, 0, 1, out), [0, 0, 0]);
+    // radius: beyond it nothing.
+    const short = handResult([{ type: 1, position: [0, 0, 10], color: [100, 100, 100], attenuation: [0, 0, 1, 9.5] }]);
+    assert.deepEqual(evaluateLocalLights(short, 0, 0, 0, 0, 0, 1, out), [0, 0, 0]);
+    // sun travelling down: N.D with D up, no distance term.
+    const sun = handResult([{ type: 3, direction: [0, 0, -1], color: [0.5, 0.25, 0.125] }]);
+    assert.deepEqual(evaluateLocalLights(sun, 1e4, -3e3, 7, 0, 0, 1, out), [0.5, 0.25, 0.125]);
+    // surface facing +Y at y = 0.5 (d < 1: the denominator is 1), emitter cosine 1; behind it nothing.
+    const surf = handResult([{ type: 0, position: [0, 0.5, 0], direction: [0, 1, 0], color: [2, 2, 2] }]);
+    assert.deepEqual(evaluateLocalLights(surf, 0, 1, 0, 0, -1, 0, out), [2, 2, 2]);
+    assert.deepEqual(evaluateLocalLights(surf, 0, 0, 0, 0, 1, 0, out), [0, 0, 0]);
+  });
+
+  it('copies results, describes lights, and checks touched styles with the version rule', () => {
+    const r = handResult(MIXED, { styleMask: [1 << 5, 1 << 1] }); // styles 5 and 33
+    const copy = copyLightingResult(r, createLightingResult());
+    assert.equal(copy.count, 4);
+    assert.deepEqual(copy.position, r.position);
+    assert.match(describeLocalLight(r, 1), /^#1 spot rgb 400\.000 800\.000 200\.000 score 0\.5000$/);
+    const styles = { version: 3, changedAt: new Int32Array(64) };
+    styles.changedAt[6] = 3; // not touched
+    assert.equal(touchedStyleChanged(r, styles, 2), false);
+    styles.changedAt[33] = 3;
+    assert.equal(touchedStyleChanged(r, styles, 2), true);
+    assert.equal(touchedStyleChanged(r, styles, 3), false, 'already lit at version 3');
+    assert.equal(touchedStyleChanged(r, null, 0), false);
+    const high = Uint32Array.of(0, 0x80000000); // style 63
+    styles.changedAt[63] = 3;
+    assert.equal(styleMaskChanged(high, 0, styles, 2), true);
+  });
+});
+
+/** A stand-in 1.1 sidecar: computeLighting writes a fixed result per call (no allocation), styles by hand. */
+function fakeLitSidecar(result) {
+  const lightStyles = { version: 0, changedAt: new Int32Array(64), values: new Float64Array(64).fill(1) };
+  return {
+    hasLights: true,
+    lightStyles,
+    calls: 0,
+    computeLighting(x, y, z, out) {
+      this.calls++;
+      copyLightingResult(result, out);
+      out.position[0] = x; // so a re-lighting at another origin shows
+      return out;
+    },
+    change(style) {
+      lightStyles.version++;
+      lightStyles.changedAt[style] = lightStyles.version;
+    },
+  };
+}
+
+describe('AmbientCubeEntity with local lights', () => {
+  it('keeps the cube-only path for a 1.0 sidecar (lighting: the cube, no light, no style)', () => {
+    const e = new AmbientCubeEntity(new THREE.Object3D());
+    e.setLightingOrigin({ x: 40, y: 30, z: 0 }, 'source');
+    assert.ok(e.update(sidecar));
+    assert.equal(e.lighting.count, 0);
+    assert.equal(e.uniforms.lightCount, 0);
+    assert.deepEqual(e.lighting.cube, e.cube);
+    assert.deepEqual(e.lighting.ambientCube, e.cube);
+    assert.equal(e.lighting.leaf, e.leaf);
+    assert.equal(e.needsRelight(sidecar), false);
+    assert.equal(e.refresh(sidecar), false);
+  });
+
+  it('uses computeLighting with a 1.1 sidecar: folded cube and lights into its own block, converted with its scale', () => {
+    const folded = Float32Array.from(CUBE, (v) => v + 0.5);
+    const fake = fakeLitSidecar(handResult(MIXED, { cube: folded, styleMask: [1 << 2, 0] }));
+    const e = new AmbientCubeEntity(new THREE.Object3D(), { scale: SOURCE_UNITS_PER_METRE });
+    e.setLightingOrigin({ x: 12, y: 0, z: 0 }, 'source');
+    assert.equal(e.update(fake), true);
+    assert.equal(fake.calls, 1);
+    assert.deepEqual(e.cube, folded);
+    assert.deepEqual(e.uniforms.get(new Float32Array(18)), folded);
+    assert.equal(e.uniforms.lightCount, 4);
+    const want = packLocalLights(e.lighting, SOURCE_UNITS_PER_METRE, new Float32Array(PACKED_LIGHTS_FLOATS));
+    assert.deepEqual(e.uniforms.getLights(new Float32Array(PACKED_LIGHTS_FLOATS)), want);
+    assert.equal(e.uniforms.lights[0].x, Math.fround(12 / Math.fround(SOURCE_UNITS_PER_METRE)), 'three x = Source x / scale');
+    // Another entity sharing nothing: its own block.
+    const other = new AmbientCubeEntity(new THREE.Object3D());
+    other.setCube(CUBE);
+    assert.equal(other.uniforms.lightCount, 0);
+    assert.notEqual(other.uniforms.group, e.uniforms.group);
+    // setCube removes the lights; setLighting takes a hand-made result as it is.
+    e.setCube(CUBE);
+    assert.equal(e.uniforms.lightCount, 0);
+    assert.equal(e.lighting.count, 0);
+    e.setLighting(handResult(MIXED.slice(0, 1), { leaf: 3, lit: false }));
+    assert.equal(e.uniforms.lightCount, 1);
+    assert.equal(e.leaf, 3);
+    assert.equal(e.lit, false);
+  });
+
+  it('re-lights on refresh only when a style it touched changed after it was lit', () => {
+    const fake = fakeLitSidecar(handResult(MIXED, { styleMask: [(1 << 5) | (1 << 12), 1 << (40 - 32)] }));
+    const e = new AmbientCubeEntity(new THREE.Object3D());
+    e.update(fake);
+    assert.equal(fake.calls, 1);
+    assert.equal(e.refresh(fake), false, 'nothing changed');
+    fake.change(6); // a style it does not use
+    assert.equal(e.needsRelight(fake), false);
+    assert.equal(e.refresh(fake), false);
+    assert.equal(e.stylesVersion, 1, 'still valid at the new version');
+    fake.change(12);
+    assert.equal(e.needsRelight(fake), true);
+    assert.equal(e.refresh(fake), true);
+    assert.equal(fake.calls, 2);
+    assert.equal(e.stylesVersion, 2);
+    assert.equal(e.refresh(fake), false, 'once per change');
+    fake.change(40);
+    fake.change(7);
+    assert.equal(e.refresh(fake), true, 'style 40 (second mask word), changed before an unrelated one');
+    assert.equal(fake.calls, 3);
+    // The re-lighting happens at the origin of the last update (not recomputed).
+    e.object.position.set(100, 0, 0);
+    fake.change(5);
+    e.refresh(fake);
+    assert.equal(e.lighting.position[0], 0);
+    e.update(fake);
+    assert.equal(e.lighting.position[0], 100);
+  });
+
+  it('allocates nothing per 1.1 update or refresh beyond what the lighting call itself costs', (t) => {
+    // Measured in bytes: the growth of V8's young generation over a run with no collection in it (the fewest over
+    // 20 runs). V8 boxes the three float arguments of a call it does not inline (48 bytes: computeLighting is never
+    // inlined, the real one is large, and here the call site has seen several sidecars); the bare loop makes the
+    // same not-inlined call with the same coordinates. An update (origin, lighting, packing, upload) or a refresh
+    // (mask check, re-lighting) may not allocate more than it: a Vector3 per call would be 40 bytes more.
+    const fake = fakeLitSidecar(handResult(MIXED, { styleMask: [1 << 5, 0] }));
+    const root = new THREE.Group().add(new THREE.Mesh(new THREE.SphereGeometry(1)));
+    const e = new AmbientCubeEntity(root, { scale: SOURCE_UNITS_PER_METRE });
+    const out = createLightingResult();
+    const origin = { x: 0.5, y: 0.5, z: 0.5 };
+    const call = (s, o, r) => s.computeLighting(o.x, o.y, o.z, r);
+    const shapes = [{ a: 1 }, { b: 1 }, { c: 1 }, { d: 1 }, { e: 1 }, { f: 1 }].map((o) => Object.assign(o, { computeLighting: (x, y, z, r) => r }));
+    for (const s of [fake, ...shapes]) {
+      for (let i = 0; i < 20_000; i++) call(s, origin, out); // megamorphic: never inlined
+    }
+    const loops = {
+      update: (n) => {
+        for (let i = 0; i < n; i++) {
+          root.position.x = (i % 50) / 10;
+          e.update(fake);
+        }
+      },
+      refresh: (n) => {
+        for (let i = 0; i < n; i++) {
+          if (i % 2 === 0) fake.change(5);
+          e.refresh(fake); // every other one re-lights
+        }
+      },
+      bare: (n) => {
+        for (let i = 0; i < n; i++) {
+          root.position.x = (i % 50) / 10;
+          origin.x = ((i % 50) / 10) * SOURCE_UNITS_PER_METRE;
+          call(fake, origin, out);
+        }
+      },
+    };
+    const bytes = {};
+    for (const [name, loop] of Object.entries(loops)) {
+      loop(100_000);
+      bytes[name] = bytesPerCall(loop);
+    }
+    t.diagnostic(`bytes allocated per call: update ${bytes.update.toFixed(1)}, refresh ${bytes.refresh.toFixed(1)}, ` +
+      `bare computeLighting ${bytes.bare.toFixed(1)}`);
+    assert.ok(bytes.update <= bytes.bare + 24, `update: ${bytes.update} bytes a call, the bare call ${bytes.bare}`);
+    assert.ok(bytes.refresh <= bytes.bare + 24, `refresh: ${bytes.refresh} bytes a call, the bare call ${bytes.bare}`);
+  });
+});
+
+/** Bytes the young generation grows per call of `loop(k)` (the least over 20 runs without a collection). */
+function bytesPerCall(loop, k = 20_000) {
+  const used = () => v8.getHeapSpaceStatistics().find((s) => s.space_name === 'new_space').space_used_size;
+  let best = Infinity;
+  for (let run = 0; run < 20; run++) {
+    const before = used();
+    loop(k);
+    const after = used();
+    if (after >= before) best = Math.min(best, (after - before) / k);
+  }
+  assert.ok(best < Infinity, 'every run had a collection in it');
+  return best;
+}
+
+describe('InstancedMesh local lights', () => {
+  it('keeps 21 texels per instance in a float texture, 64 instances a row, on the geometry', () => {
+    const mesh = new THREE.InstancedMesh(new THREE.SphereGeometry(1), patchAmbientCubeMaterial(new THREE.MeshLambertMaterial()), 130);
+    const lights = setupInstanceLights(mesh);
+    assert.equal(getInstanceLights(mesh), lights);
+    assert.ok(mesh.geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[0]), 'the cube attributes come with it');
+    assert.equal(lights.perRow, INSTANCE_LIGHTS_PER_ROW);
+    assert.equal(lights.texture.image.width, 64 * 21);
+    assert.equal(lights.texture.image.height, 3);
+    assert.equal(lights.texture.type, THREE.FloatType);
+    assert.equal(lights.texture.format, THREE.RGBAFormat);
+    assert.equal(setupInstanceLights(mesh), lights, 'kept when large enough');
+    const r = handResult(MIXED, { styleMask: [4, 8] });
+    setInstanceLighting(mesh, 65, r, 2, 9);
+    const want = packLocalLights(r, 2, new Float32Array(PACKED_LIGHTS_FLOATS));
+    assert.deepEqual(lights.data.subarray(65 * 84, 66 * 84), want); // row 1, second instance: texel 21 * 65
+    assert.deepEqual(Array.from(lights.styleMask.subarray(130, 132)), [4, 8]);
+    assert.equal(lights.stylesVersion[65], 9);
+    assert.equal(lights.lightCount(65), 4);
+    assert.deepEqual(Array.from(mesh.geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[1]).array.subarray(195, 198)),
+      Array.from(CUBE.subarray(3, 6)));
+    lights.clear(65);
+    assert.equal(lights.lightCount(65), 0);
+    assert.throws(() => lights.offsetOf(130), /^RangeError: InstanceLights: instance 130/);
+    const small = new THREE.InstancedMesh(new THREE.SphereGeometry(1), mesh.material, 3);
+    assert.equal(setupInstanceLights(small).texture.image.width, 3 * 21);
+    disposeInstanceLights(small);
+    assert.equal(getInstanceLights(small), undefined);
+  });
+
+  it('swaps the drawn mesh\'s texture into the sampler and forces three to upload it when it changes', () => {
+    const m = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial());
+    const a = new THREE.InstancedMesh(new THREE.SphereGeometry(1), m, 2);
+    const b = new THREE.InstancedMesh(new THREE.SphereGeometry(1), m, 2);
+    const plain = new THREE.InstancedMesh(new THREE.SphereGeometry(1), m, 2);
+    setupInstanceLights(a);
+    setupInstanceLights(b);
+    setupInstanceCubes(plain);
+    const uniform = compile(m, 'lambert', { instancing: true }).uniforms[INSTANCE_LIGHTS_UNIFORM];
+    const unbound = [];
+    const renderer = { state: { useProgram: (p) => unbound.push(p) } };
+    m.onBeforeRender(renderer, null, null, a.geometry, a);
+    assert.equal(uniform.value, getInstanceLights(a).texture);
+    assert.deepEqual(unbound, [null]);
+    m.onBeforeRender(renderer, null, null, a.geometry, a);
+    assert.equal(unbound.length, 1, 'the same texture again: nothing to force');
+    m.onBeforeRender(renderer, null, null, b.geometry, b);
+    assert.equal(uniform.value, getInstanceLights(b).texture);
+    assert.equal(unbound.length, 2);
+    m.onBeforeRender(renderer, null, null, plain.geometry, plain);
+    assert.equal(uniform.value.image.width, 1, 'no lights: the 1x1 texture (no instance has lights)');
+    assert.equal(unbound.length, 3);
+    const c = m.clone();
+    assert.notEqual(compile(c, 'lambert', { instancing: true }).uniforms[INSTANCE_LIGHTS_UNIFORM], uniform,
+      'a clone has its own sampler uniform');
+  });
+
+  it('lights instances with computeLighting on a 1.1 sidecar and re-lights only the ones a changed style touched', () => {
+    const mesh = new THREE.InstancedMesh(new THREE.SphereGeometry(0.1), new THREE.MeshLambertMaterial(), 3);
+    const m = new THREE.Matrix4();
+    [[10, 0, 0], [20, 0, 0], [30, 0, 0]].forEach((p, i) => mesh.setMatrixAt(i, m.makeTranslation(p[0], p[2], -p[1])));
+    const fake = fakeLitSidecar(handResult(MIXED.slice(0, 2), { styleMask: [1 << 5, 0] }));
+    assert.equal(updateInstanceCubes(mesh, fake), 3);
+    assert.equal(fake.calls, 3);
+    const lights = getInstanceLights(mesh);
+    assert.equal(lights.lightCount(2), 2);
+    assert.equal(lights.data[2 * 84 + 4], 30, 'light 0 of instance 2 (position x = its origin, from the fake)');
+    assert.equal(refreshInstanceCubes(mesh, fake), 0);
+    fake.change(9);
+    assert.equal(refreshInstanceCubes(mesh, fake), 0);
+    lights.styleMask[2] = 0; // instance 1 touches nothing now
+    fake.change(5);
+    assert.equal(refreshInstanceCubes(mesh, fake), 2);
+    assert.equal(fake.calls, 5);
+    // A 1.0 sidecar afterwards: cubes alone, the lights cleared.
+    updateInstanceCubes(mesh, sidecar);
+    assert.equal(lights.lightCount(0), 0);
+  });
+});
+
+// --- with the real client (format 1.1 fixture: LIGHT_TREE of fixture.mjs) -------------------------------------------
+
+const LAMP = [16, 0, 0]; // LIGHT_TREE leaf 2: cluster 1, lit, indoors
+const lit11 = await buildSidecar(lightTree([
+  light({ origin: [24, 4, 6], intensity: [40, 30, 20], style: 32 }), // a switchable lamp near LAMP
+  light({ origin: [8, -6, 10], intensity: [10, 12, 30], quadratic: 0.5 }), // constant
+  light({ type: 'spot', origin: [16, 0, 40], normal: [0, 0, -1], intensity: [200, 200, 150], stopdot: 0.95, stopdot2: 0.9, style: 5 }),
+  light({ origin: [-40, 40, 40], intensity: [1, 1, 1] }), // dim and far: folded
+  light({ origin: [20, 10, 0], intensity: [5, 5, 5], style: 40 }), // style 40 (not in the manifest: "m")
+], { lightStyles: [{ style: 32, pattern: 'mz', startsOn: true, targetnames: ['lamp'] }] }));
+const sidecar11 = parseSidecar(lit11.manifest, lit11.stored);
+
+/** computeLighting at a point into a fresh result. */
+const lightingAt = (sc, p) => sc.computeLighting(p[0], p[1], p[2], new LightingResult());
+
+describe('AmbientCubeEntity on a real 1.1 sidecar', () => {
+  it('is lit by computeLighting: its lighting, cube and block are the client\'s, bit for bit', () => {
+    assert.ok(sidecar11.hasLights);
+    const e = new AmbientCubeEntity(new THREE.Object3D());
+    assert.ok(e.lighting instanceof LightingResult, 'the core\'s class (computeLighting requires it)');
+    e.setLightingOrigin({ x: LAMP[0], y: LAMP[1], z: LAMP[2] }, 'source');
+    const want = lightingAt(sidecar11, LAMP);
+    assert.ok(want.count >= 2, `local lights at the lamp: ${want.count}`);
+    assert.equal(e.update(sidecar11), want.lit);
+    for (const k of ['leaf', 'lit', 'count', 'folded', 'candidates']) assert.equal(e.lighting[k], want[k], k);
+    for (const k of ['ambientCube', 'cube', 'index', 'type', 'position', 'direction', 'color', 'attenuation', 'cone', 'score', 'styleMask']) {
+      assert.deepEqual(e.lighting[k], want[k], k);
+    }
+    assert.deepEqual(e.cube, want.cube);
+    assert.deepEqual(e.uniforms.get(new Float32Array(18)), want.cube);
+    assert.deepEqual(e.uniforms.getLights(new Float32Array(PACKED_LIGHTS_FLOATS)),
+      packLocalLights(want, 1, new Float32Array(PACKED_LIGHTS_FLOATS)));
+    // A 1.0 sidecar keeps the cube alone, even for the same entity.
+    e.update(sidecar);
+    assert.equal(e.uniforms.lightCount, 0);
+  });
+
+  it('re-lights when a style it touched changes (switched, animated), not for others', () => {
+    const sc = parseSidecar(lit11.manifest, lit11.stored);
+    const e = new AmbientCubeEntity(new THREE.Object3D());
+    e.setLightingOrigin({ x: LAMP[0], y: LAMP[1], z: LAMP[2] }, 'source');
+    e.update(sc);
+    const touched = e.lighting.styleMask;
+    assert.ok(touched[1] & (1 << 0), 'style 32 touched');
+    const before = e.lightings;
+    const countOn = e.lighting.count;
+    sc.lightStyles.setValue(7, 0.25); // nobody uses style 7
+    assert.equal(e.refresh(sc), false);
+    sc.lightStyles.setOn('lamp', false);
+    assert.equal(e.refresh(sc), true, 'the lamp was switched off');
+    assert.deepEqual(e.lighting.cube, lightingAt(sc, LAMP).cube);
+    assert.equal(e.lighting.count, lightingAt(sc, LAMP).count);
+    assert.ok(e.lighting.count < countOn || !Array.from(e.lighting.index).includes(0), 'the lamp is no longer a local light');
+    assert.ok(e.lighting.styleMask[1] & 1, 'a style at 0 is still touched (so switching it on re-lights)');
+    sc.lightStyles.setOn('lamp', true);
+    assert.equal(e.refresh(sc), true);
+    assert.equal(e.lighting.count, countOn);
+    // Animated: style 32 plays 'mz' at 10 characters a second; each change re-lights once.
+    let relit = 0;
+    for (let t = 0; t <= 0.95; t += 0.05) {
+      sc.lightStyles.advance(t);
+      if (e.refresh(sc)) relit++;
+    }
+    assert.ok(relit >= 8 && relit <= 10, `re-lit ${relit} times over 1 s of 'mz'`);
+    assert.equal(e.lightings, before + 2 + relit, "off, on, and each animated change");
+  });
+
+  it('allocates nothing per update or refresh beyond the computeLighting call itself', (t) => {
+    const sc = parseSidecar(lit11.manifest, lit11.stored);
+    const root = new THREE.Group().add(new THREE.Mesh(new THREE.SphereGeometry(0.1)));
+    const e = new AmbientCubeEntity(root);
+    const out = new LightingResult();
+    const origin = { x: 0.5, y: 0.5, z: 0.5 };
+    const loops = {
+      update: (n) => {
+        for (let i = 0; i < n; i++) {
+          root.position.set(LAMP[0] + (i % 7), LAMP[2], -LAMP[1]);
+          e.update(sc);
+        }
+      },
+      refresh: (n) => {
+        for (let i = 0; i < n; i++) {
+          if (i % 2 === 0) sc.lightStyles.setValue(32, (i % 4) / 4);
+          e.refresh(sc);
+        }
+      },
+      bare: (n) => {
+        for (let i = 0; i < n; i++) {
+          root.position.set(LAMP[0] + (i % 7), LAMP[2], -LAMP[1]);
+          origin.x = LAMP[0] + (i % 7);
+          origin.y = LAMP[1];
+          origin.z = LAMP[2];
+          sc.computeLighting(origin.x, origin.y, origin.z, out);
+        }
+      },
+    };
+    const bytes = {};
+    for (const [name, loop] of Object.entries(loops)) {
+      loop(50_000);
+      bytes[name] = bytesPerCall(loop);
+    }
+    t.diagnostic(`bytes per call: update ${bytes.update.toFixed(1)}, refresh ${bytes.refresh.toFixed(1)}, bare computeLighting ${bytes.bare.toFixed(1)}`);
+    assert.ok(bytes.update <= bytes.bare + 24, `update ${bytes.update} vs bare ${bytes.bare}`);
+    assert.ok(bytes.refresh <= bytes.bare + 24, `refresh ${bytes.refresh} vs bare ${bytes.bare}`);
+  });
+
+  it('lights every instance of an InstancedMesh with computeLighting (cube attributes and lights texels)', () => {
+    const points = [LAMP, [20, 2, -4], [-16, 0, 0], [48, 0, 0]];
+    const mesh = new THREE.InstancedMesh(new THREE.SphereGeometry(0.1), new THREE.MeshLambertMaterial(), points.length);
+    const m = new THREE.Matrix4();
+    points.forEach((p, i) => mesh.setMatrixAt(i, m.makeTranslation(sourceToThreePosition(p[0], p[1], p[2], new THREE.Vector3(), 2))));
+    updateInstanceCubes(mesh, sidecar11, { scale: 2 });
+    const lights = getInstanceLights(mesh);
+    points.forEach((p, i) => {
+      const want = lightingAt(sidecar11, p);
+      assert.deepEqual(lights.data.subarray(84 * i, 84 * i + 84), packLocalLights(want, 2, new Float32Array(PACKED_LIGHTS_FLOATS)), `instance ${i}`);
+      const face0 = mesh.geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[0]).array;
+      assert.deepEqual(Array.from(face0.subarray(3 * i, 3 * i + 3)), Array.from(want.cube.subarray(0, 3)));
+      assert.deepEqual(Array.from(lights.styleMask.subarray(2 * i, 2 * i + 2)), Array.from(want.styleMask));
+    });
   });
 });

@@ -3,5 +3,6 @@
  * @module leafcube-client/three
  */
 
+export * from './lights.js';
 export * from './material.js';
 export * from './entity.js';

@@ -1,47 +1,75 @@
 /**
- * three.js built-in materials lit by a Source leaf ambient cube.
+ * three.js built-in materials lit by a Source leaf ambient cube and up to four local lights, as the engine lights
+ * models.
  *
  * {@link patchAmbientCubeMaterial} rewrites a MeshLambertMaterial, MeshPhongMaterial, MeshToonMaterial,
  * MeshStandardMaterial or MeshPhysicalMaterial so that its indirect diffuse irradiance is the Source evaluation of
- * an ambient cube C (Source face order +X, -X, +Y, -Y, +Z, -Z, linear RGB):
+ * an ambient cube C (Source face order +X, -X, +Y, -Y, +Z, -Z, linear RGB) plus the entity's local lights:
  *
  *     n = world normal in Source space (three (x, y, z) -> Source (x, -z, y)),  w = n * n
  *     ambient = w.x * C[n.x < 0 ? -X : +X] + w.y * C[n.y < 0 ? -Y : +Y] + w.z * C[n.z < 0 ? -Z : +Z]
+ *     local   = sum over the entity's local lights of color * dist * cone * max(0, N.D)   (three/lights.js)
+ *
+ * The local lights come from a leafcube 1.1 LightingResult (`sidecar.computeLighting`): point, spot, sun
+ * (directional) and surface lights, each with its distance and cone terms evaluated per pixel at the fragment's
+ * world position, distances in Source units. They are diffuse (Lambert) light added to the cube's irradiance, as
+ * js-api.md specifies: no specular highlight. With no local light (count 0, a 1.0 sidecar) the result is the cube
+ * alone, bit for bit as before.
  *
  * The value replaces three's AmbientLight, HemisphereLight, LightProbe and light-probe-grid terms; three's direct
- * lights (point, spot, directional) still add on top, as the engine adds its local lights to the cube. Lightmaps
- * and environment maps (`envMap`, `scene.environment`) still add too. The cube is multiplied by PI before
- * three's Lambert BRDF divides by PI, so a Lambert surface shows `albedo x ambient`, as in Source.
- * MeshStandardMaterial keeps its energy split: the cube feeds only the diffuse lobe, scaled by
- * (1 - specular albedo), a few /255 darker than Lambert at roughness 1, metalness 0 (nothing at metalness 1).
+ * lights (point, spot, directional) still add on top. Lightmaps and environment maps (`envMap`,
+ * `scene.environment`) still add too. The sum is multiplied by PI before three's Lambert BRDF divides by PI, so a
+ * Lambert surface shows `albedo x (ambient + local)`, as in Source. MeshStandardMaterial keeps its energy split:
+ * the term feeds only the diffuse lobe, scaled by (1 - specular albedo), a few /255 darker than Lambert at
+ * roughness 1, metalness 0 (nothing at metalness 1).
  *
- * Where the cube comes from, per draw:
+ * Where the lighting comes from, per draw:
  * - a Mesh (or SkinnedMesh): the {@link AmbientCubeUniforms} bound with {@link bindAmbientCube} to the mesh or its
  *   nearest bound ancestor (an {@link AmbientCubeEntity} binds its root), else the material's fallback cube. Each
- *   binding is a std140 uniform block (a three UniformsGroup) swapped into `material.uniformsGroups` in
- *   `material.onBeforeRender`, so meshes sharing one material each get their own cube. (A plain uniform set per
- *   object on a shared material would not be re-uploaded between draws.)
- * - an InstancedMesh: six per-instance vec3 attributes of its geometry ({@link setupInstanceCubes},
- *   {@link setInstanceCube}); drawing an InstancedMesh without them throws.
+ *   binding is a std140 uniform block (a three UniformsGroup: cube and lights) swapped into
+ *   `material.uniformsGroups` in `material.onBeforeRender`, so meshes sharing one material each get their own.
+ *   (A plain uniform set per object on a shared material would not be re-uploaded between draws.)
+ * - an InstancedMesh: six per-instance vec3 attributes of its geometry for the cube ({@link setupInstanceCubes},
+ *   {@link setInstanceCube}; drawing an InstancedMesh without them throws) and, optionally, an
+ *   {@link InstanceLights} data texture for the local lights ({@link setupInstanceLights},
+ *   {@link setInstanceLighting}), read with texelFetch at gl_InstanceID. The texture is a material uniform swapped
+ *   per draw; when it changes between two draws the patch unbinds the program so that three uploads it.
  *
- * Colours are linear floats copied straight into the uniform block or attributes (never through `Color`, whose
- * setters may convert from sRGB). The renderer then applies its tone mapping (`NoToneMapping` keeps them) and
- * encodes to `renderer.outputColorSpace` (sRGB by default: a linear 0.5 is written as 188/255).
+ * Colours are linear floats copied straight into the uniform block, attributes or texture (never through `Color`,
+ * whose setters may convert from sRGB). The renderer then applies its tone mapping (`NoToneMapping` keeps them)
+ * and encodes to `renderer.outputColorSpace` (sRGB by default: a linear 0.5 is written as 188/255).
  *
  * The patch is checked against three's shader source when applied and again when the program is compiled: a
  * three.js release without the chunks it relies on makes it throw ("AmbientCubeMaterial: ...") instead of
  * rendering unlit. `material.clone()` of a patched material returns a patched material (three's own clone would
- * drop `onBeforeCompile`). `Object3D.clone()` shares materials, so cloned meshes keep the patch; they get a cube
- * once they (or an ancestor) are bound, e.g. `new AmbientCubeEntity(group.clone())`.
+ * drop `onBeforeCompile`). `Object3D.clone()` shares materials, so cloned meshes keep the patch; they get their
+ * lighting once they (or an ancestor) are bound, e.g. `new AmbientCubeEntity(group.clone())`.
  *
  * @module leafcube-client/three/material
  */
 
-import { InstancedBufferAttribute, ShaderChunk, ShaderLib, Uniform, UniformsGroup, Vector4 } from 'three';
+import {
+  DataTexture,
+  FloatType,
+  InstancedBufferAttribute,
+  NearestFilter,
+  RGBAFormat,
+  ShaderChunk,
+  ShaderLib,
+  Uniform,
+  UniformsGroup,
+  Vector4,
+} from 'three';
+
+import { MAX_LOCAL_LIGHTS, PACKED_LIGHTS_FLOATS, PACKED_LIGHTS_VEC4S, packLocalLights, packLocalLightsAt } from './lights.js';
 
 const PREFIX = 'AmbientCubeMaterial: ';
 
-/** The name of the std140 uniform block the patched shaders declare: `uniform LeafcubeAmbientCube { vec4 leafcubeCube[6]; }`. */
+/**
+ * The name of the std140 uniform block the patched shaders declare:
+ * `uniform LeafcubeAmbientCube { vec4 leafcubeCube[6]; vec4 leafcubeLightInfo; vec4 leafcubeLights[20]; }`
+ * (the cube, then the packed local lights: see {@link module:leafcube-client/three/lights}).
+ */
 export const AMBIENT_CUBE_BLOCK_NAME = 'LeafcubeAmbientCube';
 
 /**
@@ -57,12 +85,20 @@ export const INSTANCE_CUBE_ATTRIBUTES = Object.freeze([
   'leafcubeCube5',
 ]);
 
+/** The sampler uniform of an InstancedMesh's per-instance local lights (a {@link InstanceLights} texture). */
+export const INSTANCE_LIGHTS_UNIFORM = 'leafcubeInstanceLights';
+/** Instances per texture row of an {@link InstanceLights} texture (each takes 21 RGBA32F texels). */
+export const INSTANCE_LIGHTS_PER_ROW = 64;
+
 /** The program cache key part of the patch; bump when the injected GLSL changes. */
-const CACHE_KEY = 'leafcube-ambient-cube/1';
+const CACHE_KEY = 'leafcube-ambient-cube/2';
 
 /** What the patch looks for in three's shaders, and where. */
 const FRAGMENT_COMMON = '#include <common>';
 const FRAGMENT_ANCHOR = '#include <lights_fragment_maps>';
+/** The local lights need the fragment's position: lights_fragment_begin's view-space geometryPosition. */
+const FRAGMENT_LIGHTS_BEGIN = '#include <lights_fragment_begin>';
+const POSITION_DECLARATION = 'vec3 geometryPosition = - vViewPosition;';
 const VERTEX_COMMON = '#include <common>';
 const VERTEX_ANCHOR = '#include <begin_vertex>';
 /** lights_fragment_begin must declare the irradiance the patch overwrites. */
@@ -77,7 +113,8 @@ const SHADER_LIB_OF = /** @type {const} */ ([
 ]);
 
 const FRAGMENT_DECLARATIONS = /* glsl */ `
-// leafcube: Source leaf ambient cube, faces +X, -X, +Y, -Y, +Z, -Z (Source axes), linear RGB
+// leafcube: Source leaf ambient cube, faces +X, -X, +Y, -Y, +Z, -Z (Source axes), linear RGB, and up to
+// ${MAX_LOCAL_LIGHTS} local lights (three world space, scene units; distances in Source units: x scale)
 #ifdef LEAFCUBE_INSTANCED
 varying vec3 vLeafcubeCube0;
 varying vec3 vLeafcubeCube1;
@@ -91,9 +128,15 @@ varying vec3 vLeafcubeCube5;
 #define LEAFCUBE_FACE3 vLeafcubeCube3
 #define LEAFCUBE_FACE4 vLeafcubeCube4
 #define LEAFCUBE_FACE5 vLeafcubeCube5
+// per instance ${PACKED_LIGHTS_VEC4S} RGBA32F texels (count, scale, 0, 0; then 5 per light), ${INSTANCE_LIGHTS_PER_ROW} instances a row
+flat varying int vLeafcubeInstance;
+uniform highp sampler2D ${INSTANCE_LIGHTS_UNIFORM};
+#define LEAFCUBE_LIGHT( i, k ) texelFetch( ${INSTANCE_LIGHTS_UNIFORM}, leafcubeBase + ivec2( 1 + 5 * ( i ) + ( k ), 0 ), 0 )
 #else
 layout(std140) uniform ${AMBIENT_CUBE_BLOCK_NAME} {
 	vec4 leafcubeCube[ 6 ];
+	vec4 leafcubeLightInfo; // count, scale (Source units per scene unit), 0, 0
+	vec4 leafcubeLights[ ${MAX_LOCAL_LIGHTS * 5} ]; // 5 per light
 };
 #define LEAFCUBE_FACE0 leafcubeCube[ 0 ].rgb
 #define LEAFCUBE_FACE1 leafcubeCube[ 1 ].rgb
@@ -101,6 +144,7 @@ layout(std140) uniform ${AMBIENT_CUBE_BLOCK_NAME} {
 #define LEAFCUBE_FACE3 leafcubeCube[ 3 ].rgb
 #define LEAFCUBE_FACE4 leafcubeCube[ 4 ].rgb
 #define LEAFCUBE_FACE5 leafcubeCube[ 5 ].rgb
+#define LEAFCUBE_LIGHT( i, k ) leafcubeLights[ 5 * ( i ) + ( k ) ]
 #endif
 // The Source shader's evaluation (common_vs_fxc.h AmbientLight): w = n * n, one face per axis by sign.
 vec3 leafcubeAmbient( const in vec3 threeWorldNormal ) {
@@ -110,12 +154,62 @@ vec3 leafcubeAmbient( const in vec3 threeWorldNormal ) {
 		+ w.y * ( n.y < 0.0 ? LEAFCUBE_FACE3 : LEAFCUBE_FACE2 )
 		+ w.z * ( n.z < 0.0 ? LEAFCUBE_FACE5 : LEAFCUBE_FACE4 );
 }
+// The local lights (js-api.md): color * dist * cone * max(0, N.D) each; P world position, N world normal.
+// Per light: position, type | direction, radius | color | constant, linear, quadratic | stopdot, stopdot2, exponent.
+vec3 leafcubeLocalLights( const in vec3 P, const in vec3 N ) {
+	vec3 sum = vec3( 0.0 );
+#ifdef LEAFCUBE_INSTANCED
+	ivec2 leafcubeSize = textureSize( ${INSTANCE_LIGHTS_UNIFORM}, 0 );
+	int leafcubePerRow = leafcubeSize.x / ${PACKED_LIGHTS_VEC4S};
+	if ( leafcubePerRow == 0 ) return sum; // no lights texture (the 1x1 default)
+	ivec2 leafcubeBase = ivec2( ( vLeafcubeInstance % leafcubePerRow ) * ${PACKED_LIGHTS_VEC4S}, vLeafcubeInstance / leafcubePerRow );
+	if ( leafcubeBase.y >= leafcubeSize.y ) return sum;
+	vec4 info = texelFetch( ${INSTANCE_LIGHTS_UNIFORM}, leafcubeBase, 0 );
+#else
+	vec4 info = leafcubeLightInfo;
+#endif
+	int count = int( info.x );
+	float scale = info.y;
+	for ( int i = 0; i < ${MAX_LOCAL_LIGHTS}; i ++ ) {
+		if ( i >= count ) break;
+		vec4 lp = LEAFCUBE_LIGHT( i, 0 );
+		vec4 ld = LEAFCUBE_LIGHT( i, 1 );
+		vec3 D;
+		float dist;
+		if ( lp.w > 2.5 ) { // sun: the light travels along direction
+			D = - ld.xyz;
+			dist = 1.0;
+		} else {
+			vec3 toLight = ( lp.xyz - P ) * scale; // Source units
+			float d2 = dot( toLight, toLight );
+			float d = sqrt( d2 );
+			D = d > 0.0 ? toLight / d : vec3( 0.0 );
+			if ( ld.w > 0.0 && d > ld.w ) {
+				dist = 0.0; // beyond the radius
+			} else if ( lp.w < 0.5 ) {
+				dist = 1.0 / max( 1.0, d2 ); // surface
+			} else {
+				vec4 la = LEAFCUBE_LIGHT( i, 3 );
+				float den = la.x + la.y * d + la.z * d2;
+				dist = den > 0.0 ? 1.0 / den : 0.0;
+			}
+		}
+		vec4 lc = LEAFCUBE_LIGHT( i, 4 );
+		float cosine = - dot( D, ld.xyz );
+		float cone = cosine <= lc.y ? 0.0 : cosine >= lc.x ? 1.0 : pow( ( cosine - lc.y ) / ( lc.x - lc.y ), lc.z );
+		sum += LEAFCUBE_LIGHT( i, 2 ).rgb * ( dist * cone * max( 0.0, dot( N, D ) ) );
+	}
+	return sum;
+}
 `;
 
 const FRAGMENT_IRRADIANCE = /* glsl */ `
 #if defined( RE_IndirectDiffuse )
-	// leafcube: the cube replaces the ambient, hemisphere and light-probe irradiance (x PI: three's BRDF divides by PI)
-	irradiance = PI * leafcubeAmbient( normalize( ( vec4( geometryNormal, 0.0 ) * viewMatrix ).xyz ) );
+	// leafcube: the cube and the local lights replace the ambient, hemisphere and light-probe irradiance
+	// (x PI: three's BRDF divides by PI). World space: v * viewMatrix is the inverse (rigid) view transform.
+	vec3 leafcubeNormal = normalize( ( vec4( geometryNormal, 0.0 ) * viewMatrix ).xyz );
+	vec3 leafcubePosition = ( vec4( geometryPosition - viewMatrix[ 3 ].xyz, 0.0 ) * viewMatrix ).xyz;
+	irradiance = PI * ( leafcubeAmbient( leafcubeNormal ) + leafcubeLocalLights( leafcubePosition, leafcubeNormal ) );
 #endif
 `;
 
@@ -133,6 +227,7 @@ varying vec3 vLeafcubeCube2;
 varying vec3 vLeafcubeCube3;
 varying vec3 vLeafcubeCube4;
 varying vec3 vLeafcubeCube5;
+flat varying int vLeafcubeInstance;
 #endif
 `;
 
@@ -144,6 +239,7 @@ const VERTEX_COPY = /* glsl */ `
 	vLeafcubeCube3 = leafcubeCube3;
 	vLeafcubeCube4 = leafcubeCube4;
 	vLeafcubeCube5 = leafcubeCube5;
+	vLeafcubeInstance = gl_InstanceID;
 #endif
 `;
 
@@ -159,27 +255,37 @@ function requireAnchor(source, anchor, where) {
 }
 
 /**
- * Checks that three's shader chunks still hold what the patch relies on (done once per shader library).
+ * Checks that three's shader chunks still hold what the patch relies on (a few string searches, at every patch).
  * @param {string} lib a ShaderLib key
  */
 function checkShaderLib(lib) {
-  if (CHECKED_LIBS.has(lib)) return;
   const shader = ShaderLib[lib];
   if (shader === undefined) throw new Error(`${PREFIX}three.js has no ShaderLib.${lib}`);
   requireAnchor(shader.fragmentShader, FRAGMENT_COMMON, `ShaderLib.${lib} fragment shader`);
   requireAnchor(shader.fragmentShader, FRAGMENT_ANCHOR, `ShaderLib.${lib} fragment shader`);
+  requireAnchor(shader.fragmentShader, FRAGMENT_LIGHTS_BEGIN, `ShaderLib.${lib} fragment shader`);
   requireAnchor(shader.vertexShader, VERTEX_COMMON, `ShaderLib.${lib} vertex shader`);
   requireAnchor(shader.vertexShader, VERTEX_ANCHOR, `ShaderLib.${lib} vertex shader`);
   requireAnchor(ShaderChunk.lights_fragment_begin, IRRADIANCE_DECLARATION, 'ShaderChunk.lights_fragment_begin');
-  CHECKED_LIBS.add(lib);
+  requireAnchor(ShaderChunk.lights_fragment_begin, POSITION_DECLARATION, 'ShaderChunk.lights_fragment_begin');
 }
-/** @type {Set<string>} */
-const CHECKED_LIBS = new Set();
+
+/** Scratch for packing lights into Vector4s (module level: no allocation per call). */
+const _packed = new Float32Array(PACKED_LIGHTS_FLOATS);
 
 /**
- * One ambient cube as a std140 uniform block (a three UniformsGroup named {@link AMBIENT_CUBE_BLOCK_NAME}) that a
- * patched material binds per draw. Values are linear floats in Source face order. Changing them allocates nothing;
- * three uploads a group at most once per frame, and only when a value changed.
+ * One entity's lighting as a std140 uniform block (a three UniformsGroup named {@link AMBIENT_CUBE_BLOCK_NAME})
+ * that a patched material binds per draw: the ambient cube (linear floats, Source face order) and up to four local
+ * lights. Changing them allocates nothing; three uploads a group at most once per frame, and only the values that
+ * changed.
+ *
+ * Block layout (std140, 432 bytes): `vec4 leafcubeCube[6]` (bytes 0-95), `vec4 leafcubeLightInfo` (96-111: count,
+ * scale, 0, 0), `vec4 leafcubeLights[20]` (112-431: five per light, see three/lights.js).
+ *
+ * @example
+ * const u = new AmbientCubeUniforms(cube);
+ * u.setLights(sidecar.computeLighting(x, y, z, result), SOURCE_UNITS_PER_METRE);
+ * bindAmbientCube(mesh, u);
  */
 export class AmbientCubeUniforms {
   /**
@@ -188,13 +294,66 @@ export class AmbientCubeUniforms {
   constructor(cube) {
     /** @type {Vector4[]} the six faces as the block's vec4 array (w unused) */
     this.faces = [new Vector4(), new Vector4(), new Vector4(), new Vector4(), new Vector4(), new Vector4()];
+    /** `leafcubeLightInfo`: local light count, scale (Source units per scene unit), 0, 0. */
+    this.lightInfo = new Vector4(0, 1, 0, 0);
+    /** @type {Vector4[]} `leafcubeLights`: five vec4 per local light (zeros when unused) */
+    this.lights = Array.from({ length: 5 * MAX_LOCAL_LIGHTS }, () => new Vector4());
     /** The three UniformsGroup (one GPU buffer per renderer). */
     this.group = new UniformsGroup();
     this.group.setName(AMBIENT_CUBE_BLOCK_NAME);
     this.group.add(new Uniform(this.faces));
+    this.group.add(new Uniform(this.lightInfo));
+    this.group.add(new Uniform(this.lights));
     /** `[this.group]`, swapped into `material.uniformsGroups` per draw. @type {readonly UniformsGroup[]} */
     this.groups = Object.freeze([this.group]);
     if (cube !== undefined) this.set(cube);
+  }
+
+  /** The number of local lights set (0..4). */
+  get lightCount() {
+    return this.lightInfo.x;
+  }
+
+  /**
+   * Sets the local lights from a LightingResult (its `count` lights; Source space, converted here to three.js world
+   * space in scene units). The cube is not touched: set it from `result.cube` with {@link AmbientCubeUniforms#set}.
+   * No allocation.
+   * @param {import('./lights.js').LightingResultLike} result
+   * @param {number} [scale] Source units per scene unit (default: the scale of the last call, initially 1)
+   * @returns {this}
+   */
+  setLights(result, scale = this.lightInfo.y) {
+    _packed[1] = scale;
+    const p = packLocalLightsAt(result, _packed, 0);
+    this.lightInfo.set(p[0], scale, 0, 0);
+    const lights = this.lights;
+    for (let v = 0; v < lights.length; v++) {
+      const o = 4 + 4 * v;
+      lights[v].set(p[o], p[o + 1], p[o + 2], p[o + 3]);
+    }
+    return this;
+  }
+
+  /**
+   * Removes the local lights (count 0: the cube alone, exactly as without lights).
+   * @returns {this}
+   */
+  clearLights() {
+    this.lightInfo.x = 0;
+    return this;
+  }
+
+  /**
+   * Copies the packed lights (header and 20 vec4, as the block holds them) into `out`.
+   * @template {Float32Array | Float64Array | number[]} T
+   * @param {T} out receives 84 values
+   * @param {number} [offset=0]
+   * @returns {T} out
+   */
+  getLights(out, offset = 0) {
+    this.lightInfo.toArray(out, offset);
+    for (let v = 0; v < this.lights.length; v++) this.lights[v].toArray(out, offset + 4 + 4 * v);
+    return out;
   }
 
   /**
@@ -261,6 +420,8 @@ export class AmbientCubeUniforms {
  * @property {((shader: any, renderer: any) => void) | null} previousCompile the material's own onBeforeCompile
  * @property {string} previousKey the material's own program cache key part
  * @property {((...args: any[]) => void) | null} previousRender the material's own onBeforeRender
+ * @property {{ value: import('three').Texture }} instanceLights the sampler uniform of instanced draws: the drawn
+ *   InstancedMesh's lights texture (set per draw), else a 1x1 texture that means no lights
  */
 
 /** @type {WeakMap<import('three').Material, PatchState>} */
@@ -269,6 +430,11 @@ const PATCHED = new WeakMap();
 const BINDINGS = new WeakMap();
 /** @type {readonly UniformsGroup[]} */
 const NO_GROUPS = Object.freeze([]);
+/** @type {WeakMap<import('three').BufferGeometry, InstanceLights>} */
+const INSTANCE_LIGHTS = new WeakMap();
+/** The lights texture of InstancedMeshes without per-instance lights: 1 texel wide, so no instance has lights. */
+const NO_INSTANCE_LIGHTS = new DataTexture(new Float32Array(4), 1, 1, RGBAFormat, FloatType);
+NO_INSTANCE_LIGHTS.needsUpdate = true;
 
 /**
  * The patched materials' onBeforeCompile.
@@ -281,10 +447,15 @@ function onBeforeCompileAmbientCube(shader, renderer) {
   if (state?.previousCompile) state.previousCompile.call(this, shader, renderer);
   requireAnchor(shader.fragmentShader, FRAGMENT_COMMON, 'the fragment shader');
   requireAnchor(shader.fragmentShader, FRAGMENT_ANCHOR, 'the fragment shader');
+  requireAnchor(shader.fragmentShader, FRAGMENT_LIGHTS_BEGIN, 'the fragment shader');
   requireAnchor(shader.vertexShader, VERTEX_COMMON, 'the vertex shader');
   requireAnchor(shader.vertexShader, VERTEX_ANCHOR, 'the vertex shader');
   // three defines USE_INSTANCING in the vertex shader only; the program parameters say it for both stages.
   const instanced = /** @type {any} */ (shader).instancing === true ? '#define LEAFCUBE_INSTANCED\n' : '';
+  if (instanced !== '' && state !== undefined) {
+    /** @type {any} */ (shader).uniforms ??= {};
+    /** @type {any} */ (shader).uniforms[INSTANCE_LIGHTS_UNIFORM] = state.instanceLights;
+  }
   shader.fragmentShader = shader.fragmentShader
     .replace(FRAGMENT_COMMON, `${FRAGMENT_COMMON}\n${instanced}${FRAGMENT_DECLARATIONS}`)
     .replace(FRAGMENT_ANCHOR, `${FRAGMENT_IRRADIANCE}\n${FRAGMENT_ANCHOR}`);
@@ -311,6 +482,14 @@ function onBeforeRenderAmbientCube(renderer, scene, camera, geometry, object, gr
         'call setupInstanceCubes(mesh) before drawing it');
     }
     /** @type {any} */ (this).uniformsGroups = NO_GROUPS;
+    const texture = INSTANCE_LIGHTS.get(geometry)?.texture ?? NO_INSTANCE_LIGHTS;
+    if (state.instanceLights.value !== texture) {
+      state.instanceLights.value = texture;
+      // A sampler is a plain material uniform: three uploads those only when the program or the material changes
+      // between draws, so two InstancedMeshes drawn one after the other with this material would share the first
+      // one's texture. Unbinding the program makes three see a program change and upload the material's uniforms.
+      /** @type {any} */ (renderer)?.state?.useProgram(null);
+    }
   } else {
     /** @type {AmbientCubeUniforms | undefined} */
     let bound;
@@ -369,6 +548,7 @@ function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, p
     previousCompile,
     previousKey,
     previousRender,
+    instanceLights: { value: NO_INSTANCE_LIGHTS },
   };
   PATCHED.set(m, state);
   m.onBeforeCompile = onBeforeCompileAmbientCube;
@@ -511,6 +691,159 @@ export function setInstanceCube(mesh, index, cube, offset = 0) {
     array[3 * index + 2] = cube[i + 2];
     attribute.needsUpdate = true;
   }
+}
+
+/**
+ * The per-instance local lights of an InstancedMesh: one RGBA32F DataTexture holding, for each instance, the 21
+ * texels of {@link module:leafcube-client/three/lights} (header, then five per light), {@link INSTANCE_LIGHTS_PER_ROW}
+ * instances a row, read in the fragment shader with `texelFetch` at the instance's `gl_InstanceID`. (Four lights
+ * are 20 vec4 per instance: as vertex attributes they would not fit WebGL2's 16, which the mesh's position, normal,
+ * uv, instance matrix and six cube faces already use 13 of.) It lives on the mesh's geometry, like the cube
+ * attributes. Also records, per instance, the styles its lighting touched and the LightStyles version it was lit
+ * at (for {@link module:leafcube-client/three/entity.refreshInstanceCubes}).
+ *
+ * @example
+ * const lights = setupInstanceLights(crowd);
+ * setInstanceLighting(crowd, 3, result, SOURCE_UNITS_PER_METRE); // cube attributes + lights of instance 3
+ */
+export class InstanceLights {
+  /**
+   * @param {number} count instances
+   */
+  constructor(count) {
+    if (!(Number.isInteger(count) && count >= 1)) throw new RangeError(`InstanceLights: count must be a positive integer, got ${count}`);
+    /** Instances. */
+    this.count = count;
+    /** Instances per texture row. */
+    this.perRow = Math.min(count, INSTANCE_LIGHTS_PER_ROW);
+    const rows = Math.ceil(count / this.perRow);
+    const width = this.perRow * PACKED_LIGHTS_VEC4S;
+    /** The texels as floats (4 per texel), rows of `perRow` instances. */
+    this.data = new Float32Array(4 * width * rows);
+    /** The texture (NearestFilter, no mipmaps). */
+    this.texture = new DataTexture(this.data, width, rows, RGBAFormat, FloatType);
+    this.texture.magFilter = NearestFilter;
+    this.texture.minFilter = NearestFilter;
+    this.texture.generateMipmaps = false;
+    this.texture.needsUpdate = true;
+    /** Per instance: the styles its lighting touched (two words each, as LightingResult.styleMask). */
+    this.styleMask = new Uint32Array(2 * count);
+    /** Per instance: the LightStyles version its lighting is valid for. */
+    this.stylesVersion = new Int32Array(count);
+  }
+
+  /**
+   * The index in {@link InstanceLights#data} of an instance's first float.
+   * @param {number} index
+   * @returns {number}
+   */
+  offsetOf(index) {
+    if (!(Number.isInteger(index) && index >= 0 && index < this.count)) {
+      throw new RangeError(`InstanceLights: instance ${index} is not in [0, ${this.count})`);
+    }
+    return PACKED_LIGHTS_FLOATS * index; // rows of perRow instances: instance i starts at texel 21 i
+  }
+
+  /**
+   * Sets one instance's local lights (and its style mask) from a LightingResult; marks the texture for upload.
+   * No allocation.
+   * @param {number} index
+   * @param {import('./lights.js').LightingResultLike} result
+   * @param {number} [scale=1] Source units per scene unit
+   * @param {number} [stylesVersion=0] the LightStyles version the result was computed at
+   * @returns {this}
+   */
+  set(index, result, scale = 1, stylesVersion = 0) {
+    packLocalLights(result, scale, this.data, this.offsetOf(index));
+    this.styleMask[2 * index] = result.styleMask[0];
+    this.styleMask[2 * index + 1] = result.styleMask[1];
+    this.stylesVersion[index] = stylesVersion;
+    this.texture.needsUpdate = true;
+    return this;
+  }
+
+  /**
+   * Removes one instance's local lights (count 0).
+   * @param {number} index
+   * @returns {this}
+   */
+  clear(index) {
+    this.data[this.offsetOf(index)] = 0;
+    this.styleMask[2 * index] = 0;
+    this.styleMask[2 * index + 1] = 0;
+    this.texture.needsUpdate = true;
+    return this;
+  }
+
+  /** The local light count of one instance. @param {number} index */
+  lightCount(index) {
+    return this.data[this.offsetOf(index)];
+  }
+
+  /** Frees the texture. */
+  dispose() {
+    this.texture.dispose();
+  }
+}
+
+/**
+ * Gives an InstancedMesh per-instance local lights: an {@link InstanceLights} sized for its instances (all count 0),
+ * stored with its geometry (once; an existing one is kept when large enough). Also adds the cube attributes when
+ * missing ({@link setupInstanceCubes}). The patched material then reads each instance's lights in its shader.
+ * @param {import('three').InstancedMesh} mesh
+ * @returns {InstanceLights}
+ */
+export function setupInstanceLights(mesh) {
+  if (/** @type {any} */ (mesh)?.isInstancedMesh !== true) {
+    throw new TypeError(`${PREFIX}setupInstanceLights needs an InstancedMesh`);
+  }
+  if (mesh.geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[0]) === undefined) setupInstanceCubes(mesh);
+  const count = /** @type {any} */ (mesh).instanceMatrix.count;
+  const existing = INSTANCE_LIGHTS.get(mesh.geometry);
+  if (existing !== undefined && existing.count >= count) return existing;
+  existing?.dispose();
+  const lights = new InstanceLights(Math.max(1, count));
+  INSTANCE_LIGHTS.set(mesh.geometry, lights);
+  return lights;
+}
+
+/**
+ * The per-instance lights of an InstancedMesh (of its geometry), if {@link setupInstanceLights} was called.
+ * @param {import('three').InstancedMesh} mesh
+ * @returns {InstanceLights | undefined}
+ */
+export function getInstanceLights(mesh) {
+  return INSTANCE_LIGHTS.get(mesh.geometry);
+}
+
+/**
+ * Removes an InstancedMesh's per-instance lights (frees the texture); its instances draw with their cubes alone.
+ * @param {import('three').InstancedMesh} mesh
+ */
+export function disposeInstanceLights(mesh) {
+  const lights = INSTANCE_LIGHTS.get(mesh.geometry);
+  if (lights !== undefined) {
+    lights.dispose();
+    INSTANCE_LIGHTS.delete(mesh.geometry);
+  }
+}
+
+/**
+ * Sets one instance's whole lighting from a LightingResult: its cube attributes from `result.cube` (the folded
+ * cube) and its local lights ({@link setupInstanceLights} is called when missing). No allocation once set up.
+ * @param {import('three').InstancedMesh} mesh
+ * @param {number} index
+ * @param {import('./lights.js').LightingResultLike} result
+ * @param {number} [scale=1] Source units per scene unit
+ * @param {number} [stylesVersion=0] the LightStyles version the result was computed at
+ * @example
+ * sidecar.computeLighting(p.x, p.y, p.z, result);
+ * setInstanceLighting(crowd, i, result, SOURCE_UNITS_PER_METRE, sidecar.lightStyles.version);
+ */
+export function setInstanceLighting(mesh, index, result, scale = 1, stylesVersion = 0) {
+  const lights = INSTANCE_LIGHTS.get(mesh.geometry) ?? setupInstanceLights(mesh);
+  setInstanceCube(mesh, index, result.cube);
+  lights.set(index, result, scale, stylesVersion);
 }
 
 /**
