@@ -10,7 +10,21 @@
  * Views: from above (+X, +Y, +Z three poles visible), from below (-X, -Y, -Z) and from above with a directional
  * light added (Lambert checked: ambient + N.L).
  *
- * Outputs in build/browser/: grid-<view>.png (the canvas), grid-<view>-error.png (|error| x 16), report.json.
+ * With a format 1.1 map sidecar (world lights) the map rows are lit by computeLighting: the browser's results are
+ * checked against the Node client's bit for bit (entities) and texel for texel (instances), and the spheres, drawn
+ * on the grid with their local lights moved along, are compared with the CPU reference of cube + local lights.
+ *
+ * Local lights (format 1.1): rows of spheres lit by a cube and hand-made LightingResults in a scene in metres
+ * (point, spot in and out of its cone, sun, surface, four mixed with a radius cut-off), on one shared material, a
+ * material clone, two InstancedMeshes with per-instance lights sharing one material (drawn one after the other),
+ * and Phong, Toon, Standard and Physical; each sphere against the CPU reference of js-api.md's per-pixel terms
+ * (Lambert, Phong, Toon within 3/255, Standard, Physical within 8/255), lit sides brighter than the cube alone,
+ * each of two entities on one material with its own lights, and 0 lights / a spot that misses drawing exactly the
+ * cube-only pixels. A switchable light of the sample map (its desk lamp) is switched off and on (refresh). Timings
+ * of drawing with 0 and 4 lights are reported, not checked.
+ *
+ * Outputs in build/browser/: grid-<view>.png (the canvas), grid-<view>-error.png (|error| x 16), report.json,
+ * lights.png, lights-error.png, lights-report.json.
  *
  *     node --test client/test/browser/browser.test.mjs      (or: make test-browser)
  *
@@ -24,9 +38,10 @@ import { dirname, join, resolve } from 'node:path';
 import { after, before, describe, it } from 'node:test';
 import { fileURLToPath } from 'node:url';
 
-import { parseSidecar } from '../../src/core.js';
+import { LightingResult, parseSidecar } from '../../src/core.js';
+import { PACKED_LIGHTS_FLOATS, packLocalLights } from '../../src/three/lights.js';
 import { startServer } from '../../viewer/server.mjs';
-import { buildSidecar, compareView, encodePng, flipRows, launchChromium, prng, runLeafcube } from './harness.mjs';
+import { buildSidecar, compareView, encodePng, flipRows, launchChromium, prng, runLeafcube, sphereDifference } from './harness.mjs';
 
 const HERE = dirname(fileURLToPath(import.meta.url));
 const CLIENT = resolve(HERE, '../..');
@@ -87,6 +102,8 @@ const consoleProblems = [];
 let mapSidecar = null;
 let mapPoints = null;
 let mapSkipReason = null;
+/** Local lights per map-row sphere (entities first), from the grid test. */
+let mapLocalLights = [];
 
 before(async () => {
   mkdirSync(OUT, { recursive: true });
@@ -179,6 +196,16 @@ describe('ambient cube materials in a real browser', () => {
       t.skip(mapSkipReason);
       return;
     }
+    // A 1.1 sidecar with world lights: entities and instances are lit by computeLighting (folded cube + local lights).
+    const withLights = mapSidecar.hasLights === true;
+    const lighting = new LightingResult();
+    /** The Node client's lighting (or cube alone) at a Source point. */
+    const nodeLighting = (x, y, z) => {
+      if (withLights) return mapSidecar.computeLighting(x, y, z, lighting);
+      mapSidecar.sampleAmbientCube(x, y, z, cube);
+      return { cube, count: 0 };
+    };
+    const localCounts = [];
     for (const r of result.mapReport) {
       const p = mapPoints[r.col];
       assert.equal(r.lit, true, `${r.label} at ${p} is lit`);
@@ -187,23 +214,39 @@ describe('ambient cube materials in a real browser', () => {
         const o = r.sourceOrigin;
         assert.ok(Math.hypot(o.x - p[0], o.y - p[1], o.z - p[2]) < 1e-6, `${r.label} origin ${JSON.stringify(o)} vs ${p}`);
         assert.equal(r.leaf, mapSidecar.findLeaf(p[0], p[1], p[2]));
-        mapSidecar.sampleAmbientCube(o.x, o.y, o.z, cube);
-        const got = result.views[0].spheres.find((s) => s.row === r.row && s.col === r.col).cube;
-        assert.deepEqual(got, Array.from(cube), `${r.label}: the browser's lookup is the Node client's, bit for bit`);
+        const want = nodeLighting(o.x, o.y, o.z);
+        assert.deepEqual(r.lighting.cube, Array.from(want.cube), `${r.label}: the browser's lookup is the Node client's, bit for bit`);
+        assert.equal(r.lighting.count, want.count, `${r.label}: local lights`);
+        for (const k of ['type', 'position', 'direction', 'color', 'attenuation', 'cone']) {
+          if (withLights) assert.deepEqual(r.lighting[k], Array.from(want[k]), `${r.label}: ${k} bit for bit`);
+        }
+        localCounts.push(want.count);
+      } else if (withLights) {
+        // An instance: the texels updateInstanceCubes wrote are the packed Node lighting at the same point.
+        const q = r.origin;
+        assert.ok(Math.hypot(q[0] - p[0], q[1] - p[1], q[2] - p[2]) < 1e-3, `${r.label} origin ${q} vs ${p}`);
+        const want = nodeLighting(q[0], q[1], q[2]);
+        const packed = packLocalLights(want, SCALE, new Float32Array(PACKED_LIGHTS_FLOATS));
+        assert.deepEqual(r.packed, Array.from(packed), `${r.label}: its lights texels`);
+        localCounts.push(want.count);
       }
     }
     for (const s of result.views[0].spheres.filter((x) => x.source === 'map')) {
       const p = mapPoints[s.col];
-      mapSidecar.sampleAmbientCube(p[0], p[1], p[2], cube);
-      for (let j = 0; j < 18; j++) assert.ok(Math.abs(s.cube[j] - cube[j]) <= 1e-6 * (1 + cube[j]), `${s.label} value ${j}`);
+      const want = nodeLighting(p[0], p[1], p[2]);
+      for (let j = 0; j < 18; j++) assert.ok(Math.abs(s.cube[j] - want.cube[j]) <= 1e-6 * (1 + want.cube[j]), `${s.label} value ${j}`);
     }
+    report.mapLocalLights = localCounts;
+    mapLocalLights = localCounts;
+    if (withLights) console.log(`  map rows (format 1.1): local lights per sphere ${localCounts.join(' ')}`);
   });
 
   it('matches the CPU reference pixel by pixel (Lambert within 3/255, Standard within 8/255)', () => {
     const failures = [];
     for (const view of result.views) {
       const sun = view.directional ? result.sun : null;
-      const { spheres, error } = compareView(view, { sun, cubeOf: (s) => s.cube });
+      // Map rows of a 1.1 sidecar carry their local lights (moved with the spheres to the grid).
+      const { spheres, error } = compareView(view, { sun, cubeOf: (s) => s.cube, lightsOf: (s) => s.lighting ?? null });
       const { width, height } = view.pixels;
       writeFileSync(join(OUT, `grid-${view.name}-error.png`), encodePng(flipRows(error, width, height), width, height));
       report.views[view.name] = spheres;
@@ -220,7 +263,10 @@ describe('ambient cube materials in a real browser', () => {
         // Standard tolerance holds at roughness 1.
         const limit = s.kind === 'lambert' ? LAMBERT_MAX_ERROR : STANDARD_MAX_ERROR;
         if (s.maxError > limit) failures.push(`${key} ${s.label}: max error ${s.maxError} > ${limit}`);
-        if (!sun && s.kind === 'lambert') {
+        // The pole check reads one pixel at the exact pole normal: with local lights, whose term varies across a
+        // pixel, only the disc comparison above applies.
+        const withLocal = (view.spheres.find((x) => x.row === s.row && x.col === s.col).lighting?.count ?? 0) > 0;
+        if (!sun && s.kind === 'lambert' && !withLocal) {
           for (const pole of s.poles) {
             if (pole.error > POLE_MAX_ERROR) failures.push(`${key} ${s.label} pole ${pole.axis}: ${pole.got} vs ${pole.want}`);
           }
@@ -272,6 +318,239 @@ describe('ambient cube materials in a real browser', () => {
   });
 });
 
+// --- local lights (format 1.1) ----------------------------------------------------------------------------------
+
+/** Tolerances of the local-light scenes, in 8-bit levels (as for the cube alone). */
+const LIGHT_MAX_ERROR = { lambert: 3, phong: 3, toon: 3, standard: 8, physical: 8 };
+
+/**
+ * Lights in the camera frame of each sphere (`at`: [right, up, back] offset from its centre in metres, `aim`: the
+ * spot axis / surface normal / the sun's travel direction). The scene is in metres: 1 m = 39.37 Source units,
+ * the spheres' radius 0.42 m = 16.5 units.
+ */
+const L = {
+  pointWarm: { type: 1, at: [0.55, 0.3, 0.55], color: [160, 110, 60], attenuation: [0, 0, 1, 0], cone: [-1, -2, 1] },
+  pointCool: { type: 1, at: [-0.6, -0.2, 0.5], color: [40, 90, 140], attenuation: [0.5, 0.02, 0.8, 0], cone: [-1, -2, 1] },
+  spotOutside: { type: 2, at: [0, 0, 1.2], aim: [0, 0, 1], color: [2000, 2000, 2000], attenuation: [0, 0, 1, 0],
+    cone: [0.9, 0.8, 1] },
+  spot: { type: 2, at: [0, 0.3, 1.1], aim: [0.25, -0.3, -1.1], color: [500, 450, 300], attenuation: [0, 0, 1, 0],
+    cone: [Math.cos(12 * Math.PI / 180), Math.cos(22 * Math.PI / 180), 2] },
+  sun: { type: 3, aim: [-0.3, -0.5, -0.8], color: [0.35, 0.3, 0.2], attenuation: [1, 0, 0, 0], cone: [-1, -2, 1] },
+  surface: { type: 0, at: [0.45, 0, 0.75], aim: [-0.45, 0, -0.75], color: [250, 250, 400], attenuation: [0, 0, 1, 0],
+    cone: [1, 0, 1] },
+  // A point whose radius (38 units from a light 0.95 m = 37.4 units from the centre) cuts the sphere.
+  pointRadius: { type: 1, at: [-0.5, 0.5, 0.6], color: [90, 200, 90], attenuation: [1, 0.1, 0.6, 38], cone: [-1, -2, 1] },
+};
+const FOUR = [L.pointWarm, L.spot, L.sun, L.pointRadius];
+const LIGHT_CUBE = [0.06, 0.05, 0.04, 0.03, 0.04, 0.05, 0.05, 0.05, 0.06, 0.02, 0.03, 0.02, 0.12, 0.11, 0.1, 0.01, 0.01, 0.02];
+const cell = (label, kind, mode, lights, cube = LIGHT_CUBE) => ({ label, kind, mode, lights, cube });
+const LIGHT_SPEC = {
+  scale: SCALE,
+  view: { name: 'lights', direction: [1, 1.1, 0.9] },
+  rows: [
+    [
+      cell('zero', 'lambert', 'mesh', []),
+      cell('spotOutside', 'lambert', 'mesh', [L.spotOutside]),
+      cell('sharedWarm', 'lambert', 'mesh', [L.pointWarm]),
+      cell('sharedCool', 'lambert', 'mesh', [L.pointCool]),
+      cell('spot', 'lambert', 'mesh', [L.spot]),
+      cell('sun', 'lambert', 'mesh', [L.sun]),
+      cell('surface', 'lambert', 'mesh', [L.surface]),
+      cell('four', 'lambert', 'mesh', FOUR),
+      cell('materialClone', 'lambert', 'materialClone', [L.pointCool, L.sun]),
+    ],
+    [
+      cell('instA0 point', 'lambert', 'instancedA', [L.pointWarm]),
+      cell('instA1 spot', 'lambert', 'instancedA', [L.spot]),
+      cell('instA2 four', 'lambert', 'instancedA', FOUR),
+      cell('instA3 zero', 'lambert', 'instancedA', []),
+      cell('instA4 spotOutside', 'lambert', 'instancedA', [L.spotOutside]),
+      cell('instB0 cool', 'lambert', 'instancedB', [L.pointCool]),
+      cell('instB1 surface', 'lambert', 'instancedB', [L.surface]),
+      cell('instB2 sun', 'lambert', 'instancedB', [L.sun]),
+      cell('instB3 zero', 'lambert', 'instancedB', []),
+    ],
+    [
+      cell('phong point', 'phong', 'mesh', [L.pointWarm]),
+      cell('toon point', 'toon', 'mesh', [L.pointWarm]),
+      cell('standard point', 'standard', 'mesh', [L.pointWarm]),
+      cell('physical point', 'physical', 'mesh', [L.pointWarm]),
+      cell('standard four', 'standard', 'mesh', FOUR),
+      cell('phong zero', 'phong', 'mesh', []),
+      cell('toon four', 'toon', 'mesh', FOUR),
+      cell('physical zero', 'physical', 'mesh', []),
+      cell('standard spotOutside', 'standard', 'mesh', [L.spotOutside]),
+    ],
+  ].map((cells) => ({ cells })),
+};
+
+describe('local lights in a real browser (format 1.1)', () => {
+  /** @type {any} */
+  let result;
+  /** @type {any} */
+  let view;
+  const report = {};
+  const lightsOf = (s) => s.lighting;
+
+  before(async () => {
+    const t0 = performance.now();
+    result = await page.evaluate((s) => window.leafcubeTest.renderLights(s), LIGHT_SPEC);
+    report.renderMs = Math.round(performance.now() - t0);
+    view = result.view;
+    const bytes = Buffer.from(view.pixels.base64, 'base64');
+    view.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
+    writeFileSync(join(OUT, 'lights.png'), Buffer.from(view.screenshot.split(',')[1], 'base64'));
+    report.limits = { maxVertexAttribs: result.maxVertexAttribs, maxTextureSize: result.maxTextureSize,
+      maxUniformBlockSize: result.maxUniformBlockSize };
+  });
+
+  after(() => writeFileSync(join(OUT, 'lights-report.json'), `${JSON.stringify(report, null, 1)}\n`));
+
+  it('renders with no GL error and every sphere carries the lights it was given', () => {
+    assert.equal(result.glError, 0);
+    assert.deepEqual(consoleProblems, []);
+    for (const s of view.spheres) {
+      const want = LIGHT_SPEC.rows[s.row].cells[s.col];
+      assert.equal(s.label, want.label);
+      assert.equal(s.count, want.lights.length, `${s.label}: lights in its block / texture`);
+      assert.equal(s.lighting.count, want.lights.length);
+    }
+  });
+
+  it('matches the CPU reference of cube + local lights pixel by pixel (Lambert/Phong/Toon 3/255, Standard/Physical 8/255)', () => {
+    const { spheres, error } = compareView(view, { sun: null, cubeOf: (s) => s.cube, lightsOf, scale: result.scale });
+    const { width, height } = view.pixels;
+    writeFileSync(join(OUT, 'lights-error.png'), encodePng(flipRows(error, width, height), width, height));
+    report.spheres = spheres.map(({ poles, brightest, ...rest }) => rest);
+    const failures = [];
+    const byKind = {};
+    for (const s of spheres) {
+      assert.ok(s.pixels > 3000, `${s.label}: ${s.pixels} pixels compared`);
+      const limit = LIGHT_MAX_ERROR[s.kind];
+      if (s.maxError > limit) failures.push(`${s.label} (${s.kind}): max error ${s.maxError} > ${limit}`);
+      const k = (byKind[s.kind] ??= { spheres: 0, maxError: 0, pixels: 0, skipped: 0 });
+      k.spheres++;
+      k.maxError = Math.max(k.maxError, s.maxError);
+      k.pixels += s.pixels;
+      k.skipped += s.skipped;
+    }
+    report.summary = byKind;
+    console.log(`local lights: render ${report.renderMs} ms, ${result.programs} programs`);
+    for (const [k, v] of Object.entries(byKind)) {
+      console.log(`  ${k.padEnd(9)} max ${v.maxError}/255 over ${v.spheres} spheres, ${v.pixels} px (${v.skipped} px at a radius cut skipped)`);
+    }
+    assert.deepEqual(failures, []);
+  });
+
+  it('makes a sphere beside a point light brighter on the lit side than the cube alone would', () => {
+    const cubeOnly = compareView(view, { sun: null, cubeOf: (s) => s.cube }).spheres; // the reference without lights
+    for (const label of ['sharedWarm', 'sharedCool', 'instA0 point', 'phong point', 'standard point']) {
+      const s = cubeOnly.find((x) => x.label === label);
+      const sphere = view.spheres.find((x) => x.label === label);
+      // The most over-the-cube pixel faces the light: its normal points at it (three world space).
+      const light = LIGHT_SPEC.rows[sphere.row].cells[sphere.col].lights[0];
+      const m = view.cameraMatrixWorld;
+      const toLight = [0, 1, 2].map((k) => m[k] * light.at[0] + m[4 + k] * light.at[1] + m[8 + k] * light.at[2]);
+      const len = Math.hypot(...toLight);
+      const facing = toLight.reduce((a, v, k) => a + (v / len) * s.brightest.normal[k], 0);
+      report[`brighter ${label}`] = { meanOverCube: +s.meanSignedError.toFixed(2), brightestExcess: s.brightest.excess,
+        brightestFacing: +facing.toFixed(3) };
+      assert.ok(s.meanSignedError > 10, `${label}: mean ${s.meanSignedError} levels over the cube alone`);
+      assert.ok(s.brightest.excess > 150, `${label}: brightest pixel ${s.brightest.excess} levels (rgb sum) over the cube`);
+      assert.ok(facing > 0.8, `${label}: the brightest pixel faces the light (cos ${facing})`);
+    }
+  });
+
+  it('gives entities sharing one material their own lights (and the instances of two InstancedMeshes theirs)', () => {
+    // Each matches its own lights (above); here: the other one's lights would not match, so the test tells them apart.
+    const pairs = [['sharedWarm', 'sharedCool'], ['instA0 point', 'instB0 cool']];
+    for (const [a, b] of pairs) {
+      const sa = view.spheres.find((x) => x.label === a);
+      const sb = view.spheres.find((x) => x.label === b);
+      const swapped = compareView(view, { sun: null, cubeOf: (s) => s.cube, scale: result.scale,
+        lightsOf: (s) => (s === sa ? { ...sb.lighting, position: shiftLights(sb, sa) } : s === sb ? { ...sa.lighting, position: shiftLights(sa, sb) } : s.lighting) }).spheres;
+      for (const label of [a, b]) {
+        const s = swapped.find((x) => x.label === label);
+        assert.ok(s.maxError > 40, `${label} with the other one's lights would be off by ${s.maxError}`);
+      }
+    }
+  });
+
+  it('adds nothing for a spot light that does not reach the sphere, and 0 lights draws the cube alone, pixel for pixel', () => {
+    const pairs = [['zero', 'spotOutside'], ['zero', 'instA3 zero'], ['zero', 'instA4 spotOutside'], ['zero', 'instB3 zero'],
+      ['phong zero', 'zero'], ['physical zero', 'standard spotOutside']];
+    report.identical = {};
+    for (const [a, b] of pairs) {
+      const d = sphereDifference(view, view.spheres.find((x) => x.label === a), view.spheres.find((x) => x.label === b));
+      report.identical[`${a} vs ${b}`] = d;
+      assert.ok(d.pixels > 3000);
+      assert.equal(d.max, 0, `${a} vs ${b}: max difference ${d.max}`);
+    }
+    // And they equal the CPU cube-only reference within the cube test's tolerance.
+    const cubeOnly = compareView(view, { sun: null, cubeOf: (s) => s.cube }).spheres;
+    for (const label of ['zero', 'spotOutside', 'instA3 zero', 'instA4 spotOutside']) {
+      const s = cubeOnly.find((x) => x.label === label);
+      assert.ok(s.maxError <= LAMBERT_MAX_ERROR, `${label}: ${s.maxError}`);
+    }
+  });
+
+  it('measures drawing with 0 and 4 local lights, instanced and as entities (report only: software rendering)', async () => {
+    // Fragment-bound: 16 large spheres at 768 x 768 (about 0.4 Mpx shaded). Vertex-bound: 1024 small ones.
+    const runs = [
+      { path: 'instanced', count: 16, frames: 3, size: 768, segments: [64, 32] },
+      { path: 'meshes', count: 16, frames: 3, size: 768, segments: [64, 32] },
+      { path: 'instanced', count: 1024, frames: 2, size: 256 },
+    ];
+    report.timing = [];
+    for (const run of runs) {
+      const t = await page.evaluate((r) => window.leafcubeTest.timeLocalLights(r), run);
+      report.timing.push(t);
+      console.log(`  ${t.path.padEnd(9)} ${String(t.count).padStart(4)} spheres (${t.triangles} triangles) at ${t.size}px: ` +
+        `cube alone ${t.noLightsMs.toFixed(0)} ms/frame, 0 lights ${t.zeroLightsMs.toFixed(0)}, 4 lights ${t.fourLightsMs.toFixed(0)}; ` +
+        `setting ${t.fillMs.toFixed(1)} ms${t.textureBytes ? `, texture ${t.textureBytes} bytes` : ''}`);
+      assert.ok(t.centre[0] > 0, `${t.path}: something was drawn`);
+    }
+  });
+});
+
+describe('a switchable light on a real built 1.1 sidecar (the sample map\'s desk lamp)', () => {
+  it('lights a sphere beside it, darker once switched off (refresh), the same again once back on', async () => {
+    const offsets = [[0, 0, -28], [28, 0, 0], [-28, 0, 0], [0, 28, 0], [0, -28, 0], [20, 20, -10], [-20, -20, -10], [0, 0, 28]];
+    const r = await page.evaluate((spec) => window.leafcubeTest.renderStyleSwitch(spec),
+      { url: '/sidecar/', targetname: 'desk_lamp', scale: SCALE, offsets });
+    assert.equal(r.glError, 0);
+    const [on, off, again] = r.views;
+    assert.equal(off.relit, true, 'switching the lamp off re-lights the entity');
+    assert.equal(again.relit, true);
+    const [sOn, sOff, sAgain] = [on, off, again].map((v) => v.spheres[0]);
+    assert.ok(sOn.index.includes(r.lamp), 'the lamp is a local light while on');
+    assert.ok(!sOff.index.slice(0, sOff.lighting.count).includes(r.lamp), 'and not once off');
+    assert.deepEqual(sAgain.lighting, sOn.lighting, 'back on: the same lighting');
+    const results = [on, off, again].map((v) => {
+      const bytes = Buffer.from(v.pixels.base64, 'base64');
+      v.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
+      return compareView(v, { sun: null, cubeOf: (s) => s.cube, lightsOf: (s) => s.lighting }).spheres[0];
+    });
+    const mean = (v) => {
+      let sum = 0;
+      for (let i = 0; i < v.rgba.length; i += 4) sum += v.rgba[i] + v.rgba[i + 1] + v.rgba[i + 2];
+      return sum / (v.rgba.length / 4);
+    };
+    console.log(`  desk lamp (light ${r.lamp}, style ${r.style}) at offset ${r.offset}: max error on ${results[0].maxError}, ` +
+      `off ${results[1].maxError}, on again ${results[2].maxError} /255; mean rgb sum on ${mean(on).toFixed(1)}, off ${mean(off).toFixed(1)}`);
+    for (const s of results) assert.ok(s.maxError <= LIGHT_MAX_ERROR.lambert, `${s.label}: ${s.maxError}`);
+    assert.ok(mean(off) < mean(on) - 2, `off ${mean(off)} vs on ${mean(on)}`);
+    assert.equal(mean(again), mean(on));
+  });
+});
+
+/** The light positions of sphere `from` moved to sphere `to` (same offsets from the centre), in Source units. */
+function shiftLights(from, to) {
+  const d = [0, 1, 2].map((k) => to.center[k] - from.center[k]);
+  const ds = [d[0] * SCALE, -d[2] * SCALE, d[1] * SCALE];
+  return from.lighting.position.map((v, i) => (from.lighting.type[Math.floor(i / 3)] === 3 ? v : v + ds[i % 3]));
+}
+
 describe('the viewer (make view)', () => {
   for (const which of ['sample', MAP_NAME]) {
     it(`loads ${which === 'sample' ? 'the built-in sample map' : which}, draws its samples, and looks up as the probe moves`, async (t) => {
@@ -288,7 +567,8 @@ describe('the viewer (make view)', () => {
       });
       try {
         await viewer.setViewportSize({ width: 960, height: 600 });
-        const query = which === 'sample' ? '' : '?sidecar=/map/&exposure=4';
+        // Light styles still (animate=0) while the HUD is read; animation is switched on with L below.
+        const query = which === 'sample' ? '?animate=0' : '?sidecar=/map/&exposure=4&animate=0';
         await viewer.goto(new URL(`viewer/${query}`, server.url).href);
         await viewer.waitForFunction(() => window.leafcubeViewer?.ready === true || window.leafcubeViewer?.error,
           null, { timeout: 30_000 });
@@ -307,6 +587,38 @@ describe('the viewer (make view)', () => {
         const hud = await viewer.locator('#hud').innerText();
         assert.match(hud, /leaf +\d+ +lit (true|false)/);
         assert.match(hud, /\+Z +\d\.\d{4} \d\.\d{4} \d\.\d{4}/);
+        const lights = await viewer.evaluate(() => ({ has: window.leafcubeViewer.sidecar?.hasLights === true,
+          local: window.leafcubeViewer.localLights, count: window.leafcubeViewer.entity.lighting.count }));
+        if (lights.has) {
+          // A 1.1 sidecar with lights: the HUD lists the local lights (index, type, colour, score).
+          assert.match(hud, /local +\d of \d+ candidates \(folded \d+\), \d+ lights in the map/);
+          assert.equal(lights.local, lights.count);
+          const listed = hud.split('\n').filter((l) => /^\s*#\d+ (surface|point|spot|sun) rgb /.test(l)).length;
+          assert.equal(listed, lights.count, hud);
+          assert.match(hud, /styles +still \(L\)/);
+          // L animates the styles: an entity touching an animated style (the sample map's flickering tube, style
+          // 10) is re-lit as it flickers; one touching none is never re-lit.
+          await viewer.keyboard.press('KeyL');
+          await viewer.waitForTimeout(1200);
+          const anim = await viewer.evaluate(() => ({ relights: window.leafcubeViewer.styleRelights,
+            animated: window.leafcubeViewer.animateStyles, touched: Array.from(window.leafcubeViewer.entity.lighting.styleMask) }));
+          assert.equal(anim.animated, true);
+          const animatedTouched = (anim.touched[0] & ~1) !== 0; // styles 1..31 are patterns here (style 32 is fixed "m")
+          if (animatedTouched) assert.ok(anim.relights > 0, `re-lit ${anim.relights} times while touching ${anim.touched}`);
+          else assert.equal(anim.relights, 0);
+          await viewer.keyboard.press('KeyL');
+        }
+        if (which !== 'sample' && mapSidecar.hasLights) {
+          // Move the probe to the map point with the most local lights: the HUD lists them, markers show them.
+          const counts = mapLocalLights;
+          const best = mapPoints[Math.max(0, counts.slice(0, 5).indexOf(Math.max(...counts.slice(0, 5))))];
+          await viewer.evaluate((p) => window.leafcubeViewer.moveToSource(p[0], p[1], p[2]), best);
+          const moved = await viewer.evaluate(() => window.leafcubeViewer.localLights);
+          assert.ok(moved > 0, `local lights at ${best}: ${moved}`);
+          const listed = (await viewer.locator('#hud').innerText()).split('\n').filter((l) => /^\s*#\d+ (surface|point|spot|sun) rgb /.test(l));
+          assert.equal(listed.length, moved);
+          await viewer.screenshot({ path: join(OUT, `viewer-${which}-lights.png`) });
+        }
         await viewer.screenshot({ path: join(OUT, `viewer-${which}.png`) });
         assert.deepEqual(problems, []);
       } finally {

@@ -181,6 +181,49 @@ export const THREE_AXES = [
   { name: 'three -Z = Source +Y', v: [0, 0, -1], face: 2 },
 ];
 
+/**
+ * The local-light term of js-api.md, written independently of the client, all in Source space:
+ * color * dist * cone * max(0, N.D) per light. Returns null when P lies within `band` Source units of a light's
+ * radius cut-off (the one discontinuity: a rasterised pixel there may fall on either side).
+ * @param {{ count: number, type: number[], position: number[], direction: number[], color: number[],
+ *   attenuation: number[], cone: number[] }} L
+ * @param {number[]} P Source units
+ * @param {number[]} N unit, Source axes
+ * @param {number} [band=0.5]
+ * @returns {number[] | null} linear rgb
+ */
+export function sourceLocalLights(L, P, N, band = 0.5) {
+  const out = [0, 0, 0];
+  for (let i = 0; i < L.count; i++) {
+    const pos = L.position.slice(3 * i, 3 * i + 3);
+    const axis = L.direction.slice(3 * i, 3 * i + 3);
+    const [c, l, q, radius] = L.attenuation.slice(4 * i, 4 * i + 4);
+    const [stopdot, stopdot2, exponent] = L.cone.slice(3 * i, 3 * i + 3);
+    let D;
+    let dist;
+    if (L.type[i] === 3) {
+      D = axis.map((x) => -x);
+      dist = 1;
+    } else {
+      const v = [pos[0] - P[0], pos[1] - P[1], pos[2] - P[2]];
+      const d = Math.hypot(...v);
+      D = v.map((x) => x / d);
+      if (radius > 0 && Math.abs(d - radius) < band) return null;
+      if (radius > 0 && d > radius) dist = 0;
+      else if (L.type[i] === 0) dist = 1 / Math.max(1, d * d);
+      else dist = 1 / (c + l * d + q * d * d);
+    }
+    const cosine = -(D[0] * axis[0] + D[1] * axis[1] + D[2] * axis[2]);
+    let cone;
+    if (cosine <= stopdot2) cone = 0;
+    else if (cosine >= stopdot) cone = 1;
+    else cone = Math.pow((cosine - stopdot2) / (stopdot - stopdot2), exponent);
+    const lambert = Math.max(0, N[0] * D[0] + N[1] * D[1] + N[2] * D[2]);
+    for (let k = 0; k < 3; k++) out[k] += L.color[3 * i + k] * dist * cone * lambert;
+  }
+  return out;
+}
+
 const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
 
@@ -188,7 +231,10 @@ const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
  * Compares one rendered view with the CPU reference, sphere by sphere, over the pixels within `disc` radii of each
  * sphere's centre (its silhouette edge is a polygon: left out).
  * @param {any} view a view of the page's renderGrid result, with `rgba` (readPixels order) decoded
- * @param {{ sun: { direction: number[], strength: number } | null, disc?: number, cubeOf: (s: any) => ArrayLike<number> }} o
+ * @param {{ sun: { direction: number[], strength: number } | null, disc?: number, cubeOf: (s: any) => ArrayLike<number>,
+ *   lightsOf?: (s: any) => any, scale?: number }} o `lightsOf`: the sphere's local lights (Source space) for
+ *   {@link sourceLocalLights}, or null; `scale`: Source units per scene unit of the view (a sphere's own `scale`
+ *   wins)
  */
 export function compareView(view, o) {
   const { width: W, height: H } = view.pixels;
@@ -219,12 +265,23 @@ export function compareView(view, o) {
     let max = 0;
     let sumAbs = 0;
     let sumSigned = 0;
-    /** @param {number[]} normal */
+    let skipped = 0;
+    let brightest = { excess: -Infinity, normal: null }; // where the pixel exceeds the reference most
+    const lights = o.lightsOf ? o.lightsOf(s) : null;
+    const scale = s.scale ?? o.scale ?? 1;
+    /** @param {number[]} normal @returns {number[] | null} */
     const expected = (normal) => {
       const lin = sourceAmbient(cube, normal);
       if (o.sun) {
         const d = Math.max(0, dot(normal, o.sun.direction)) * o.sun.strength;
         for (let c = 0; c < 3; c++) lin[c] += d;
+      }
+      if (lights) {
+        // The surface point of the sphere with this normal, in Source units; the normal in Source axes.
+        const P = [0, 1, 2].map((k) => s.center[k] + R * normal[k]);
+        const local = sourceLocalLights(lights, [P[0] * scale, -P[2] * scale, P[1] * scale], [normal[0], -normal[2], normal[1]]);
+        if (local === null) return null;
+        for (let c = 0; c < 3; c++) lin[c] += local[c];
       }
       return lin.map(linearToSrgb8);
     };
@@ -239,7 +296,13 @@ export function compareView(view, o) {
         const nz = Math.sqrt(R * R - d2);
         const normal = [0, 1, 2].map((k) => (right[k] * dx + up[k] * dy + back[k] * nz) / R);
         const want = expected(normal);
+        if (want === null) {
+          skipped++;
+          continue;
+        }
         const at = 4 * (py * W + px);
+        const excess = rgba[at] + rgba[at + 1] + rgba[at + 2] - want[0] - want[1] - want[2];
+        if (excess > brightest.excess) brightest = { excess, normal };
         for (let c = 0; c < 3; c++) {
           const diff = rgba[at + c] - want[c];
           const a = Math.abs(diff);
@@ -260,16 +323,56 @@ export function compareView(view, o) {
       const py = Math.round(pyOf(cy + R * dot(axis.v, up)));
       const at = 4 * (py * W + px);
       const got = [rgba[at], rgba[at + 1], rgba[at + 2]];
-      const want = expected(axis.v);
+      const want = expected(axis.v) ?? [NaN, NaN, NaN];
       const faceOnly = [0, 1, 2].map((c) => linearToSrgb8(cube[3 * axis.face + c]));
       poles.push({ axis: axis.name, got, want, faceOnly, error: Math.max(...got.map((g, c) => Math.abs(g - want[c]))) });
     }
     return {
       row: s.row, col: s.col, label: s.label, kind: s.kind, source: s.source,
-      pixels: n, maxError: max, meanAbsError: sumAbs / (3 * n), meanSignedError: sumSigned / (3 * n), poles,
+      pixels: n, skipped, brightest, maxError: max, meanAbsError: sumAbs / (3 * n), meanSignedError: sumSigned / (3 * n), poles,
     };
   });
   return { spheres, error };
+}
+
+/**
+ * The largest per-channel difference between two spheres of one view over the first one's disc (`disc` radii):
+ * the second is read at the same place relative to its own centre (the pixel offset between the centres, which a
+ * grid of whole cells makes a whole number of pixels).
+ * @param {any} view
+ * @param {any} a a sphere of view.spheres
+ * @param {any} b
+ * @param {number} [disc=0.9]
+ * @returns {{ max: number, pixels: number }}
+ */
+export function sphereDifference(view, a, b, disc = 0.9) {
+  const { width: W, height: H } = view.pixels;
+  const m = view.cameraMatrixWorld;
+  const right = [m[0], m[1], m[2]];
+  const up = [m[4], m[5], m[6]];
+  const eye = [m[12], m[13], m[14]];
+  const { left, right: r, top, bottom } = view.ortho;
+  const toPixel = (c) => {
+    const rel = sub(c, eye);
+    return [(dot(rel, right) - left) / (r - left) * W - 0.5, (dot(rel, up) - bottom) / (top - bottom) * H - 0.5];
+  };
+  const [ax, ay] = toPixel(a.center);
+  const [bx, by] = toPixel(b.center);
+  const dx = Math.round(bx - ax);
+  const dy = Math.round(by - ay);
+  const R = a.radius / (r - left) * W;
+  let max = 0;
+  let pixels = 0;
+  for (let py = Math.floor(ay - R); py <= Math.ceil(ay + R); py++) {
+    for (let px = Math.floor(ax - R); px <= Math.ceil(ax + R); px++) {
+      if ((px - ax) ** 2 + (py - ay) ** 2 > (disc * R) ** 2) continue;
+      const i = 4 * (py * W + px);
+      const j = 4 * ((py + dy) * W + px + dx);
+      for (let c = 0; c < 3; c++) max = Math.max(max, Math.abs(view.rgba[i + c] - view.rgba[j + c]));
+      pixels++;
+    }
+  }
+  return { max, pixels };
 }
 
 /**

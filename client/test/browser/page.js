@@ -8,10 +8,17 @@ import * as THREE from 'three';
 import {
   AmbientCubeEntity,
   AmbientSidecarLoader,
+  copyLightingResult,
+  createLightingResult,
+  getInstanceLights,
   patchAmbientCubeMaterial,
   setInstanceCube,
+  setInstanceLighting,
   setupInstanceCubes,
+  setupInstanceLights,
   sourceToThreePosition,
+  threeToSourceDirection,
+  threeToSourcePosition,
   updateInstanceCubes,
 } from 'leafcube-client';
 
@@ -59,6 +66,9 @@ function readPixels(renderer) {
 function makeMaterial(kind) {
   if (kind === 'lambert') return new THREE.MeshLambertMaterial({ color: 0xffffff });
   if (kind === 'standard') return new THREE.MeshStandardMaterial({ color: 0xffffff, roughness: 1, metalness: 0 });
+  if (kind === 'physical') return new THREE.MeshPhysicalMaterial({ color: 0xffffff, roughness: 1, metalness: 0 });
+  if (kind === 'phong') return new THREE.MeshPhongMaterial({ color: 0xffffff, specular: 0x000000, shininess: 0 });
+  if (kind === 'toon') return new THREE.MeshToonMaterial({ color: 0xffffff });
   throw new Error(`page: unknown kind ${kind}`);
 }
 
@@ -129,6 +139,32 @@ function rowCubes(row) {
 }
 
 /**
+ * A map row's spheres are drawn on the grid, away from their map points: their local lights move with them (the
+ * same offsets from the sphere, in Source units), so each sphere shows the lighting of its map point. Returns the
+ * lighting each sphere now has (Source space).
+ */
+function moveMapLighting(row, positions) {
+  const { scale } = row.map;
+  const moved = [];
+  for (let c = 0; c < COLUMNS.length; c++) {
+    const r = copyLightingResult(row.map.lighting[c], createLightingResult());
+    const from = row.map.positions[c];
+    const to = positions[c];
+    const d = threeToSourcePosition(to.x - from.x, to.y - from.y, to.z - from.z, { x: 0, y: 0, z: 0 }, scale);
+    for (let i = 0; i < r.count; i++) {
+      if (r.type[i] === 3) continue; // the sun has no position
+      r.position[3 * i] += d.x;
+      r.position[3 * i + 1] += d.y;
+      r.position[3 * i + 2] += d.z;
+    }
+    if (c < 5) row.entities[COLUMNS[c]].setLighting(r);
+    else setInstanceLighting(row.instanced, c - 5, r, scale);
+    moved.push(resultToJson(r));
+  }
+  return moved;
+}
+
+/**
  * Renders the grid test. See browser.test.mjs for `spec`.
  */
 async function renderGrid(spec) {
@@ -167,15 +203,30 @@ async function renderGrid(spec) {
     // The scene is in metres here: `scale` Source units per scene unit, the spheres scaled to stay RADIUS*scale units.
     const positions = spec.map.points.map((p) => sourceToThreePosition(p[0], p[1], p[2], new THREE.Vector3(), scale));
     placeRow(row, positions, 1);
+    row.map = { positions, lighting: [], scale, hasLights: sidecar.hasLights === true };
     for (let c = 0; c < 5; c++) {
       const e = row.entities[COLUMNS[c]];
       e.scale = scale;
       e.update(sidecar);
-      mapReport.push({ row: ri, col: c, label: COLUMNS[c], sourceOrigin: { ...e.sourceOrigin }, leaf: e.leaf, lit: e.lit });
+      row.map.lighting.push(copyLightingResult(e.lighting, createLightingResult()));
+      mapReport.push({ row: ri, col: c, label: COLUMNS[c], sourceOrigin: { ...e.sourceOrigin }, leaf: e.leaf, lit: e.lit,
+        lighting: resultToJson(e.lighting) });
     }
     const lit = new Uint8Array(4);
     updateInstanceCubes(row.instanced, sidecar, { scale, lit });
-    for (let i = 0; i < 4; i++) mapReport.push({ row: ri, col: 5 + i, label: COLUMNS[5 + i], lit: lit[i] === 1 });
+    const instanceLights = getInstanceLights(row.instanced);
+    for (let i = 0; i < 4; i++) {
+      // What updateInstanceCubes wrote (the packed texels), and the same lighting again for the moved spheres below.
+      // The instance's origin as updateInstanceCubes takes it: the (float32) instance matrix's translation.
+      const r = createLightingResult();
+      row.instanced.getMatrixAt(i, _m);
+      const t = new THREE.Vector3().setFromMatrixPosition(_m);
+      const p = threeToSourcePosition(t.x, t.y, t.z, { x: 0, y: 0, z: 0 }, scale);
+      if (sidecar.hasLights) sidecar.computeLighting(p.x, p.y, p.z, r);
+      row.map.lighting.push(r);
+      mapReport.push({ row: ri, col: 5 + i, label: COLUMNS[5 + i], lit: lit[i] === 1, origin: [p.x, p.y, p.z],
+        packed: instanceLights ? Array.from(instanceLights.data.subarray(84 * i, 84 * i + 84)) : null });
+    }
   });
 
   const camera = new THREE.OrthographicCamera(-width / CELL_PX / 2 * CELL, width / CELL_PX / 2 * CELL,
@@ -195,10 +246,12 @@ async function renderGrid(spec) {
         .addScaledVector(right, (ci - (cols - 1) / 2) * CELL)
         .addScaledVector(up, ((rows.length - 1) / 2 - ri) * CELL));
       placeRow(row, positions, 1); // moving does not look the cube up again: update() is called on purpose only
+      const lightings = row.map?.hasLights ? moveMapLighting(row, positions) : null;
       const cubes = rowCubes(row);
       COLUMNS.forEach((label, ci) => spheres.push({
         row: ri, col: ci, label, kind: row.kind, source: rowsSpec[ri].source,
         center: positions[ci].toArray(), radius: RADIUS, cube: cubes[ci],
+        ...(lightings ? { lighting: lightings[ci], scale: row.map.scale } : {}),
       }));
     });
     sun.visible = view.directional === true;
@@ -284,5 +337,294 @@ function instancedWithoutAttributesThrows() {
   return message;
 }
 
-window.leafcubeTest = { renderGrid, naiveSharedUniform, instancedWithoutAttributesThrows, REVISION: THREE.REVISION };
+/**
+ * A LightingResult-shaped object for a sphere at `center` (three world, scene units) from lights given in the
+ * camera frame: `at` = [right, up, back] offset from the centre (scene units), `aim` = [right, up, back] direction
+ * (the spot axis, the surface normal, or where the sun's light travels). Positions and directions go to Source
+ * space with the client's space helpers.
+ */
+function handLighting(lights, cube, center, frame, scale) {
+  const r = createLightingResult();
+  r.leaf = -1;
+  r.lit = true;
+  r.count = lights.length;
+  r.ambientCube.set(cube);
+  r.cube.set(cube);
+  const v = new THREE.Vector3();
+  const src = { x: 0, y: 0, z: 0 };
+  lights.forEach((l, i) => {
+    r.index[i] = i;
+    r.type[i] = l.type;
+    if (l.type !== 3) {
+      v.copy(center).addScaledVector(frame.right, l.at[0]).addScaledVector(frame.up, l.at[1]).addScaledVector(frame.back, l.at[2]);
+      threeToSourcePosition(v.x, v.y, v.z, src, scale);
+      r.position.set([src.x, src.y, src.z], 3 * i);
+    } else {
+      r.position.set([0, 0, 0], 3 * i);
+    }
+    if (l.aim) {
+      v.set(0, 0, 0).addScaledVector(frame.right, l.aim[0]).addScaledVector(frame.up, l.aim[1]).addScaledVector(frame.back, l.aim[2]).normalize();
+      threeToSourceDirection(v.x, v.y, v.z, src);
+      r.direction.set([src.x, src.y, src.z], 3 * i);
+    } else {
+      r.direction.set([0, 0, 0], 3 * i);
+    }
+    r.color.set(l.color, 3 * i);
+    r.attenuation.set(l.attenuation, 4 * i);
+    r.cone.set(l.cone, 3 * i);
+    r.score[i] = 1 / (1 + i);
+  });
+  return r;
+}
+
+/** The typed arrays of a result as plain arrays (for the Node side). */
+function resultToJson(r) {
+  const out = { count: r.count };
+  for (const k of ['type', 'position', 'direction', 'color', 'attenuation', 'cone', 'cube']) out[k] = Array.from(r[k]);
+  return out;
+}
+
+/**
+ * The local-light scenes (browser.test.mjs `lightSpec`): rows of spheres, each cell lit by a cube and hand-made
+ * local lights, as entities on shared materials, a material clone, and two InstancedMeshes with per-instance lights
+ * sharing one material (drawn one after the other). One view; the spheres are in a scene in metres (`scale`).
+ */
+function renderLights(spec) {
+  const cols = Math.max(...spec.rows.map((r) => r.cells.length));
+  const width = cols * CELL_PX;
+  const height = spec.rows.length * CELL_PX;
+  const renderer = makeRenderer(width, height);
+  const scene = new THREE.Scene();
+  scene.add(new THREE.AmbientLight(0xffffff, 3)); // replaced by the cube: must not show
+  const geometry = new THREE.SphereGeometry(RADIUS, 160, 120);
+  const camera = new THREE.OrthographicCamera(-width / CELL_PX / 2 * CELL, width / CELL_PX / 2 * CELL,
+    height / CELL_PX / 2 * CELL, -height / CELL_PX / 2 * CELL, 0.1, 100);
+  camera.position.copy(new THREE.Vector3().fromArray(spec.view.direction).normalize()).multiplyScalar(30);
+  camera.lookAt(0, 0, 0);
+  camera.updateMatrixWorld(true);
+  const frame = {
+    right: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 0),
+    up: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 1),
+    back: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 2),
+  };
+  const scale = spec.scale;
+  const materials = new Map(); // one shared material per kind (a row's cells share it)
+  const materialOf = (kind) => {
+    if (!materials.has(kind)) materials.set(kind, patchAmbientCubeMaterial(makeMaterial(kind)));
+    return materials.get(kind);
+  };
+  const spheres = [];
+  const instanced = new Map(); // mode -> { mesh, cells }
+  const m4 = new THREE.Matrix4();
+  spec.rows.forEach((row, ri) => {
+    row.cells.forEach((cell, ci) => {
+      const center = new THREE.Vector3()
+        .addScaledVector(frame.right, (ci - (cols - 1) / 2) * CELL)
+        .addScaledVector(frame.up, ((spec.rows.length - 1) / 2 - ri) * CELL);
+      const lighting = handLighting(cell.lights, cell.cube, center, frame, scale);
+      const material = materialOf(cell.kind);
+      if (cell.mode === 'mesh' || cell.mode === 'materialClone') {
+        const mesh = new THREE.Mesh(geometry, cell.mode === 'mesh' ? material : material.clone());
+        mesh.position.copy(center);
+        scene.add(mesh);
+        const entity = new AmbientCubeEntity(mesh, { scale });
+        entity.setLighting(lighting);
+        spheres.push({ row: ri, col: ci, label: cell.label, kind: cell.kind, mode: cell.mode, center: center.toArray(),
+          radius: RADIUS, cube: Array.from(entity.cube), lighting: resultToJson(entity.lighting), count: entity.uniforms.lightCount });
+      } else {
+        let group = instanced.get(cell.mode);
+        if (group === undefined) {
+          group = { cells: [] };
+          instanced.set(cell.mode, group);
+        }
+        group.cells.push({ cell, center, lighting, ri, ci, material });
+      }
+    });
+  });
+  for (const [mode, group] of instanced) {
+    const mesh = new THREE.InstancedMesh(geometry.clone(), group.cells[0].material, group.cells.length);
+    mesh.frustumCulled = false;
+    mesh.renderOrder = 1; // after the other meshes of the material, one InstancedMesh right after the other
+    mesh.name = mode;
+    setupInstanceLights(mesh);
+    group.cells.forEach((g, i) => {
+      mesh.setMatrixAt(i, m4.makeTranslation(g.center.x, g.center.y, g.center.z));
+      setInstanceLighting(mesh, i, g.lighting, scale);
+      spheres.push({ row: g.ri, col: g.ci, label: g.cell.label, kind: g.cell.kind, mode, center: g.center.toArray(),
+        radius: RADIUS, cube: Array.from(g.lighting.cube), lighting: resultToJson(g.lighting),
+        count: getInstanceLights(mesh).lightCount(i) });
+    });
+    mesh.instanceMatrix.needsUpdate = true;
+    scene.add(mesh);
+  }
+  renderer.render(scene, camera);
+  const pixels = readPixels(renderer);
+  const screenshot = renderer.domElement.toDataURL('image/png');
+  const gl = renderer.getContext();
+  const result = {
+    view: {
+      name: spec.view.name, pixels, screenshot, cameraMatrixWorld: camera.matrixWorld.toArray(),
+      ortho: { left: camera.left, right: camera.right, top: camera.top, bottom: camera.bottom }, spheres,
+    },
+    scale,
+    programs: renderer.info.programs.length,
+    maxVertexAttribs: gl.getParameter(gl.MAX_VERTEX_ATTRIBS),
+    maxTextureSize: gl.getParameter(gl.MAX_TEXTURE_SIZE),
+    maxUniformBlockSize: gl.getParameter(gl.MAX_UNIFORM_BLOCK_SIZE),
+    glError: gl.getError(),
+  };
+  renderer.dispose();
+  renderer.domElement.remove();
+  return result;
+}
+
+/**
+ * Times drawing `count` lit spheres with 0 and with 4 local lights each (for the report; the software renderer's
+ * numbers are only relative): one InstancedMesh with per-instance lights (`path: 'instanced'`: the texture read at
+ * gl_InstanceID) or `count` meshes sharing one material, each an entity with its uniform block (`path: 'meshes'`).
+ * Frames are waited for with a 1-pixel readPixels (gl.finish() returns early through Chromium's GPU process).
+ */
+function timeLocalLights({ count, frames, size, segments = [24, 16], path = 'instanced' }) {
+  const renderer = makeRenderer(size, size);
+  const scene = new THREE.Scene();
+  const material = patchAmbientCubeMaterial(makeMaterial('lambert'));
+  const side = Math.ceil(Math.sqrt(count));
+  const geometry = new THREE.SphereGeometry(0.48, segments[0], segments[1]);
+  const cube = new Float32Array(18).fill(0.2);
+  const r = createLightingResult();
+  r.cube.set(cube);
+  r.ambientCube.set(cube);
+  for (let i = 0; i < 4; i++) {
+    r.type[i] = [1, 2, 3, 0][i];
+    r.position.set([i * 10, -200, 50 + i], 3 * i);
+    r.direction.set([0, 1, 0], 3 * i);
+    r.color.set([100, 80, 60], 3 * i);
+    r.attenuation.set([1, 0, 0.001, 0], 4 * i);
+    r.cone.set(i === 1 ? [0.5, 0.2, 1] : i === 3 ? [1, 0, 1] : [-1, -2, 1], 3 * i);
+  }
+  const none = createLightingResult();
+  none.cube.set(cube);
+  const place = (i, v) => v.set((i % side) - (side - 1) / 2, Math.floor(i / side) - (side - 1) / 2, 0);
+  const v = new THREE.Vector3();
+  let setAll;
+  let texture = null;
+  if (path === 'instanced') {
+    const mesh = new THREE.InstancedMesh(geometry, material, count);
+    mesh.frustumCulled = false;
+    const m4 = new THREE.Matrix4();
+    for (let i = 0; i < count; i++) mesh.setMatrixAt(i, m4.makeTranslation(place(i, v)));
+    setupInstanceCubes(mesh);
+    for (let i = 0; i < count; i++) setInstanceCube(mesh, i, cube);
+    scene.add(mesh);
+    setAll = (result) => {
+      for (let i = 0; i < count; i++) setInstanceLighting(mesh, i, result, 1);
+      texture = getInstanceLights(mesh);
+    };
+  } else {
+    const entities = [];
+    for (let i = 0; i < count; i++) {
+      const mesh = new THREE.Mesh(geometry, material);
+      mesh.position.copy(place(i, v));
+      scene.add(mesh);
+      entities.push(new AmbientCubeEntity(mesh).setCube(cube));
+    }
+    setAll = (result) => entities.forEach((e) => e.setLighting(result));
+  }
+  const camera = new THREE.OrthographicCamera(-side / 2, side / 2, side / 2, -side / 2, 0.1, 100);
+  camera.position.set(0, 0, 10);
+  const gl = renderer.getContext();
+  const pixel = new Uint8Array(4);
+  const at = Math.floor(size / side / 2); // the centre of the first sphere
+  const sync = () => gl.readPixels(at, at, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, pixel);
+  const time = () => {
+    renderer.render(scene, camera);
+    sync();
+    const t0 = performance.now();
+    for (let f = 0; f < frames; f++) {
+      renderer.render(scene, camera);
+      sync();
+    }
+    return (performance.now() - t0) / frames;
+  };
+  const noLightsMs = time(); // the cube alone (instanced: no texture yet, the 1x1 default)
+  setAll(none);
+  const zeroLightsMs = time(); // count 0 in the block / texture
+  const t0 = performance.now();
+  setAll(r);
+  const fillMs = performance.now() - t0;
+  const fourLightsMs = time();
+  const centre = Array.from(pixel);
+  renderer.dispose();
+  renderer.domElement.remove();
+  return { path, count, frames, size, triangles: count * geometry.index.count / 3, noLightsMs, zeroLightsMs, fourLightsMs,
+    fillMs, textureBytes: texture ? texture.data.byteLength : 0, centre };
+}
+
+/**
+ * A real 1.1 sidecar with a switchable light: a sphere entity beside the light of `targetname` (a few offsets tried
+ * until the lamp is one of its local lights), rendered with the lamp on, then switched off with
+ * `lightStyles.setOn(targetname, false)` and `entity.refresh(sidecar)`, then on again.
+ */
+async function renderStyleSwitch({ url, targetname, scale, offsets }) {
+  const sidecar = await new AmbientSidecarLoader().loadAsync(url);
+  const styles = sidecar.lightStyles;
+  const style = styles.styles.find((e) => e.targetnames.includes(targetname))?.style;
+  if (style === undefined) throw new Error(`page: no style with targetname ${targetname}`);
+  const { lightParams, lightInfo } = sidecar.arrays;
+  let lamp = -1;
+  for (let j = 0; j < sidecar.lightCount; j++) if (lightInfo[3 * j + 1] === style) lamp = j;
+  const origin = [lightParams[16 * lamp], lightParams[16 * lamp + 1], lightParams[16 * lamp + 2]];
+  const size = 2 * CELL_PX;
+  const renderer = makeRenderer(size, size);
+  const scene = new THREE.Scene();
+  const mesh = new THREE.Mesh(new THREE.SphereGeometry(RADIUS, 160, 120), patchAmbientCubeMaterial(makeMaterial('lambert')));
+  scene.add(mesh);
+  const entity = new AmbientCubeEntity(mesh, { scale });
+  let offset = null;
+  for (const o of offsets) {
+    sourceToThreePosition(origin[0] + o[0], origin[1] + o[1], origin[2] + o[2], mesh.position, scale);
+    entity.update(sidecar);
+    if (entity.lit && Array.from(entity.lighting.index.subarray(0, entity.lighting.count)).includes(lamp)) {
+      offset = o;
+      break;
+    }
+  }
+  if (offset === null) throw new Error(`page: the lamp (light ${lamp}) is no local light at any offset`);
+  // Look at the sphere from the lamp's side (the lit half faces the camera), in an orthographic view.
+  const toLamp = new THREE.Vector3();
+  sourceToThreePosition(origin[0], origin[1], origin[2], toLamp, scale).sub(mesh.position).normalize();
+  const camera = new THREE.OrthographicCamera(-1, 1, 1, -1, 0.1, 100);
+  camera.position.copy(mesh.position).addScaledVector(toLamp.add(new THREE.Vector3(0, 0.3, 0)).normalize(), 20);
+  camera.lookAt(mesh.position);
+  camera.updateMatrixWorld(true);
+  const views = [];
+  const shot = (name, relit) => {
+    renderer.render(scene, camera);
+    views.push({
+      name, relit, pixels: readPixels(renderer), cameraMatrixWorld: camera.matrixWorld.toArray(),
+      ortho: { left: camera.left, right: camera.right, top: camera.top, bottom: camera.bottom },
+      spheres: [{ row: 0, col: 0, label: `${name}`, kind: 'lambert', center: mesh.position.toArray(), radius: RADIUS,
+        cube: Array.from(entity.cube), lighting: resultToJson(entity.lighting), scale, index: Array.from(entity.lighting.index),
+        styleValue: styles.values[style] }],
+    });
+  };
+  shot('on', false);
+  styles.setOn(targetname, false);
+  shot('off', entity.refresh(sidecar));
+  const version = styles.version;
+  styles.setValue(style === 10 ? 11 : 10, 0.5); // a style the entity may not touch
+  const unrelated = entity.refresh(sidecar);
+  styles.setOn(targetname, true);
+  shot('on again', entity.refresh(sidecar));
+  const gl = renderer.getContext();
+  const result = { lamp, style, origin, offset, views, unrelatedRelit: unrelated, versionAfterOff: version, glError: gl.getError(),
+    touched: Array.from(entity.lighting.styleMask) };
+  renderer.dispose();
+  renderer.domElement.remove();
+  return result;
+}
+
+window.leafcubeTest = {
+  renderGrid, renderLights, renderStyleSwitch, timeLocalLights, naiveSharedUniform, instancedWithoutAttributesThrows, REVISION: THREE.REVISION,
+};
 window.leafcubeTestReady = true;
