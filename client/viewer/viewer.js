@@ -1,11 +1,14 @@
 /**
  * The leafcube viewer (`make view MAP=...`): a map's ambient samples as small spheres, each lit by its own cube
- * (one InstancedMesh, a cube per instance), and a test object lit live by the client's lookup (an
- * AmbientCubeEntity) with its leaf, lit flag and cube on screen. The scene is in metres: every position goes
- * through `threeToSourcePosition(..., SOURCE_UNITS_PER_METRE)` before a lookup.
+ * (one InstancedMesh, a cube per instance), and a test object lit live by the client (an AmbientCubeEntity) with
+ * its leaf, lit flag and cube on screen. With a format 1.1 sidecar that has world lights, the test object is lit by
+ * the folded cube and up to four local lights: the map's lights are drawn as small grey dots, the chosen local
+ * lights as coloured markers joined to the object (the sun as an arrow pointing at it), listed in the HUD (index,
+ * type, colour, score); light styles can be animated (L) and the selected one switched (K, [ ]). The scene is in
+ * metres: every position goes through `threeToSourcePosition(..., SOURCE_UNITS_PER_METRE)` before a lookup.
  *
  * URL parameters: `sidecar` (the sidecar folder URL, default /sidecar/), `exposure` (default 1: no tone mapping, the
- * exact linear -> sRGB values).
+ * exact linear -> sRGB values), `animate=0` to start with the light styles still.
  */
 
 import * as THREE from 'three';
@@ -14,9 +17,11 @@ import {
   AmbientCubeEntity,
   AmbientSidecarLoader,
   SOURCE_UNITS_PER_METRE,
+  describeLocalLight,
   patchAmbientCubeMaterial,
   setInstanceCube,
   setupInstanceCubes,
+  sourceToThreeDirection,
   sourceToThreePosition,
 } from 'leafcube-client';
 
@@ -32,6 +37,11 @@ const state = {
   entity: null,
   sampleCount: 0,
   moves: 0,
+  /** Re-lightings caused by light styles (entity.refresh). */
+  styleRelights: 0,
+  /** Local lights of the test object's last lighting. */
+  localLights: 0,
+  animateStyles: params.get('animate') !== '0',
   /** @type {(x: number, y: number, z: number) => void} */
   moveToSource: () => {},
 };
@@ -116,6 +126,67 @@ async function main() {
   const leafHelper = new THREE.Box3Helper(leafBox, 0x44aaff);
   scene.add(leafHelper);
 
+  // --- world lights (format 1.1): every light a grey dot; the test object's local lights as markers ---------------
+  const hasLights = sidecar.hasLights === true;
+  const lightCount = hasLights ? sidecar.lightCount : 0;
+  if (lightCount > 0) {
+    const { lightParams, lightInfo } = sidecar.arrays;
+    const dots = new Float32Array(3 * lightCount);
+    for (let j = 0; j < lightCount; j++) {
+      if (lightInfo[3 * j] === 3) continue; // the sun has no position (left at the origin, hidden below)
+      sourceToThreePosition(lightParams[16 * j], lightParams[16 * j + 1], lightParams[16 * j + 2], v, SCALE);
+      dots.set([v.x, v.y, v.z], 3 * j);
+    }
+    const dotGeometry = new THREE.BufferGeometry().setAttribute('position', new THREE.BufferAttribute(dots, 3));
+    scene.add(new THREE.Points(dotGeometry, new THREE.PointsMaterial({ color: 0x888888, size: 4, sizeAttenuation: false })));
+  }
+  const markers = [0, 1, 2, 3].map(() => {
+    const marker = new THREE.Mesh(new THREE.OctahedronGeometry(4 / SCALE), new THREE.MeshBasicMaterial({ color: 0xffffff }));
+    const line = new THREE.Line(new THREE.BufferGeometry().setAttribute('position', new THREE.BufferAttribute(new Float32Array(6), 3)),
+      new THREE.LineBasicMaterial({ color: 0xffffff, transparent: true, opacity: 0.6 }));
+    const arrow = new THREE.ArrowHelper(new THREE.Vector3(0, -1, 0), new THREE.Vector3(), 60 / SCALE, 0xffffff, 15 / SCALE, 8 / SCALE);
+    marker.visible = line.visible = arrow.visible = false;
+    scene.add(marker, line, arrow);
+    return { marker, line, arrow };
+  });
+  const styleEntries = sidecar.lightStyles?.styles ?? [];
+  let selectedStyle = 0;
+  const lightColour = new THREE.Color();
+  const sunDirection = new THREE.Vector3();
+  /** Shows the test object's local lights (markers, lines to its lighting origin, the sun's arrow). */
+  function showLights() {
+    const r = entity.lighting;
+    state.localLights = r.count;
+    const o = entity.worldOrigin;
+    for (let i = 0; i < 4; i++) {
+      const { marker, line, arrow } = markers[i];
+      marker.visible = line.visible = arrow.visible = false;
+      if (i >= r.count) continue;
+      const c = r.color;
+      const peak = Math.max(c[3 * i], c[3 * i + 1], c[3 * i + 2], 1e-9);
+      lightColour.setRGB(c[3 * i] / peak, c[3 * i + 1] / peak, c[3 * i + 2] / peak, THREE.LinearSRGBColorSpace);
+      if (r.type[i] === 3) {
+        // The sun: an arrow ending at the object along the light's travel direction.
+        sourceToThreeDirection(r.direction[3 * i], r.direction[3 * i + 1], r.direction[3 * i + 2], sunDirection);
+        arrow.setDirection(sunDirection);
+        arrow.position.copy(o).addScaledVector(sunDirection, -60 / SCALE);
+        arrow.setColor(lightColour);
+        arrow.visible = true;
+        continue;
+      }
+      sourceToThreePosition(r.position[3 * i], r.position[3 * i + 1], r.position[3 * i + 2], marker.position, SCALE);
+      marker.material.color.copy(lightColour);
+      marker.visible = true;
+      const a = line.geometry.attributes.position;
+      a.setXYZ(0, o.x, o.y, o.z);
+      a.setXYZ(1, marker.position.x, marker.position.y, marker.position.z);
+      a.needsUpdate = true;
+      line.geometry.computeBoundingSphere();
+      line.material.color.copy(lightColour);
+      line.visible = true;
+    }
+  }
+
   // Start at the sample in the middle of the list (or the map's centre).
   const start = new THREE.Vector3();
   if (S > 0) {
@@ -131,6 +202,7 @@ async function main() {
   const moved = () => {
     entity.update(sidecar);
     state.moves++;
+    showLights();
     const leaf = entity.leaf;
     const b = 6 * leaf;
     const lo = sourceToThreePosition(leafBounds[b], leafBounds[b + 1], leafBounds[b + 2], new THREE.Vector3(), SCALE);
@@ -166,7 +238,7 @@ async function main() {
       `leaf     ${entity.leaf}   lit ${entity.lit}`,
       `material ${ball.material === lambert ? 'MeshLambertMaterial' : 'MeshStandardMaterial (roughness 1)'}` +
         `   tone mapping ${exposure === 1 ? 'none (exact)' : `linear x${exposure}`}`,
-      'cube (linear, Source faces):',
+      `cube (linear, Source faces${hasLights ? ', ambient + folded lights' : ''}):`,
     ];
     let html = lines.map(escapeHtml).join('\n');
     for (let f = 0; f < 6; f++) {
@@ -175,6 +247,25 @@ async function main() {
       const bl = entity.cube[3 * f + 2];
       html += `\n  <span class="sw" style="background: rgb(${srgb(r)}, ${srgb(g)}, ${srgb(bl)})"></span>${FACE_NAMES[f]}  ` +
         `${r.toFixed(4)} ${g.toFixed(4)} ${bl.toFixed(4)}`;
+    }
+    if (hasLights) {
+      const r = entity.lighting;
+      html += `\n${escapeHtml(`local    ${r.count} of ${r.candidates} candidates (folded ${r.folded}), ${lightCount} lights in the map`)}`;
+      for (let i = 0; i < r.count; i++) {
+        const c = r.color;
+        const peak = Math.max(c[3 * i], c[3 * i + 1], c[3 * i + 2], 1e-9);
+        html += `\n  <span class="sw" style="background: rgb(${[0, 1, 2].map((k) => Math.round(255 * c[3 * i + k] / peak)).join(', ')})"></span>` +
+          escapeHtml(describeLocalLight(r, i));
+      }
+      const styles = sidecar.lightStyles;
+      const touched = [];
+      for (let st = 1; st < 64; st++) if ((r.styleMask[st >> 5] >>> (st & 31)) & 1) touched.push(`${st}=${styles.values[st].toFixed(2)}`);
+      html += `\n${escapeHtml(`styles   ${state.animateStyles ? 'animated' : 'still'} (L)   touched ${touched.join(' ') || 'none'}   re-lit ${state.styleRelights}x`)}`;
+      if (styleEntries.length > 0) {
+        const e = styleEntries[selectedStyle];
+        html += `\n${escapeHtml(`switch   [ ] style ${e.style} "${e.pattern.slice(0, 16)}" ${e.targetnames.join(', ') || '(unnamed)'}: ` +
+          `${styles.values[e.style] > 0 ? 'on' : 'off'} (K)`)}`;
+      }
     }
     hud.innerHTML = html;
   }
@@ -198,6 +289,16 @@ async function main() {
       showHud();
     } else if (e.code === 'KeyB') {
       leafHelper.visible = !leafHelper.visible;
+    } else if (e.code === 'KeyL' && hasLights) {
+      state.animateStyles = !state.animateStyles;
+      showHud();
+    } else if ((e.code === 'BracketLeft' || e.code === 'BracketRight') && styleEntries.length > 0) {
+      selectedStyle = (selectedStyle + (e.code === 'BracketRight' ? 1 : styleEntries.length - 1)) % styleEntries.length;
+      showHud();
+    } else if (e.code === 'KeyK' && styleEntries.length > 0) {
+      const st = styleEntries[selectedStyle].style;
+      sidecar.lightStyles.setOn(st, !(sidecar.lightStyles.values[st] > 0));
+      relightForStyles();
     }
   });
   window.addEventListener('keyup', (e) => keys.delete(e.code));
@@ -224,10 +325,21 @@ async function main() {
     renderer.setSize(window.innerWidth, window.innerHeight);
   });
 
+  /** Re-lights the test object when a style its lighting touched changed (cheap otherwise). */
+  function relightForStyles() {
+    if (entity.refresh(sidecar)) {
+      state.styleRelights++;
+      showLights();
+      showHud();
+    }
+  }
+
   const forward = new THREE.Vector3();
   const right = new THREE.Vector3();
   let last = performance.now();
+  const start0 = last;
   renderer.setAnimationLoop((now) => {
+    if (hasLights && state.animateStyles && sidecar.lightStyles.advance((now - start0) / 1000)) relightForStyles();
     const dt = Math.min(Math.max((now - last) / 1000, 0), 0.1);
     last = now;
     const speed = (keys.has('ShiftLeft') || keys.has('ShiftRight') ? 8 : 2) * dt; // metres per second
