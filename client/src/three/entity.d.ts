@@ -6,7 +6,7 @@
  */
 
 import type { BufferGeometry, InstancedMesh, Object3D, Vector3 } from 'three';
-import type { AmbientSidecar } from '../core.js';
+import type { AmbientSidecar, LightingResult } from '../core.js';
 import type { XYZ } from '../space.js';
 import type { AmbientCubeUniforms, CubeValues } from './material.js';
 import type { LightingResultLike } from './lights.js';
@@ -29,7 +29,7 @@ export declare class AmbientCubeEntity {
   /** The last cube (folded with lights): 18 linear values, Source face order. */
   readonly cube: Float32Array;
   /** The entity's LightingResult (reused). */
-  readonly lighting: LightingResultLike;
+  readonly lighting: LightingResult;
   /** The LightStyles version the lighting is valid for. */
   stylesVersion: number;
   /** How many times it was lit. */

@@ -153,7 +153,7 @@ export class AmbientCubeEntity {
     if (options.cube !== undefined) this.uniforms.get(this.cube);
     /**
      * The entity's LightingResult: the last lighting computed or set (with a 1.0 sidecar: the cube, no local
-     * light). Reused by every update. @type {import('./lights.js').LightingResultLike}
+     * light). Reused by every update. @type {import('../core.js').LightingResult}
      */
     this.lighting = createLightingResult();
     setCubeOnlyResult(this.lighting, -1, false, this.cube);
@@ -356,7 +356,7 @@ const _instanceMatrix = new Matrix4();
 const _instanceWorld = new Vector3();
 const _instanceSource = { x: 0, y: 0, z: 0 };
 const _instanceCube = new Float32Array(18);
-/** @type {import('./lights.js').LightingResultLike | null} created on first use (the core's class when it has one) */
+/** @type {import('../core.js').LightingResult | null} created on first use */
 let _instanceResult = null;
 
 /**

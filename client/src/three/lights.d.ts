@@ -6,6 +6,8 @@
  * @module leafcube-client/three/lights
  */
 
+import type { LightingResult } from '../core.js';
+
 /** The most local lights per entity: 4. */
 export declare const MAX_LOCAL_LIGHTS: 4;
 /** vec4s per packed light: 5. */
@@ -53,8 +55,8 @@ export interface LightStylesVersion {
   readonly changedAt: Int32Array;
 }
 
-/** A new empty result: the core's LightingResult when the client has it, else a plain object of the same shape. */
-export declare function createLightingResult(): LightingResultLike;
+/** A new empty core LightingResult (what computeLighting requires). */
+export declare function createLightingResult(): LightingResult;
 /** Copies every field (no allocation). */
 export declare function copyLightingResult<T extends LightingResultLike>(from: LightingResultLike, to: T): T;
 /** Makes `out` a cube-only result (both cubes = cube, count 0, no style). */

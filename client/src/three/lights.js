@@ -31,7 +31,7 @@
  * @module leafcube-client/three/lights
  */
 
-import * as core from '../core.js';
+import { LightingResult } from '../core.js';
 
 /** The most local lights per entity (the engine's four). */
 export const MAX_LOCAL_LIGHTS = 4;
@@ -48,7 +48,7 @@ const TYPE_NAMES = Object.freeze(['surface', 'point', 'spot', 'sun']);
 
 /**
  * @typedef {object} LightingResultLike The fields of a core LightingResult the three.js layer reads (a plain
- *   object with these typed arrays works too, e.g. a hand-made one in a test).
+ *   object with these typed arrays works too, e.g. a hand-made one in a test, for everything but computeLighting).
  * @property {number} leaf
  * @property {boolean} lit
  * @property {number} count 0..4
@@ -68,36 +68,15 @@ const TYPE_NAMES = Object.freeze(['surface', 'point', 'spot', 'sun']);
  */
 
 /**
- * A new empty LightingResult: the core's class when the client has it (format 1.1), else a plain object with the
- * same fields (a client without it, tests). count 0, index and type -1. `sidecar.computeLighting` needs the core's
- * class.
- * @returns {LightingResultLike}
+ * A new empty LightingResult (the core's class, which `sidecar.computeLighting` requires): count 0, index and type
+ * -1. Keep one per entity and reuse it.
+ * @returns {LightingResult}
  * @example
  * const result = createLightingResult();
  * sidecar.computeLighting(x, y, z, result);
  */
 export function createLightingResult() {
-  /** @type {any} */
-  const Ctor = /** @type {any} */ (core).LightingResult;
-  if (typeof Ctor === 'function') return new Ctor();
-  return {
-    leaf: -1,
-    lit: false,
-    count: 0,
-    folded: 0,
-    candidates: 0,
-    ambientCube: new Float32Array(18),
-    cube: new Float32Array(18),
-    index: new Int32Array(MAX_LOCAL_LIGHTS).fill(-1),
-    type: new Int32Array(MAX_LOCAL_LIGHTS).fill(-1),
-    position: new Float32Array(3 * MAX_LOCAL_LIGHTS),
-    direction: new Float32Array(3 * MAX_LOCAL_LIGHTS),
-    color: new Float32Array(3 * MAX_LOCAL_LIGHTS),
-    attenuation: new Float32Array(4 * MAX_LOCAL_LIGHTS),
-    cone: new Float32Array(3 * MAX_LOCAL_LIGHTS),
-    score: new Float64Array(MAX_LOCAL_LIGHTS),
-    styleMask: new Uint32Array(2),
-  };
+  return new LightingResult();
 }
 
 /**
