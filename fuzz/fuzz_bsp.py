@@ -28,14 +28,16 @@ with atheris.instrument_imports():
     from pipeline.bsp import structs as s
     from pipeline.build import build_in_memory
     from pipeline.errors import LeafcubeError
+    from pipeline.lighting import compute_lighting
     from pipeline.lookup import lookup
+    from pipeline.sample import sample_map_bytes
     from pipeline.sidecar.read import decode_arrays, validate_indices
 
 ROOT = Path(__file__).resolve().parent.parent
 SHARED_MAPS = Path(os.environ.get("LEAFCUBE_SHARED_MAPS", ROOT.parent / "shared" / "maps"))
 REAL_SEEDS = ("mp_lobby_tf2.bsp", "l4d2_tooltextures.bsp", "test2_tf2.bsp", "edge/shack.360.bsp")
-USED_LUMPS = (1, 5, 8, 10, 14, 51, 52, 53, 55, 56)
-RECORD = {1: 20, 5: 32, 10: 32, 14: 48, 51: 4, 52: 4, 55: 28, 56: 28}
+USED_LUMPS = (1, 4, 5, 8, 10, 14, 15, 51, 52, 53, 54, 55, 56)
+RECORD = {1: 20, 4: 4, 5: 32, 10: 32, 14: 48, 15: 88, 51: 4, 52: 4, 54: 88, 55: 28, 56: 28}
 INTERESTING = (0, 1, -1, 4, 16, 17, 28, 32, 1035, 1036, 0x7FFF, 0x8000, 0xFFFF, 0x10000, 2**31 - 1, -(2**31))
 POINTS = np.concatenate(
     [np.random.default_rng(0).uniform(-20000, 20000, size=(64, 3)), [[np.nan, 0, 0], [np.inf, 0, 0], [0, -np.inf, 1]]]
@@ -59,6 +61,7 @@ def make_corpus(folder: Path) -> None:
     }
     for name, built in designed.items():
         (folder / f"designed-{name}.bsp").write_bytes(built.data)
+    (folder / "designed-sample-with-lights.bsp").write_bytes(sample_map_bytes())
     for name in REAL_SEEDS:
         path = SHARED_MAPS / name
         if path.is_file():
@@ -81,6 +84,10 @@ def test_one_input(data: bytes) -> None:
     got = lookup(arrays, POINTS)
     if got.leaf.min() < 0 or got.leaf.max() >= len(arrays.leafBounds) or got.lit[-3:].any():
         raise AssertionError("a lookup left the leaf range, or a NaN/infinite point was lit")
+    lit = compute_lighting(arrays, POINTS)
+    count = 0 if arrays.lightParams is None else len(arrays.lightParams)
+    if lit.lights.min() < -1 or lit.lights.max() >= count or (lit.lights[-3:] != -1).any():
+        raise AssertionError("a local light index left the light range, or a NaN/infinite point was lit")
 
 
 def _structured(data: bytearray, rng: random.Random) -> None:
