@@ -103,15 +103,7 @@ def parse_trace(data: bytes, where: str) -> Trace:
     count = obj.get("count")
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
         raise TraceError(f"{where}: count: expected an integer >= 0, found {_short(count)}")
-    arrays: dict[str, np.ndarray] = {}
-    for key, (dtype, width) in TRACE_ARRAYS.items():
-        blob = obj.get(key)
-        if not isinstance(blob, bytes):
-            raise TraceError(f"{where}: {key}: expected a bin field, found {type(blob).__name__}")
-        expected = count * width * np.dtype(dtype).itemsize
-        if len(blob) != expected:
-            raise TraceError(f"{where}: {key}: expected {expected} bytes for {count} lookups, found {len(blob)}")
-        arrays[key] = np.frombuffer(blob, dtype=dtype).astype(np.dtype(dtype).newbyteorder("=")).reshape(count, width)
+    arrays = {key: _bin_array(obj, key, dtype, width, count, where) for key, (dtype, width) in TRACE_ARRAYS.items()}
     return Trace(
         lighting=_parse_lighting(obj, count, where),
         format_version=version,
@@ -124,13 +116,16 @@ def parse_trace(data: bytes, where: str) -> Trace:
     )
 
 
-def _bin_array(obj: dict[str, Any], key: str, dtype: str, width: int, rows: int, where: str) -> np.ndarray:
+def _bin_array(
+    obj: dict[str, Any], key: str, dtype: str, width: int, rows: int, where: str, noun: str = "lookups"
+) -> np.ndarray:
+    """The bin field ``key`` as a native-order (rows, width) array of ``dtype``, its length checked."""
     blob = obj.get(key)
     if not isinstance(blob, bytes):
         raise TraceError(f"{where}: {key}: expected a bin field, found {type(blob).__name__}")
     expected = rows * width * np.dtype(dtype).itemsize
     if len(blob) != expected:
-        raise TraceError(f"{where}: {key}: expected {expected} bytes for {rows} rows, found {len(blob)}")
+        raise TraceError(f"{where}: {key}: expected {expected} bytes for {rows} {noun}, found {len(blob)}")
     return np.frombuffer(blob, dtype=dtype).astype(np.dtype(dtype).newbyteorder("=")).reshape(rows, width)
 
 
@@ -147,7 +142,7 @@ def _parse_lighting(obj: dict[str, Any], count: int, where: str) -> TraceLightin
     if isinstance(sets, bool) or not isinstance(sets, int) or sets < 0:
         raise TraceError(f"{where}: styleSetCount: expected an integer >= 0, found {_short(sets)}")
     arrays = {key: _bin_array(obj, key, dtype, width, count, where) for key, (dtype, width) in LIGHTING_ARRAYS.items()}
-    style_values = _bin_array(obj, "styleValues", "<f8", STYLE_COUNT, sets, where)
+    style_values = _bin_array(obj, "styleValues", "<f8", STYLE_COUNT, sets, where, "style sets")
     style_set = arrays["styleSet"][:, 0]
     if count and (style_set.min() < 0 or style_set.max() >= sets):
         raise TraceError(f"{where}: styleSet: expected rows of styleValues in 0..{sets - 1}")
