@@ -614,54 +614,8 @@ describe('AmbientCubeEntity with local lights', () => {
     e.update(fake);
     assert.equal(e.lighting.position[0], 100);
   });
-
-  it('allocates nothing per 1.1 update or refresh beyond what the lighting call itself costs', (t) => {
-    // Measured in bytes: the growth of V8's young generation over a run with no collection in it (the fewest over
-    // 20 runs). V8 boxes the three float arguments of a call it does not inline (48 bytes: computeLighting is never
-    // inlined, the real one is large, and here the call site has seen several sidecars); the bare loop makes the
-    // same not-inlined call with the same coordinates. An update (origin, lighting, packing, upload) or a refresh
-    // (mask check, re-lighting) may not allocate more than it: a Vector3 per call would be 40 bytes more.
-    const fake = fakeLitSidecar(handResult(MIXED, { styleMask: [1 << 5, 0] }));
-    const root = new THREE.Group().add(new THREE.Mesh(new THREE.SphereGeometry(1)));
-    const e = new AmbientCubeEntity(root, { scale: SOURCE_UNITS_PER_METRE });
-    const out = createLightingResult();
-    const origin = { x: 0.5, y: 0.5, z: 0.5 };
-    const call = (s, o, r) => s.computeLighting(o.x, o.y, o.z, r);
-    const shapes = [{ a: 1 }, { b: 1 }, { c: 1 }, { d: 1 }, { e: 1 }, { f: 1 }].map((o) => Object.assign(o, { computeLighting: (x, y, z, r) => r }));
-    for (const s of [fake, ...shapes]) {
-      for (let i = 0; i < 20_000; i++) call(s, origin, out); // megamorphic: never inlined
-    }
-    const loops = {
-      update: (n) => {
-        for (let i = 0; i < n; i++) {
-          root.position.x = (i % 50) / 10;
-          e.update(fake);
-        }
-      },
-      refresh: (n) => {
-        for (let i = 0; i < n; i++) {
-          if (i % 2 === 0) fake.change(5);
-          e.refresh(fake); // every other one re-lights
-        }
-      },
-      bare: (n) => {
-        for (let i = 0; i < n; i++) {
-          root.position.x = (i % 50) / 10;
-          origin.x = ((i % 50) / 10) * SOURCE_UNITS_PER_METRE;
-          call(fake, origin, out);
-        }
-      },
-    };
-    const bytes = {};
-    for (const [name, loop] of Object.entries(loops)) {
-      loop(100_000);
-      bytes[name] = bytesPerCall(loop);
-    }
-    t.diagnostic(`bytes allocated per call: update ${bytes.update.toFixed(1)}, refresh ${bytes.refresh.toFixed(1)}, ` +
-      `bare computeLighting ${bytes.bare.toFixed(1)}`);
-    assert.ok(bytes.update <= bytes.bare + 24, `update: ${bytes.update} bytes a call, the bare call ${bytes.bare}`);
-    assert.ok(bytes.refresh <= bytes.bare + 24, `refresh: ${bytes.refresh} bytes a call, the bare call ${bytes.bare}`);
-  });
+  // Allocation per update and refresh: measured with the real client below (a stand-in computeLighting is inlined
+  // or not at V8's whim, which moves the boxing of its three float arguments between the loops compared).
 });
 
 /** Bytes the young generation grows per call of `loop(k)` (the least over 20 runs without a collection). */
@@ -826,6 +780,11 @@ describe('AmbientCubeEntity on a real 1.1 sidecar', () => {
   });
 
   it('allocates nothing per update or refresh beyond the computeLighting call itself', (t) => {
+    // Measured in bytes: the growth of V8's young generation over a run with no collection in it (the fewest over
+    // 20 runs). An update (origin, computeLighting, packing, upload) or a refresh (mask check, re-lighting every
+    // other call) may allocate at most 24 bytes a call more than the bare computeLighting call with the same
+    // coordinates (slack for a double or two V8 may box depending on what it inlined). Seen: 0.1 bytes for all
+    // three. A Vector3 per call measured 112 bytes, a one-element array 56.
     const sc = parseSidecar(lit11.manifest, lit11.stored);
     const root = new THREE.Group().add(new THREE.Mesh(new THREE.SphereGeometry(0.1)));
     const e = new AmbientCubeEntity(root);
