@@ -252,6 +252,15 @@ def goals(r: dict[str, Any]) -> tuple[list[list[str]], dict[str, Any]]:
     if sr:
         m = statistics.median(sr)
         facts["size_median"] = m
+        lsz = (r.get("lighting") or {}).get("size") or {}
+        grow = per_map(lambda n: (lsz[n]["zstd_with"] - lsz[n]["zstd_without"]) / lsz[n]["bsp"])
+        bare = per_map(lambda n: lsz[n]["zstd_without"] / lsz[n]["bsp"])
+        lights_note = (
+            f"; since format 1.1 it also holds the world-light arrays, a median {100 * statistics.median(grow):.2f}% "
+            f"of the BSP (section 8): without them the median would be {100 * statistics.median(bare):.2f}%"
+            if grow and bare
+            else ""
+        )
         rows.append(
             [
                 "compressed sidecar ≤ 2% of the BSP on the median map",
@@ -259,8 +268,9 @@ def goals(r: dict[str, Any]) -> tuple[list[list[str]], dict[str, Any]]:
                 f"median {100 * m:.2f}% (range {100 * min(sr):.2f}–{100 * max(sr):.2f}%; ≤ 2% on "
                 f"{sum(x <= 0.02 for x in sr)} of {len(sr)} maps)",
                 "met" if m <= 0.02 else f"missed by {100 * (m - 0.02):.2f} percentage points",
-                "the sidecar keeps the tree, leaf bounds and ambient samples only; the ratio depends on how much of a "
-                "BSP is geometry, lightmaps and pakfile: small test maps with many samples per leaf sit above 2%",
+                "the sidecar keeps the tree, leaf bounds and ambient samples; the ratio depends on how much of a "
+                "BSP is geometry, lightmaps and pakfile: small test maps with many samples per leaf sit above 2%"
+                + lights_note,
             ]
         )
     # 6. node
@@ -322,6 +332,286 @@ def goals(r: dict[str, Any]) -> tuple[list[list[str]], dict[str, Any]]:
             ]
         )
     return rows, facts
+
+
+def nbytes(n: int | float | None) -> str:
+    """Bytes, exact below 10 KiB."""
+    if n is None:
+        return "–"
+    return f"{n:,} B" if n < 10 * 1024 else kb(n)
+
+
+def render_lighting(r: dict[str, Any]) -> list[str]:
+    """Section 8: world lighting (sidecar format 1.1)."""
+    li = r.get("lighting")
+    if not li:
+        return []
+    order = [m["name"] for m in r["maps"]] + [li.get("sample_map", "")]
+    names = [n for n in order if n in li.get("maps", {})]
+    kinds = {n: li["maps"][n]["kind"] for n in names}
+
+    def counts(n: str) -> str:
+        c = li["maps"][n]["counts"]
+        return f"{c.get('lights', 0)} / {c.get('clusters', 0)} / {c.get('visibleLights', 0)}"
+
+    def label(n: str) -> str:
+        return f"{n} (sample map)" if kinds[n] == "sample" else n
+
+    lines = [
+        "## 8. World lighting (sidecar format 1.1)",
+        "",
+        "What the 1.1 world lights cost next to the 1.0 ambient cube, on the client, in the Python reference and "
+        "verifier, and in bytes. `K / C / M` = lights, clusters and visible-light entries of the map (counts of "
+        "the manifest). Every map is built into a 1.1 sidecar here (`build_in_memory`); the sample map is "
+        "`leafcube sample`'s (pipeline/sample.py). No goal was set for world lighting: this section reports "
+        "numbers and ratios only.",
+        "",
+    ]
+    errors = li.get("errors", {})
+
+    # Node
+    cl = li.get("client")
+    lines += ["### Node: computeLighting against the cube lookup", ""]
+    if errors.get("client") or not cl or cl.get("error"):
+        why = (cl or {}).get("error") or short((errors.get("client") or "no result").strip().splitlines()[-1], 200)
+        lines += [f"Not measured: {why}", ""]
+    else:
+        lines += [
+            f"`bench/lighting_bench.mjs` with `client/src/core.js` as it is, Node {cl['node']}, the uncompressed "
+            f"sidecar. {cl['points']:,} points per set, the same sets as section 4: uniform in the world model's "
+            "bounds, and the map's entity origins cycled and jittered ±16 units. Style values are the sidecar's "
+            "defaults at time 0 (`sidecar.lightStyles` untouched). One pass checks the first 2,000 answers against "
+            "Python's `compute_lighting` (local lights and candidate count exactly, the folded cube to float32 "
+            "precision as `leafcube replay` compares it) and warms up; then `findLeaf`, `sampleAmbientCube` (the "
+            "1.0 cube) and `computeLighting` (one `new LightingResult()` reused) run on the same points, the three "
+            f"passes alternated with the order rotated, {cl['reps']} repetitions, median (min–max) in M calls/s. "
+            "`lighting/cube` = computeLighting's rate over the cube's, within each repetition (median): 0.25 means "
+            "a lighting call costs 4 cube lookups. `extra ns` = 1/lighting − 1/cube per call (medians). "
+            "`candidates` = `LightingResult.candidates` per call, averaged over all points (lights that passed the "
+            "sky and in-cube gates and have a score > 0); `listed` = the length of the leaf's cluster list the "
+            "call walks (same points, from Python): the work grows with `listed`. `local + folded` = lights "
+            "returned for the shader + lights folded into the cube, per call. Allocations per call are not "
+            "measured (the existing client bench has no allocation check either).",
+            "",
+        ]
+        rows_by_set: dict[str, list[list[str]]] = {"uniform": [], "entity": []}
+        no_lights: dict[str, float] = {}
+        ratios: dict[str, dict[str, float]] = {"uniform": {}, "entity": {}}
+        for n in names:
+            e = cl["maps"].get(n)
+            if not e:
+                continue
+            if e.get("error"):
+                rows_by_set["uniform"].append([label(n), counts(n), f"**error** {short(e['error'])}", *[""] * 7])
+                continue
+            for key, s in e.get("sets", {}).items():
+                extra = 1e9 / s["lightingPerS"]["median"] - 1e9 / s["cubePerS"]["median"]
+                if key == "uniform" and not li["maps"][n]["counts"].get("lights"):
+                    no_lights[n] = extra
+                ratios[key][n] = s["lightingOverCube"]["median"]
+                rows_by_set[key].append(
+                    [
+                        label(n)
+                        if key != "entity"
+                        else f"{n} ({'sample map; ' if kinds[n] == 'sample' else ''}{s['origins']} origins)",
+                        counts(n),
+                        rate(s["findLeafPerS"], 1),
+                        rate(s["cubePerS"], 2),
+                        rate(s["lightingPerS"], 3),
+                        f"{s['lightingOverCube']['median']:.3f}",
+                        f"{extra:.0f}",
+                        f"{s['candidatesPerCall']:.1f} / {s['listedPerCall']:.1f}",
+                        f"{s['localPerCall']:.2f} + {s['foldedPerCall']:.1f}",
+                        f"{s['lightMismatches']} / {s['cubeMismatches']} / {s['candidateMismatches']} "
+                        f"of {s['checked']:,}",
+                    ]
+                )
+        header = [
+            "map",
+            "K / C / M",
+            "findLeaf (M/s)",
+            "cube (M/s)",
+            "computeLighting (M/s)",
+            "lighting/cube",
+            "extra ns",
+            "candidates / listed",
+            "local + folded",
+            "mismatches lights / cube / candidates",
+        ]
+        shared_names = [n for n in names if kinds[n] == "shared"]
+        summary = []
+        for key, what in (("uniform", "uniform points"), ("entity", "entity origins")):
+            vals = [ratios[key][n] for n in shared_names if n in ratios[key]]
+            if vals:
+                summary.append(
+                    f"at {what} the median lighting/cube over the shared maps is {statistics.median(vals):.2f} "
+                    f"(range {min(vals):.3f}–{max(vals):.2f})"
+                )
+        crack = cl["maps"].get("cs_crackhouse", {}).get("sets", {}).get("uniform")
+        if crack:
+            summary.append(
+                f"cs_crackhouse ({counts('cs_crackhouse')}) lights {crack['lightingPerS']['median'] / 1e6:.2f}M "
+                f"points/s against {crack['cubePerS']['median'] / 1e6:.2f}M cube lookups/s, with "
+                f"{crack['candidatesPerCall']:.0f} candidates per call"
+            )
+        if no_lights:
+            summary.append(
+                "on the maps without lights (K = 0: "
+                + ", ".join(f"{n} +{v:.0f} ns" for n, v in no_lights.items())
+                + ") the extra is computeLighting's fixed work: it copies the cube into the result and clears "
+                "its other arrays (`clearLighting`)"
+            )
+        lines += ["Uniform points:", "", *table(header, rows_by_set["uniform"]), ""]
+        if rows_by_set["entity"]:
+            lines += ["Entity origins (maps with entities):", "", *table(header, rows_by_set["entity"]), ""]
+        if summary:
+            lines += ["In short: " + "; ".join(summary) + ".", ""]
+
+    # Python
+    py = li.get("python")
+    lines += ["### Python: compute_lighting, and the verifier's replay", ""]
+    if errors.get("python") or not py:
+        why = short((errors.get("python") or "no result").strip().splitlines()[-1], 200)
+        lines += [f"Not measured: {why}", ""]
+    else:
+        first = next(iter(py.values()))
+        lines += [
+            f"On {first['points']:,} uniform points per map (the first of section 4's points), the four calls "
+            "alternated within every repetition, median (min–max) in thousands of points per second: "
+            "`pipeline.lookup.lookup` (the 1.0 cube), `pipeline.lighting.compute_lighting` (the vectorised "
+            "reference: it runs `lookup` first, then groups the points by light list), and "
+            "`pipeline.verify.replay.compare` on two traces of the same points made with `encode_trace` and read "
+            "back with `parse_trace`: cube-only (trace 1.0 fields) and with lighting (trace 1.1: "
+            "`TraceLighting` from compute_lighting's own answers, one style-value set), so every lookup matches "
+            "and this is the full cost of a passing replay. With lighting, `compare` runs `lookup` and then "
+            "`compute_lighting` (which looks up again). Not included: reading the trace file, `identify_sidecar`.",
+            "",
+        ]
+        body = []
+        for n in names:
+            v = py.get(n)
+            if not v:
+                continue
+
+            def k(s: dict[str, float]) -> str:
+                return f"{s['median'] / 1e3:.0f} ({s['min'] / 1e3:.0f}–{s['max'] / 1e3:.0f})"
+
+            mism = v["mismatches"]
+            body.append(
+                [
+                    label(n),
+                    counts(n),
+                    f"{v['candidates_per_point']:.1f} / {v['listed_per_point']:.1f}",
+                    k(v["lookup_per_s"]),
+                    k(v["lighting_per_s"]),
+                    f"{v['lighting_over_lookup']['median']:.3f}",
+                    k(v["compare_cube_per_s"]),
+                    k(v["compare_lit_per_s"]),
+                    f"{v['lit_over_cube_replay']['median']:.3f}",
+                    f"{mism.get('cube', '–')} / {mism.get('lit', '–')}",
+                    f"{kb(v['trace_bytes']['cube'])} / {kb(v['trace_bytes']['lit'])}",
+                ]
+            )
+        lines += [
+            *table(
+                [
+                    "map",
+                    "K / C / M",
+                    "candidates / listed",
+                    "lookup (k/s)",
+                    "compute_lighting (k/s)",
+                    "lighting/lookup",
+                    "replay cube-only (k/s)",
+                    "replay with lighting (k/s)",
+                    "with/without",
+                    "mismatches (cube-only / lighting)",
+                    "trace bytes (cube-only / lighting)",
+                ],
+                body,
+            ),
+            "",
+        ]
+        sh = [py[n] for n in names if n in py and kinds[n] == "shared"]
+        if sh:
+            lr = [v["lighting_over_lookup"]["median"] for v in sh]
+            rr = [v["lit_over_cube_replay"]["median"] for v in sh]
+            slowest = min(sh, key=lambda v: v["compare_lit_per_s"]["median"])
+            slow_name = next(n for n in names if py.get(n) is slowest)
+            lines += [
+                f"In short: over the shared maps compute_lighting runs at {statistics.median(lr):.2f}× lookup's "
+                f"rate (median; range {min(lr):.3f}–{max(lr):.2f}), and a replay with lighting at "
+                f"{statistics.median(rr):.2f}× the cube-only replay's (range {min(rr):.3f}–{max(rr):.2f}); the "
+                f"slowest is {slow_name} at {slowest['compare_lit_per_s']['median'] / 1e3:.0f}k lookups/s "
+                f"({slowest['candidates_per_point']:.0f} candidates per point).",
+                "",
+            ]
+
+    # size
+    sz = li.get("size")
+    lines += ["### Size: the five light arrays", ""]
+    if errors.get("size") or not sz:
+        why = short((errors.get("size") or "no result").strip().splitlines()[-1], 200)
+        lines += [f"Not measured: {why}", ""]
+    else:
+        lines += [
+            "Bytes of `leafVis`, `lightParams`, `lightInfo`, `clusterLights`, `visibleLights` as stored "
+            "(uncompressed), and the sidecar buffer laid out (`layout_buffer`) with them and without them "
+            "(`dataclasses.replace(arrays, <the five>=None)`: the same arrays as a 1.0 buffer), both compressed "
+            f"with zstd level {r['zstd_level']} as `encode_sidecar` does. Growth = with − without; `of BSP` = "
+            "the zstd growth as a share of the BSP file. The manifest (JSON, not compressed; in section 3) is "
+            "not counted here. The sizes of section 3 already include these arrays.",
+            "",
+        ]
+        body = []
+        growth_pct = []
+        for n in names:
+            v = sz.get(n)
+            if not v:
+                continue
+            a = v["arrays"]
+            zg = v["zstd_with"] - v["zstd_without"]
+            if kinds[n] == "shared":
+                growth_pct.append(100 * zg / v["bsp"])
+            body.append(
+                [
+                    label(n),
+                    counts(n),
+                    *[nbytes(a.get(k)) for k in ("leafVis", "lightParams", "lightInfo", "clusterLights")],
+                    nbytes(a.get("visibleLights")),
+                    nbytes(v["arrays_total"]),
+                    f"{nbytes(v['raw_without'])} → {nbytes(v['raw_with'])}",
+                    f"{nbytes(v['zstd_without'])} → {nbytes(v['zstd_with'])}",
+                    f"+{nbytes(zg)} (+{100 * zg / v['zstd_without']:.0f}%)",
+                    pct(zg, v["bsp"]),
+                ]
+            )
+        lines += [
+            *table(
+                [
+                    "map",
+                    "K / C / M",
+                    "leafVis",
+                    "lightParams",
+                    "lightInfo",
+                    "clusterLights",
+                    "visibleLights",
+                    "five arrays",
+                    "raw buffer without → with",
+                    "zstd without → with",
+                    "zstd growth",
+                    "of BSP",
+                ],
+                body,
+            ),
+            "",
+        ]
+        if growth_pct:
+            lines += [
+                f"In short: on the shared maps the light arrays add a median {statistics.median(growth_pct):.2f}% "
+                f"of the BSP to the zstd sidecar (range {min(growth_pct):.2f}–{max(growth_pct):.2f}%).",
+                "",
+            ]
+    return lines
 
 
 def render(r: dict[str, Any], out_dir: Path) -> None:
@@ -888,6 +1178,8 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
         ]
         lines += [*table(["function", "map", "original (ms)", "candidate (ms)", "gain", "same result"], body), ""]
 
+    lines += render_lighting(r)
+
     lines += ["## What was not measured", ""]
     notes = [
         "Cold-cache reads: every file is in the page cache (dropping caches needs privileges a benchmark "
@@ -904,9 +1196,20 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
         "parse on demand; sourcepp's Python binding has no leaf or ambient parser, so those lumps come from "
         "its raw-lump call and numpy.",
     ]
+    if r.get("lighting"):
+        notes.append(
+            "World lighting: not timed in headless Chromium; no count of allocations per `computeLighting` call; "
+            "style values at time 0 only (a style whose value is 0 removes its lights from the candidates, so "
+            "other moments may differ); the Python rows at uniform points only."
+        )
     br = r.get("browser") or {}
     if br.get("skipped") or br.get("error"):
         notes.append(f"Headless Chromium: {br.get('skipped') or br.get('error')}.")
+    for part, err in (r.get("lighting") or {}).get("errors", {}).items():
+        notes.append(
+            f"World lighting, part `{part}` failed: `{short(err.strip().splitlines()[-1], 200)}` "
+            "(traceback in results.json)."
+        )
     for sec, err in r.get("errors", {}).items():
         notes.append(
             f"Section `{sec}` failed: `{short(err.strip().splitlines()[-1], 200)}` (traceback in results.json)."

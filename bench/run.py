@@ -13,7 +13,10 @@ bench/results.md (the tables the README quotes) and bench/scaling.png:
 4. client: bench/client_bench.mjs in Node (load, findLeaf/s, full cube/s);
 5. verifier: pipeline.verify.replay.compare on a synthetic 1M-lookup trace;
 6. scaling: the generated kd-tree series (1k .. 65k leafs) from the numbers above;
-7. candidate speed-ups of pipeline/ code (bench/speedups.py; measured, not applied).
+7. candidate speed-ups of pipeline/ code (bench/speedups.py; measured, not applied);
+8. world lighting (sidecar format 1.1): bench/lighting_bench.mjs in Node (computeLighting/s against the
+   cube lookup and findLeaf, side by side), Python compute_lighting against lookup, compare() of a trace
+   with lighting against a cube-only trace, and the bytes the five light arrays add to the sidecar.
 
 Maps: every ../shared/maps/*.bsp (not edge/) and the generated ones of bench/maps.py (cached
 under bench/.cache/). Timings are medians with min and max; a tool that fails or misreads a map
@@ -686,6 +689,228 @@ def replay_cli(m: dict[str, Any], arrays: Any, trace: Any, reps: int) -> dict[st
 
 
 # --------------------------------------------------------------------------------------------------
+# World lighting (sidecar format 1.1): Node computeLighting, the Python reference and verifier, size
+
+LIGHT_ARRAYS = ("leafVis", "lightParams", "lightInfo", "clusterLights", "visibleLights")
+
+
+def sample_map_path() -> Path:
+    """The built-in sample map (pipeline.sample), written under bench/.cache/maps/."""
+    from pipeline.sample import SAMPLE_MAP_NAME, sample_map_bytes
+
+    path = genmaps.CACHE / SAMPLE_MAP_NAME
+    data = sample_map_bytes()
+    if not path.exists() or path.read_bytes() != data:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+    return path
+
+
+def _listed_per_point(arrays: Any, leaves: np.ndarray) -> np.ndarray:
+    """The length of each point's light list (spec step 1), before the sky and in-cube gates."""
+    if arrays.leafVis is None or arrays.clusterLights is None:
+        return np.zeros(len(leaves), dtype=np.int64)
+    cluster = arrays.leafVis[leaves, 0].astype(np.int64)
+    row = np.where((cluster >= 0) & (cluster < len(arrays.clusterLights) - 1), cluster + 1, 0)
+    return arrays.clusterLights[row, 1].astype(np.int64)
+
+
+def lighting_size(builds: dict[str, Any], bsp_sizes: dict[str, int]) -> dict[str, Any]:
+    """Bytes of the five lighting arrays, and the sidecar buffer with and without them (raw and zstd)."""
+    import dataclasses
+
+    import zstandard
+    from pipeline.sidecar.write import layout_buffer
+
+    def zstd(data: bytes) -> int:  # the settings of encode_sidecar
+        compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL, write_content_size=True, write_checksum=True)
+        return len(compressor.compress(data))
+
+    out: dict[str, Any] = {}
+    for name, b in builds.items():
+        arrays = b.arrays
+        full, _ = layout_buffer(arrays)
+        bare, _ = layout_buffer(dataclasses.replace(arrays, **dict.fromkeys(LIGHT_ARRAYS)))
+        full_z, bare_z = zstd(full), zstd(bare)
+        out[name] = {
+            "bsp": bsp_sizes[name],
+            "arrays": {k: int(getattr(arrays, k).nbytes) for k in LIGHT_ARRAYS if getattr(arrays, k) is not None},
+            "raw_with": len(full),
+            "raw_without": len(bare),
+            "zstd_with": full_z,
+            "zstd_without": bare_z,
+            "manifest": len(b.files.manifest_bytes),
+        }
+        out[name]["arrays_total"] = sum(out[name]["arrays"].values())
+    return out
+
+
+def lighting_client(
+    builds: dict[str, Any], paths: dict[str, str], points: int, reps: int, check_count: int = 2000
+) -> dict[str, Any]:
+    """Node: bench/lighting_bench.mjs over the sidecars of ``builds``; expected answers from Python."""
+    from pipeline.lighting import compute_lighting, style_values
+    from pipeline.lookup import find_leaves
+
+    node = shutil.which("node")
+    if node is None:
+        return {"error": "node not found on PATH"}
+    work = CACHE / "lighting"
+    jobs: list[dict[str, Any]] = []
+    context: dict[str, dict[str, Any]] = {}
+    for name, b in builds.items():
+        values = style_values(b.world.light_styles, 0.0)
+        sets = [("uniform", uniform_points(paths[name], points), None)]
+        ent, origins = entity_points(paths[name], points)
+        if ent is not None:
+            sets.append(("entity", ent, origins))
+        job: dict[str, Any] = {"name": name, "rawDir": str(work / "sidecars" / name), "sets": []}
+        context[name] = {}
+        for label, pts, origins in sets:
+            stem = work / f"{name}.{label}"
+            k = min(check_count, len(pts))
+            res = compute_lighting(b.arrays, pts[:k], values)
+            files = {
+                "points": (pts, "<f8"),
+                "expectedLights": (res.lights, "<i4"),
+                "expectedCube": (res.cube, "<f4"),
+                "expectedCandidates": (res.candidates, "<i4"),
+            }
+            for key, (data, dtype) in files.items():
+                Path(f"{stem}.{key}.bin").write_bytes(np.ascontiguousarray(data, dtype=dtype).tobytes())
+            job["sets"].append({"label": label, "checkCount": k, **{key: f"{stem}.{key}.bin" for key in files}})
+            listed = _listed_per_point(b.arrays, find_leaves(b.arrays, pts).astype(np.int64))
+            context[name][label] = {"listedPerCall": float(listed.mean()), "origins": origins}
+        jobs.append(job)
+    (work / "jobs.json").write_text(json.dumps({"reps": reps, "maps": jobs}, indent=1))
+    (work / "out.json").unlink(missing_ok=True)
+    log(f"lighting: node bench/lighting_bench.mjs over {len(jobs)} maps, {points:,} points each")
+    proc = subprocess.run(
+        [node, str(BENCH / "lighting_bench.mjs"), str(work / "jobs.json"), str(work / "out.json")],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
+    if proc.returncode != 0 or not (work / "out.json").exists():
+        return {"error": f"lighting_bench.mjs exit {proc.returncode}: {proc.stderr.strip()[-500:]}"}
+    result = json.loads((work / "out.json").read_text())
+    for e in result["maps"]:
+        for label, ctx in context.get(e["name"], {}).items():
+            if label in e.get("sets", {}):
+                e["sets"][label].update(ctx)
+    result["maps"] = {e["name"]: e for e in result["maps"]}
+    result["points"] = points
+    result["reps"] = reps
+    return dict(result)
+
+
+def lighting_python(builds: dict[str, Any], paths: dict[str, str], points: int, reps: int) -> dict[str, Any]:
+    """compute_lighting vs lookup, and compare() of a trace 1.1 (with lighting) vs a cube-only trace of the
+    same points, alternated within every repetition."""
+    import hashlib
+
+    from pipeline.lighting import compute_lighting, style_values
+    from pipeline.lookup import lookup
+    from pipeline.verify.replay import compare
+    from pipeline.verify.trace import TraceLighting, encode_trace, parse_trace
+
+    out: dict[str, Any] = {}
+    for name, b in builds.items():
+        log(f"lighting: Python compute_lighting / lookup / replay compare on {points:,} points, {name}")
+        arrays = b.arrays
+        pts = uniform_points(paths[name], points)
+        values = style_values(b.world.light_styles, 0.0)
+        res = compute_lighting(arrays, pts, values)  # what a correct client records
+        sha = hashlib.sha256(b.files.manifest_bytes).hexdigest()
+        lighting = TraceLighting(
+            lights=res.lights,
+            lit_cube=res.cube,
+            style_set=np.zeros(points, dtype=np.int32),
+            style_values=values[None, :],
+        )
+        cube_bytes = encode_trace(sha, pts, res.leaf, res.lit, res.ambient_cube, "1.1")
+        lit_bytes = encode_trace(sha, pts, res.leaf, res.lit, res.ambient_cube, "1.1", lighting=lighting)
+        traces = {
+            "compare_cube": parse_trace(cube_bytes, f"{name} (cube-only)"),
+            "compare_lit": parse_trace(lit_bytes, name),
+        }
+        candidates = float(res.candidates.mean())
+        listed = float(_listed_per_point(arrays, res.leaf.astype(np.int64)).mean())
+        del res
+        order = ["lookup", "lighting", "compare_cube", "compare_lit"]
+        times: dict[str, list[float]] = {k: [] for k in order}
+        mismatches: dict[str, int] = {}
+        for r in range(reps):
+            for key in order[r % len(order) :] + order[: r % len(order)]:
+                t0 = time.perf_counter()
+                if key == "lookup":
+                    lookup(arrays, pts)
+                elif key == "lighting":
+                    compute_lighting(arrays, pts, values)
+                else:
+                    counts, _ = compare(arrays, traces[key])
+                    mismatches[key.removeprefix("compare_")] = sum(counts.values())
+                times[key].append(time.perf_counter() - t0)
+        out[name] = {
+            "points": points,
+            "lights": len(arrays.lightParams) if arrays.lightParams is not None else 0,
+            "candidates_per_point": candidates,
+            "listed_per_point": listed,
+            **{f"{k}_s": summary(v) for k, v in times.items()},
+            **{f"{k}_per_s": summary([points / t for t in v]) for k, v in times.items()},
+            "lighting_over_lookup": summary([a / b for a, b in zip(times["lookup"], times["lighting"], strict=True)]),
+            "lit_over_cube_replay": summary(
+                [a / b for a, b in zip(times["compare_cube"], times["compare_lit"], strict=True)]
+            ),
+            "mismatches": mismatches,
+            "trace_bytes": {"cube": len(cube_bytes), "lit": len(lit_bytes)},
+        }
+        del traces, cube_bytes, lit_bytes
+    return out
+
+
+def bench_lighting(
+    maps: list[dict[str, Any]], client_points: int, client_reps: int, py_points: int, py_reps: int
+) -> dict[str, Any]:
+    """World lighting on ``maps`` and the built-in sample map: Node, Python, size; each part fails alone."""
+    sample = sample_map_path()
+    paths = {m["name"]: m["path"] for m in maps}
+    paths[sample.stem] = str(sample)
+    bsp_sizes = {name: Path(p).stat().st_size for name, p in paths.items()}
+    work = CACHE / "lighting"
+    shutil.rmtree(work, ignore_errors=True)
+    (work / "sidecars").mkdir(parents=True)
+    builds = {}
+    out: dict[str, Any] = {"sample_map": sample.stem, "maps": {}, "errors": {}}
+    for name, p in paths.items():
+        b = build_in_memory(p)
+        write_sidecar(b.files, work / "sidecars" / name)
+        builds[name] = b
+        out["maps"][name] = {
+            "kind": "sample" if name == sample.stem else next(m["kind"] for m in maps if m["name"] == name),
+            "format_version": b.files.manifest.format_version,
+            "counts": dict(b.files.manifest.counts),
+            "light_styles": len(b.world.light_styles),
+        }
+    py_names = [n for n, m in out["maps"].items() if m["kind"] != "generated"]
+    parts = {
+        "size": lambda: lighting_size(builds, bsp_sizes),
+        "client": lambda: lighting_client(builds, paths, client_points, client_reps),
+        "python": lambda: lighting_python({n: builds[n] for n in py_names}, paths, py_points, py_reps),
+    }
+    for key, fn in parts.items():
+        t0 = time.perf_counter()
+        try:
+            out[key] = fn()
+        except Exception:  # a part failing is reported, the others still run
+            out["errors"][key] = traceback.format_exc()
+            log(f"lighting: part {key} failed:\n{out['errors'][key]}")
+        out.setdefault("elapsed_s", {})[key] = time.perf_counter() - t0
+    shutil.rmtree(work, ignore_errors=True)  # points, answers and sidecars: remade every run
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
 
 
 def main() -> int:
@@ -750,6 +975,15 @@ def main() -> int:
     section("browser", bench_browser, browser_maps, client_points, client_reps)
     replay_maps = [m for m in (median_map, largest_shared) if m is not None] + scaling
     section("replay", bench_replay, replay_maps, 200_000 if args.quick else 1_000_000, 2 if args.quick else 3)
+    section(
+        "lighting",
+        bench_lighting,
+        client_maps + [m for m in scaling if m not in client_maps],
+        client_points,
+        client_reps["lookup"],
+        20_000 if args.quick else 50_000,  # compute_lighting runs at 10k-500k points/s
+        2 if args.quick else 3,
+    )
 
     def speedups() -> list[dict[str, Any]]:
         from bench import speedups as sp
