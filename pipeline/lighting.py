@@ -39,7 +39,7 @@ STYLE_FRAMES_PER_SECOND: Final = 10
 LEAF_SKY_FLAGS: Final = LEAF_FLAGS_SKY | LEAF_FLAGS_SKY2D
 SCORE_RTOL: Final = 1e-9  # scores closer than this may rank either way in another client (pow)
 # Points x candidates per pass: bounds the temporaries at a few tens of MB.
-_PASS_ELEMENTS: Final = 1 << 18
+_PASS_ELEMENTS: Final = 1 << 16
 
 
 class StyleLike(Protocol):
@@ -293,16 +293,19 @@ def _rank_and_fold(
     fold = valid.copy()
     rows = np.arange(len(points))[:, None]
     fold[rows, ranked] = False
-    acc = ambient.astype(np.float64)
-    faces = (ux, -ux, uy, -uy, uz, -uz)
-    for j in np.flatnonzero(fold.any(axis=0)):
-        fj = fold[:, j]
-        for f, axis in enumerate(faces):
-            t = axis[:, j]
-            where = fj & (t > 0)
-            for ch in range(3):
-                np.add(acc[:, 3 * f + ch], colour[:, j, ch] * t, out=acc[:, 3 * f + ch], where=where)
-    cube[idx] = acc.astype(np.float32)
+    cols = np.flatnonzero(fold.any(axis=0))
+    if cols.size == 0:
+        cube[idx] = ambient
+        return
+    # Every fold term c_ch * t (0.0 where not folded or t <= 0: adding 0.0 changes no bit of a sum
+    # that starts at a non-negative cube value), then add.accumulate along the lights: unlike
+    # add.reduce (pairwise), accumulate adds strictly in order, so the sum is the spec's, bit for bit.
+    t = np.stack([ux[:, cols], -ux[:, cols], uy[:, cols], -uy[:, cols], uz[:, cols], -uz[:, cols]], axis=2)
+    keep = fold[:, cols, None] & (t > 0)
+    terms = np.where(keep[:, :, :, None], colour[:, cols, None, :] * t[:, :, :, None], 0.0)  # [n, m, 6, 3]
+    start = ambient.astype(np.float64)[:, None, :]
+    stacked = np.concatenate([start, terms.reshape(len(points), cols.size, 18)], axis=1)
+    cube[idx] = np.add.accumulate(stacked, axis=1)[:, -1].astype(np.float32)
 
 
 def light_scores(
