@@ -30,7 +30,7 @@ from pipeline.bsp.structs import (
     LEAF_FLAGS_SKY2D,
 )
 from pipeline.errors import LeafcubeError
-from pipeline.lookup import PreparedArrays, lookup
+from pipeline.lookup import LookupResult, PreparedArrays, lookup
 from pipeline.sidecar.flatten import SidecarArrays
 
 STYLE_COUNT: Final = 64
@@ -216,14 +216,17 @@ def compute_lighting(
     values: np.ndarray | None = None,
     *,
     prepared: PreparedArrays | None = None,
+    base: LookupResult | None = None,
 ) -> LightingResult:
     """Spec steps 1-4 for each point (float64 [N, 3] Source units) under style values ``values``
-    (float64 [64]; default all 1.0). A sidecar without lights gives the 1.0 cube and no lights."""
+    (float64 [64]; default all 1.0). A sidecar without lights gives the 1.0 cube and no lights.
+    ``base``: the 1.0 lookup of these points, when the caller has it already (step 1)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     values = np.ones(STYLE_COUNT) if values is None else np.asarray(values, dtype=np.float64)
     if values.shape != (STYLE_COUNT,):
         raise ValueError(f"style values: expected {STYLE_COUNT} values, found shape {values.shape}")
-    base = lookup(prepared if prepared is not None else arrays, points)
+    if base is None:
+        base = lookup(prepared if prepared is not None else arrays, points)
     n = len(points)
     ambient = base.cube.reshape(n, 18)
     cube = ambient.copy()

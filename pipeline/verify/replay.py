@@ -22,7 +22,7 @@ import numpy as np
 from pipeline.bsp.world import FlavourChoice, read_world
 from pipeline.errors import FlavourError
 from pipeline.lighting import SCORE_RTOL, compute_lighting, light_scores
-from pipeline.lookup import lookup
+from pipeline.lookup import LookupResult, lookup
 from pipeline.sidecar.flatten import SidecarArrays, flatten
 from pipeline.sidecar.write import DEFAULT_ZSTD_LEVEL, encode_sidecar
 from pipeline.verify.trace import Trace
@@ -138,7 +138,7 @@ def compare(arrays: SidecarArrays, trace: Trace, limit: int = 5) -> tuple[dict[s
     recorded_lights = None
     if trace.lighting is not None:
         ok = stage == ""
-        lights_bad, folded_bad, expected_lights = _compare_lighting(arrays, trace, ok)
+        lights_bad, folded_bad, expected_lights = _compare_lighting(arrays, trace, ok, expected)
         stage[ok & lights_bad] = "lights"
         stage[ok & ~lights_bad & folded_bad] = "folded cube"
         recorded_lights = trace.lighting.lights
@@ -169,7 +169,9 @@ def compare(arrays: SidecarArrays, trace: Trace, limit: int = 5) -> tuple[dict[s
     return counts, shown
 
 
-def _compare_lighting(arrays: SidecarArrays, trace: Trace, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
+def _compare_lighting(
+    arrays: SidecarArrays, trace: Trace, rows: np.ndarray, base: LookupResult
+) -> tuple[np.ndarray, np.ndarray, Any]:
     """(lights differ [N], folded cube differs [N], the expected LightingResult) for the 1.1 stages."""
     assert trace.lighting is not None
     rec = trace.lighting
@@ -179,7 +181,8 @@ def _compare_lighting(arrays: SidecarArrays, trace: Trace, rows: np.ndarray) -> 
     folded = np.zeros((n, 6, 3), dtype=np.float32)
     for set_index in np.unique(rec.style_set):  # one pass per style-value snapshot
         members = np.flatnonzero(rec.style_set == set_index)
-        result = compute_lighting(arrays, trace.positions[members], rec.style_values[set_index])
+        part = LookupResult(base.leaf[members], base.lit[members], base.cube[members])
+        result = compute_lighting(arrays, trace.positions[members], rec.style_values[set_index], base=part)
         lights[members], scores[members], folded[members] = result.lights, result.scores, result.cube
     lights_bad = np.any(lights != rec.lights, axis=1) & rows
     for i in np.flatnonzero(lights_bad):  # near-equal scores may rank the other way elsewhere
