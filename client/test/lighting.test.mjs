@@ -588,7 +588,9 @@ describe('computeLighting against the literal spec', () => {
     const n = 300_000;
     let collections = Infinity;
     let grown = Infinity;
-    for (let k = 0; k < 3; k++) {
+    // The fewest over up to 8 runs (at least 3): on a loaded machine V8's background compiler may leave the first
+    // runs in baseline code, which boxes doubles; a real per-call allocation shows in every run.
+    for (let k = 0; k < 8 && (k < 3 || collections > 1 || grown >= 128 << 10); k++) {
       collections = Math.min(collections, await countGarbageCollections(() => run(n)));
       globalThis.gc();
       const before = process.memoryUsage().heapUsed;

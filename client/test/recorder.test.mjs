@@ -232,8 +232,11 @@ describe('LookupRecorder with lighting', () => {
       for (let i = 0; i < 20_000; i++) recorder.record(s, (i % 100) - 50, (i % 37) * 3 - 50, (i % 11) * 10 - 50);
     };
     for (let k = 0; k < 3; k++) run();
+    // The fewest bytes over up to 8 runs: on a loaded machine V8's background compiler may leave the first runs
+    // in baseline code, which boxes doubles (seen: 180 kB in one run, 2-4 kB in the next); a real per-record
+    // allocation shows in every run.
     let grown = Infinity;
-    for (let k = 0; k < 3; k++) {
+    for (let k = 0; k < 8 && grown >= 128 << 10; k++) {
       globalThis.gc();
       const before = process.memoryUsage().heapUsed;
       run();
