@@ -270,3 +270,28 @@ def test_nan_points_get_no_lights(tmp_path: Path) -> None:
     arrays, values = quad_arrays(tmp_path, [WorldLight(type=SUN, origin=(0, 0, 0), intensity=(1, 1, 1), cluster=-1)])
     result = compute_lighting(arrays, np.array([[np.nan, 0.0, 0.0], [np.inf, 1.0, 1.0]]), values)
     assert np.all(result.lights == -1) and np.all(result.cube == 0)
+
+
+@pytest.mark.parametrize(
+    ("hdr_side", "ldr_lights", "hdr_lights", "flavour", "warned"),
+    [
+        ("compiled", 1, 2, "hdr", False),  # the cube's flavour: HDR lights with the HDR cube
+        ("compiled", 1, 0, "ldr", True),  # lump 54 empty: the LDR lights, with a warning
+        ("none", 1, 2, "ldr", False),  # an LDR map reads lump 15
+        ("none", 0, 0, None, False),  # no lights at all
+    ],
+)
+def test_the_lights_come_from_the_cubes_flavour(
+    tmp_path: Path, hdr_side: str, ldr_lights: int, hdr_lights: int, flavour: str | None, warned: bool
+) -> None:
+    lamp = point_light((300.0, 300.0, 200.0))
+    built = build_map(
+        quad_tree(), BOX, hdr=hdr_side, lights=[lamp] * ldr_lights, hdr_lights=[lamp] * hdr_lights  # type: ignore[arg-type]
+    )
+    path = tmp_path / "flavours.bsp"
+    path.write_bytes(built.data)
+    result = build_in_memory(path)
+    info = result.files.manifest.world_lights
+    assert info is not None and info.flavour == flavour
+    assert result.files.manifest.counts["lights"] == {"hdr": hdr_lights, "ldr": ldr_lights, None: 0}[flavour]
+    assert any("is empty; using the LDR lights" in w for w in result.warnings) == warned
