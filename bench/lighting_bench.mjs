@@ -7,7 +7,7 @@
 //
 // jobs.json: {"reps": R, "maps": [{"name", "rawDir", "sets": [{"label", "points", "checkCount",
 // "expectedLights", "expectedCube", "expectedCandidates"}]}]}. The binary files are little-endian: float64
-// [N, 3] points; and for the first checkCount points, from Python's compute_lighting (pipeline/lighting.py)
+// [N, 3] points; and for the first checkCount points, from Python's compute_lighting (pipeline/leafcube/reference/lighting.py)
 // at the default style values (time 0): int32 [K, 4] local-light indices, float32 [K, 18] folded cubes and
 // int32 [K] candidate counts. Each set reports how many of those answers differ (lights and candidates
 // exactly, the folded cube to float32 precision as `leafcube replay` compares it), and the mean candidates,
@@ -17,7 +17,7 @@ import { readFileSync, writeFileSync } from 'node:fs';
 import { join } from 'node:path';
 import { stats } from './lookup_loops.mjs';
 
-const CUBE_RTOL = 2.5e-7; // pipeline/verify/replay.py: two float32 ulps (a spot's t ** exponent)
+const CUBE_RTOL = 2.5e-7; // pipeline/leafcube/verify/replay.py: two float32 ulps (a spot's t ** exponent)
 
 function typed(path, Type) {
   const b = readFileSync(path);

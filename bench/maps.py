@@ -1,7 +1,7 @@
 """Generated benchmark maps: balanced kd-trees up to the format's limits, and a >100 MB file.
 
-Every map is made with :func:`pipeline.bsp.testmap.build_map` (and, for the big file,
-:func:`pipeline.bsp.builder.write_bsp` with extra lumps) and cached under ``bench/.cache/maps/``
+Every map is made with :func:`leafcube.testing.testmap.build_map` (and, for the big file,
+:func:`leafcube.testing.builder.write_bsp` with extra lumps) and cached under ``bench/.cache/maps/``
 in a file whose name holds every parameter and a version tag, so changing the recipe makes new
 files instead of reusing stale ones.
 
@@ -24,9 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pipeline.bsp import structs as s
-from pipeline.bsp.builder import Lump, write_bsp
-from pipeline.bsp.testmap import Borrow, Leaf, Sample, Split, build_map
+
+from leafcube.bsp import structs as s
+from leafcube.testing.builder import Lump, write_bsp
+from leafcube.testing.testmap import Borrow, Leaf, Sample, Split, build_map
 
 RECIPE = "r3"  # bump when the recipe below changes: cached files are keyed by it
 CACHE = Path(__file__).resolve().parent / ".cache" / "maps"

@@ -18,7 +18,7 @@ PEER_LABEL = {
 }
 PEERS = list(PEER_LABEL)
 NUMPY_KEY = "python -c 'import numpy'"  # the whole-process baselines, as run.py names them
-PIPELINE_KEY = "python -c 'import pipeline.build'"
+PIPELINE_KEY = "python -c 'import leafcube.build'"
 
 
 # --------------------------------------------------------------------------------------------------
@@ -243,7 +243,7 @@ def goals(r: dict[str, Any]) -> tuple[list[list[str]], dict[str, Any]]:
                 f"{max(allmaps) * 1e3:.0f} ms",
                 "met" if hi < 0.3 else ("met on the median map" if m < 0.3 else f"missed by {m / 0.3:.1f}×"),
                 f"start-up is most of it: `python -c pass` {med(base['python -c pass']) * 1e3:.0f} ms, `import numpy` "
-                f"{med(base[NUMPY_KEY]) * 1e3:.0f} ms, `import pipeline.build` {med(base[PIPELINE_KEY]) * 1e3:.0f} ms",
+                f"{med(base[NUMPY_KEY]) * 1e3:.0f} ms, `import leafcube.build` {med(base[PIPELINE_KEY]) * 1e3:.0f} ms",
             ]
         )
     # 5. size
@@ -363,8 +363,8 @@ def render_lighting(r: dict[str, Any]) -> list[str]:
         "What the 1.1 world lights cost next to the 1.0 ambient cube, on the client, in the Python reference and "
         "verifier, and in bytes. `K / C / M` = lights, clusters and visible-light entries of the map (counts of "
         "the manifest). Every map is built into a 1.1 sidecar here (`build_in_memory`); the sample map is "
-        "`leafcube sample`'s (pipeline/sample.py). No goal was set for world lighting: this section reports "
-        "numbers and ratios only.",
+        "`leafcube sample`'s (pipeline/leafcube/testing/sample.py). No goal was set for world lighting: this "
+        "section reports numbers and ratios only.",
         "",
     ]
     errors = li.get("errors", {})
@@ -478,9 +478,10 @@ def render_lighting(r: dict[str, Any]) -> list[str]:
         lines += [
             f"On {first['points']:,} uniform points per map (the first of section 4's points), the four calls "
             "alternated within every repetition, median (min–max) in thousands of points per second: "
-            "`pipeline.lookup.lookup` (the 1.0 cube), `pipeline.lighting.compute_lighting` (the vectorised "
-            "reference: it runs `lookup` first, then groups the points by light list), and "
-            "`pipeline.verify.replay.compare` on two traces of the same points made with `encode_trace` and read "
+            "`leafcube.reference.lookup.lookup` (the 1.0 cube), "
+            "`leafcube.reference.lighting.compute_lighting` (the vectorised reference: it runs `lookup` first, then "
+            "groups the points by light list), and "
+            "`leafcube.verify.replay.compare` on two traces of the same points made with `encode_trace` and read "
             "back with `parse_trace`: cube-only (trace 1.0 fields) and with lighting (trace 1.1: "
             "`TraceLighting` from compute_lighting's own answers, one style-value set), so every lookup matches "
             "and this is the full cost of a passing replay. With lighting, `compare` runs `lookup` and then "
@@ -661,7 +662,7 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
         "## Maps",
         "",
         "Every PC map in `shared/maps` (not `edge/`) and the generated ones (`bench/maps.py`, "
-        "made with `pipeline.bsp.testmap.build_map`, cached in `bench/.cache/`).",
+        "made with `leafcube.testing.testmap.build_map`, cached in `bench/.cache/`).",
         "",
     ]
     lines += table(
@@ -1046,7 +1047,7 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
         lines += [
             "## 5. Verifier (replay)",
             "",
-            "`pipeline.verify.replay.compare(arrays, trace)` on a synthetic trace of uniform points whose "
+            "`leafcube.verify.replay.compare(arrays, trace)` on a synthetic trace of uniform points whose "
             "recorded answers are leafcube's own (so every lookup matches: the full cost of a passing replay). "
             "`lookup()` is the numpy lookup compare runs inside; the rest is the comparison. Not included: "
             "reading the trace file and `identify_sidecar` (rebuilds the manifest per flavour; once per replay).",

@@ -51,10 +51,11 @@ sys.path.insert(0, str(ROOT))
 
 from bench import maps as genmaps  # noqa: E402
 from bench.tools import PEER_DIST, PEERS  # noqa: E402
-from pipeline.bsp.lumps import BspFile  # noqa: E402
-from pipeline.bsp.world import read_world  # noqa: E402
-from pipeline.build import build_in_memory  # noqa: E402
-from pipeline.sidecar.write import DEFAULT_ZSTD_LEVEL, write_sidecar  # noqa: E402
+
+from leafcube.bsp.lumps import BspFile  # noqa: E402
+from leafcube.bsp.world import read_world  # noqa: E402
+from leafcube.build import build_in_memory  # noqa: E402
+from leafcube.sidecar.write import DEFAULT_ZSTD_LEVEL, write_sidecar  # noqa: E402
 
 SHARED_MAPS = Path(os.environ.get("LEAFCUBE_SHARED_MAPS", ROOT.parent / "shared" / "maps"))
 CACHE = BENCH / ".cache"
@@ -330,7 +331,7 @@ def bench_process(maps: list[dict[str, Any]], reps: int) -> dict[str, Any]:
         baselines = {
             "python -c pass": [py, "-c", "pass"],
             "python -c 'import numpy'": [py, "-c", "import numpy"],
-            "python -c 'import pipeline.build'": [py, "-c", "import pipeline.build"],
+            "python -c 'import leafcube.build'": [py, "-c", "import leafcube.build"],
         }
         base_times: dict[str, list[float]] = {k: [] for k in baselines}
         log("whole process: leafcube build per map")
@@ -423,7 +424,7 @@ def _answer_files(
     arrays: Any, pts: np.ndarray, stem: Path, check_count: int
 ) -> tuple[dict[str, str], dict[str, float]]:
     """Write points and leafcube's Python answers for them; return the file names and what the points hit."""
-    from pipeline.lookup import lookup
+    from leafcube.reference.lookup import lookup
 
     res = lookup(arrays, pts)
     lit = res.lit
@@ -445,7 +446,7 @@ def _answer_files(
 def entity_points(path: str, n: int, seed: int = 0) -> tuple[np.ndarray | None, int]:
     """The map's entity origins cycled to ``n`` points with a uniform +-16 unit jitter, and how many
     origins there are (points None: the map has none)."""
-    from pipeline.bsp.world import read_entity_origins
+    from leafcube.bsp.world import read_entity_origins
 
     origins = read_entity_origins(path)
     if len(origins) == 0:
@@ -458,7 +459,7 @@ def client_files(
     maps: list[dict[str, Any]], points: int, check_count: int = 2000
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Per map: uniform points (and entity origins) with leafcube's Python answers, as files; the jobs."""
-    from pipeline.sidecar.read import read_sidecar
+    from leafcube.sidecar.read import read_sidecar
 
     def url(p: str | Path) -> str:  # the same file, as the browser page fetches it
         return "/" + str(Path(p).relative_to(ROOT))
@@ -609,10 +610,10 @@ def bench_browser(maps: list[dict[str, Any]], points: int, reps: dict[str, int])
 
 
 def bench_replay(maps: list[dict[str, Any]], points: int, reps: int) -> dict[str, Any]:
-    from pipeline.lookup import lookup
-    from pipeline.sidecar.flatten import flatten
-    from pipeline.verify.replay import compare
-    from pipeline.verify.trace import Trace
+    from leafcube.reference.lookup import lookup
+    from leafcube.sidecar.flatten import flatten
+    from leafcube.verify.replay import compare
+    from leafcube.verify.trace import Trace
 
     out: dict[str, Any] = {}
     for m in maps:
@@ -650,8 +651,8 @@ def replay_cli(m: dict[str, Any], arrays: Any, trace: Any, reps: int) -> dict[st
     flavour and compression), reading the msgpack trace and compare, all included."""
     import hashlib
 
-    import pipeline.lookup as lookup_module
-    from pipeline.verify.trace import encode_trace
+    import leafcube.reference.lookup as lookup_module
+    from leafcube.testing.trace import encode_trace
 
     manifest = (sidecar_dir(m["name"], "none") / "manifest.json").read_bytes()
     path = CACHE / "client" / f"{m['name']}.trace.msgpack"
@@ -663,8 +664,8 @@ def replay_cli(m: dict[str, Any], arrays: Any, trace: Any, reps: int) -> dict[st
     # the same command with lookup()'s default chunk halved (bench/speedups.py, case 4), patched into that
     # subprocess only: how much of the candidate speed-up a real replay sees
     patched = (
-        "import sys, pipeline.lookup as L; L.lookup.__defaults__ = (L.CHUNK // 2,); "
-        "from pipeline.cli import main; sys.exit(main(sys.argv[1:]))"
+        "import sys, leafcube.reference.lookup as L; L.lookup.__defaults__ = (L.CHUNK // 2,); "
+        "from leafcube.cli import main; sys.exit(main(sys.argv[1:]))"
     )
     times, codes, times_half = [], [], []
     log(f"verifier: `leafcube replay` (fresh process) on {trace.count:,} lookups, {m['name']}")
@@ -695,8 +696,8 @@ LIGHT_ARRAYS = ("leafVis", "lightParams", "lightInfo", "clusterLights", "visible
 
 
 def sample_map_path() -> Path:
-    """The built-in sample map (pipeline.sample), written under bench/.cache/maps/."""
-    from pipeline.sample import SAMPLE_MAP_NAME, sample_map_bytes
+    """The built-in sample map (leafcube.testing.sample), written under bench/.cache/maps/."""
+    from leafcube.testing.sample import SAMPLE_MAP_NAME, sample_map_bytes
 
     path = genmaps.CACHE / SAMPLE_MAP_NAME
     data = sample_map_bytes()
@@ -720,7 +721,8 @@ def lighting_size(builds: dict[str, Any], bsp_sizes: dict[str, int]) -> dict[str
     import dataclasses
 
     import zstandard
-    from pipeline.sidecar.write import layout_buffer
+
+    from leafcube.sidecar.write import layout_buffer
 
     def zstd(data: bytes) -> int:  # the settings of encode_sidecar
         compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL, write_content_size=True, write_checksum=True)
@@ -749,8 +751,8 @@ def lighting_client(
     builds: dict[str, Any], paths: dict[str, str], points: int, reps: int, check_count: int = 2000
 ) -> dict[str, Any]:
     """Node: bench/lighting_bench.mjs over the sidecars of ``builds``; expected answers from Python."""
-    from pipeline.lighting import compute_lighting, style_values
-    from pipeline.lookup import find_leaves
+    from leafcube.reference.lighting import compute_lighting, style_values
+    from leafcube.reference.lookup import find_leaves
 
     node = shutil.which("node")
     if node is None:
@@ -809,10 +811,11 @@ def lighting_python(builds: dict[str, Any], paths: dict[str, str], points: int, 
     same points, alternated within every repetition."""
     import hashlib
 
-    from pipeline.lighting import compute_lighting, style_values
-    from pipeline.lookup import lookup
-    from pipeline.verify.replay import compare
-    from pipeline.verify.trace import TraceLighting, encode_trace, parse_trace
+    from leafcube.reference.lighting import compute_lighting, style_values
+    from leafcube.reference.lookup import lookup
+    from leafcube.testing.trace import encode_trace
+    from leafcube.verify.replay import compare
+    from leafcube.verify.trace import TraceLighting, parse_trace
 
     out: dict[str, Any] = {}
     for name, b in builds.items():

@@ -37,11 +37,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import pipeline.lookup as L
-from pipeline.bsp.world import read_world
-from pipeline.errors import BspFormatError
-from pipeline.sidecar.flatten import MAX_TREE_DEPTH, SidecarArrays, flatten, preorder_nodes
-from pipeline.sidecar.write import layout_buffer
+import leafcube.reference.lookup as L
+from leafcube.bsp.world import read_world
+from leafcube.errors import BspFormatError
+from leafcube.sidecar.flatten import MAX_TREE_DEPTH, SidecarArrays, flatten, preorder_nodes
+from leafcube.sidecar.write import layout_buffer
 
 CHUNK = getattr(L, "CHUNK", 1 << 13)
 
@@ -68,7 +68,7 @@ class NodeTable:
 
 
 def find_leaves_table(table: NodeTable, points: np.ndarray) -> np.ndarray:
-    """pipeline.lookup.find_leaves with a per-node plane table and a compacted walk (same results)."""
+    """leafcube.reference.lookup.find_leaves with a per-node plane table and a compacted walk (same results)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     result = np.zeros(len(points), dtype=np.int64)  # an unfinished walk (malformed tree) ends at leaf 0
     idx = np.arange(len(points))
@@ -90,7 +90,7 @@ def find_leaves_table(table: NodeTable, points: np.ndarray) -> np.ndarray:
 
 
 def lookup_with_table(arrays: SidecarArrays, points: np.ndarray) -> L.LookupResult:
-    """pipeline.lookup.lookup with find_leaves_table; sample_cubes and the chunking are the pipeline's."""
+    """leafcube.reference.lookup.lookup with find_leaves_table; sample_cubes and the chunking are the pipeline's."""
     prepared: Any = L.PreparedArrays.from_arrays(arrays) if hasattr(L, "PreparedArrays") else arrays
     table = NodeTable.from_arrays(arrays)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -106,7 +106,7 @@ def lookup_with_table(arrays: SidecarArrays, points: np.ndarray) -> L.LookupResu
 
 
 def preorder_nodes_lists(children: np.ndarray, head: int, leaf_count: int, where: str) -> np.ndarray:
-    """pipeline.sidecar.flatten.preorder_nodes over Python lists (same order, same errors)."""
+    """leafcube.sidecar.flatten.preorder_nodes over Python lists (same order, same errors)."""
     node_count = len(children)
     kids = children.tolist()
     order: list[int] = []
@@ -194,9 +194,9 @@ def _cases(path: Path, points: int) -> list[Case]:
 _FIRST_CALL = """
 import sys, time
 import numpy as np
-from pipeline.bsp.world import read_world
-from pipeline.sidecar.flatten import flatten
-from pipeline.lookup import lookup
+from leafcube.bsp.world import read_world
+from leafcube.sidecar.flatten import flatten
+from leafcube.reference.lookup import lookup
 w = read_world(sys.argv[1]); a, _ = flatten(w)
 pts = np.random.default_rng(0).uniform(w.world_mins.astype(np.float64), w.world_maxs.astype(np.float64),
                                        size=(int(sys.argv[3]), 3))

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from pipeline.bsp import structs as S
+
+from leafcube.bsp import structs as S
 
 Spec = dict[str, Any]  # what run.py tells every tool about a map (from leafcube's own reading)
 
@@ -81,7 +82,7 @@ def rchar() -> int:
 
 def reference(path: str, flavour: str = "auto") -> Extracted:
     """leafcube's own reading of the map, as an :class:`Extracted` (the check's ground truth)."""
-    from pipeline.bsp.world import read_world
+    from leafcube.bsp.world import read_world
 
     w = read_world(path, flavour)  # type: ignore[arg-type]
     planes = np.concatenate([w.planes["normal"], w.planes["dist"][:, None]], axis=1).astype(np.float32)
@@ -122,9 +123,9 @@ def compare(ref: Extracted, got: Extracted) -> list[str]:
 
 def run_leafcube(path: str, spec: Spec, ctx: dict[str, Any]) -> tuple[None, dict[str, float]]:
     """read_world + flatten + encode (uncompressed), each timed; then zstd encode and sha256 alone."""
-    from pipeline.bsp.world import file_sha256, read_world
-    from pipeline.sidecar.flatten import flatten
-    from pipeline.sidecar.write import encode_sidecar
+    from leafcube.bsp.world import file_sha256, read_world
+    from leafcube.sidecar.flatten import flatten
+    from leafcube.sidecar.write import encode_sidecar
 
     r0 = rchar()
     t0 = time.perf_counter()
@@ -186,7 +187,7 @@ def run_floor_zstd(path: str, spec: Spec, ctx: dict[str, Any]) -> tuple[None, di
 
     key = ("buffer", path)
     if key not in ctx:
-        from pipeline.build import build_in_memory
+        from leafcube.build import build_in_memory
 
         files = build_in_memory(path, flavour=spec["flavour"]).files
         ctx[key] = files.files["arrays.bin"]

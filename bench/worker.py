@@ -44,7 +44,7 @@ def main() -> int:
     try:
         if tool in preload:
             __import__(preload[tool])
-        import pipeline.build  # noqa: F401  (the reference and leafcube itself)
+        import leafcube.build  # noqa: F401  (the reference and leafcube itself)
 
         fn = tools.TOOLS[tool]
     except Exception as exc:  # not installed, or broken: every request answers with this

@@ -25,13 +25,13 @@ import atheris
 import numpy as np
 
 with atheris.instrument_imports():
-    from pipeline.bsp import structs as s
-    from pipeline.build import build_in_memory
-    from pipeline.errors import LeafcubeError
-    from pipeline.lighting import compute_lighting
-    from pipeline.lookup import lookup
-    from pipeline.sample import sample_map_bytes
-    from pipeline.sidecar.read import decode_arrays, validate_indices
+    from leafcube.bsp import structs as s
+    from leafcube.build import build_in_memory
+    from leafcube.errors import LeafcubeError
+    from leafcube.reference.lighting import compute_lighting
+    from leafcube.reference.lookup import lookup
+    from leafcube.sidecar.read import decode_arrays, validate_indices
+    from leafcube.testing.sample import sample_map_bytes
 
 ROOT = Path(__file__).resolve().parent.parent
 SHARED_MAPS = Path(os.environ.get("LEAFCUBE_SHARED_MAPS", ROOT.parent / "shared" / "maps"))

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.bsp.world import read_entity_origins
-from pipeline.build import build
-from pipeline.errors import LeafcubeError, UnsupportedBspError
-from pipeline.verify.replay import replay
-from pipeline.verify.trace import read_trace
+from leafcube.bsp.world import read_entity_origins
+from leafcube.build import build
+from leafcube.errors import LeafcubeError, UnsupportedBspError
+from leafcube.verify.replay import replay
+from leafcube.verify.trace import read_trace
 
 ROOT = Path(__file__).resolve().parent.parent
 

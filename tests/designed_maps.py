@@ -1,6 +1,6 @@
 """Maps designed for the reader/sidecar/lookup tests, and ground truth taken from the builder.
 
-Everything expected here comes from :class:`pipeline.bsp.testmap.BuiltMap` (``leaf_at``,
+Everything expected here comes from :class:`leafcube.testing.testmap.BuiltMap` (``leaf_at``,
 ``ambient_at``, ``leaves``) or from the design itself, never from the code under test.
 
 The "rooms" map (Source units, world box x -256..256, y -256..256, z 0..256)::
@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.bsp.testmap import (
+from leafcube.testing.testmap import (
     UNLIT,
     Borrow,
     BrushModel,

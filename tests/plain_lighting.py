@@ -1,6 +1,6 @@
-"""A plain, per-point reading of the spec's "Lighting at a point" (pipeline/sidecar/__init__.py).
+"""A plain, per-point reading of the spec's "Lighting at a point" (pipeline/leafcube/sidecar/__init__.py).
 
-Written from the docstring with Python floats and loops, sharing nothing with pipeline.lighting
+Written from the docstring with Python floats and loops, sharing nothing with leafcube.reference.lighting
 but the 1.0 lookup it starts from, so that the vectorised code has something independent to
 agree with. Slow; for tests only.
 """
@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.lookup import lookup
-from pipeline.sidecar.flatten import SidecarArrays
+from leafcube.reference.lookup import lookup
+from leafcube.sidecar.flatten import SidecarArrays
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The ``leafcube`` command line end to end (pipeline.cli.main, with capsys)."""
+"""The ``leafcube`` command line end to end (leafcube.cli.main, with capsys)."""
 
 from __future__ import annotations
 
@@ -9,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from designed_maps import build_rooms, expected_lookup, rooms_points, world_nodes, write_map
 
-from pipeline import __version__
-from pipeline.bsp.testmap import BuiltMap
-from pipeline.cli import main
-from pipeline.sample import sample_map, sample_map_bytes
-from pipeline.sidecar import BUFFER_NAME, MANIFEST_NAME
-from pipeline.sidecar.read import read_sidecar
+from designed_maps import build_rooms, expected_lookup, rooms_points, world_nodes, write_map
+from leafcube import __version__
+from leafcube.cli import main
+from leafcube.sidecar import BUFFER_NAME, MANIFEST_NAME
+from leafcube.sidecar.read import read_sidecar
+from leafcube.testing.sample import sample_map, sample_map_bytes
+from leafcube.testing.testmap import BuiltMap
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -296,23 +296,23 @@ def test_sample_default_name(
     assert (tmp_path / "leafcube_sample.bsp").read_bytes() == sample_map_bytes()
 
 
-def test_python_m_pipeline_help() -> None:
+def test_python_m_leafcube_help() -> None:
     done = subprocess.run(
-        [sys.executable, "-m", "pipeline", "--help"], capture_output=True, text=True, cwd=ROOT, timeout=60
+        [sys.executable, "-m", "leafcube", "--help"], capture_output=True, text=True, cwd=ROOT, timeout=60
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("usage: leafcube")
     for command in ("build", "lookup", "inspect", "replay", "sample"):
         assert command in done.stdout
     done = subprocess.run(
-        [sys.executable, "-m", "pipeline", "build", "--help"], capture_output=True, text=True, timeout=60
+        [sys.executable, "-m", "leafcube", "build", "--help"], capture_output=True, text=True, timeout=60
     )
     assert done.returncode == 0 and "--out-root" in done.stdout and "--check" in done.stdout
 
 
-def test_python_m_pipeline_error_exit_code(tmp_path: Path) -> None:
+def test_python_m_leafcube_error_exit_code(tmp_path: Path) -> None:
     done = subprocess.run(
-        [sys.executable, "-m", "pipeline", "inspect", str(tmp_path / "missing.bsp")],
+        [sys.executable, "-m", "leafcube", "inspect", str(tmp_path / "missing.bsp")],
         capture_output=True,
         text=True,
         timeout=60,

@@ -1,5 +1,5 @@
 """World lights on maps designed with known lights: each case's expectation comes from the
-formulas of source-world-lights.md worked by hand, never from pipeline.lighting.
+formulas of source-world-lights.md worked by hand, never from leafcube.reference.lighting.
 
 The "quad" map (Source units, world box x/y -512..512, z 0..512)::
 
@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.bsp.structs import DWL_FLAGS_INAMBIENTCUBE, LEAF_FLAGS_SKY, LEAF_FLAGS_SKY2D
-from pipeline.bsp.testmap import UNLIT, Leaf, Sample, Split, WorldLight, build_map, uniform_cube
-from pipeline.build import build_in_memory
-from pipeline.lighting import LightingResult, compute_lighting, style_values
-from pipeline.sidecar.flatten import SidecarArrays
+from leafcube.bsp.structs import DWL_FLAGS_INAMBIENTCUBE, LEAF_FLAGS_SKY, LEAF_FLAGS_SKY2D
+from leafcube.build import build_in_memory
+from leafcube.reference.lighting import LightingResult, compute_lighting, style_values
+from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.testing.testmap import UNLIT, Leaf, Sample, Split, WorldLight, build_map, uniform_cube
 
 POINT, SPOT, SURFACE, SUN = 1, 2, 0, 3
 BOX = ((-512.0, -512.0, 0.0), (512.0, 512.0, 512.0))

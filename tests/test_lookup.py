@@ -1,4 +1,4 @@
-"""Unit tests of pipeline.lookup on tiny designed maps: hand-computed numbers and ground truth."""
+"""Unit tests of leafcube.reference.lookup on tiny designed maps: hand-computed numbers and ground truth."""
 
 from __future__ import annotations
 
@@ -8,13 +8,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-from designed_maps import DIAGONAL, DIAGONAL_DIST, build_rooms, exact_point_on_plane, write_map
 
-from pipeline.bsp.testmap import Borrow, BuiltMap, Leaf, Sample, Split, build_map, decode_cube, uniform_cube
-from pipeline.build import build_in_memory
-from pipeline.lookup import PreparedArrays, find_leaves, lookup, sample_cubes
-from pipeline.sample import sample_map
-from pipeline.sidecar.flatten import SidecarArrays
+from designed_maps import DIAGONAL, DIAGONAL_DIST, build_rooms, exact_point_on_plane, write_map
+from leafcube.build import build_in_memory
+from leafcube.reference.lookup import PreparedArrays, find_leaves, lookup, sample_cubes
+from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.testing.sample import sample_map
+from leafcube.testing.testmap import Borrow, BuiltMap, Leaf, Sample, Split, build_map, decode_cube, uniform_cube
 
 # Two samples at the corners of the room's box (bytes 0 and 255 decode exactly to mins and maxs).
 A = uniform_cube(200, 100, 50, -8)  # (0.78125, 0.390625, 0.1953125) on every face

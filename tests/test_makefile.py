@@ -10,9 +10,9 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import ROOT
 
-from pipeline.sample import sample_map_bytes
+from conftest import ROOT
+from leafcube.testing.sample import sample_map_bytes
 
 LEAFCUBE = Path(sys.executable).with_name("leafcube")
 

@@ -12,6 +12,7 @@ import struct
 
 import numpy as np
 import pytest
+
 from conftest import SHARED_MAPS
 from plain_reference import (
     PlainBsp,

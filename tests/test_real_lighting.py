@@ -10,13 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from conftest import real_map_params, require_real_maps
+from leafcube.build import build_in_memory
+from leafcube.reference.lighting import compute_lighting, style_values
 from plain_lighting import plain_lighting
 from plain_reference import PlainBsp
 from points import entity_points, random_points, split_plane_points
-
-from pipeline.build import build_in_memory
-from pipeline.lighting import compute_lighting, style_values
 
 # (origin 3, intensity 3, normal 3, [shadow_cast_offset 3], cluster, type, style, stopdot, stopdot2,
 # exponent, radius, constant, linear, quadratic, flags, texinfo, owner), by the lump's version.

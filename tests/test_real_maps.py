@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from conftest import real_map_params, require_real_maps
+from leafcube.cli import main
 from plain_reference import PlainBsp
 from points import entity_points, random_points, split_plane_points
-
-from pipeline.cli import main
 
 EXPECTED_AUTO = {  # from PROVENANCE.md: the side VRAD computed, HDR first; None: no vrad
     "2000_csgo": "ldr",

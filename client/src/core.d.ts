@@ -185,7 +185,7 @@ export declare class AmbientSidecar {
    * infinite position give no lights (`cube` = `ambientCube`).
    *
    * The selection is the public-evidence reading of the engine, marked [inferred] in the spec
-   * (pipeline/sidecar/__init__.py, "World lights" and "Lighting at a point").
+   * (pipeline/leafcube/sidecar/__init__.py, "World lights" and "Lighting at a point").
    * @returns `out`
    * @throws TypeError "AmbientSidecar: ..." when `out` is not a LightingResult
    * @example

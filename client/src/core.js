@@ -768,7 +768,7 @@ export class AmbientSidecar {
    * for the shader, and every other candidate is folded into `out.cube`. Allocates nothing.
    *
    * The selection is the public-evidence reading of the engine, marked [inferred] in the spec
-   * (pipeline/sidecar/__init__.py, "World lights" and "Lighting at a point"): Valve's own code is not public.
+   * (pipeline/leafcube/sidecar/__init__.py, "World lights" and "Lighting at a point"): Valve's own code is not public.
    * A 1.0 sidecar (or one without lights) gives `out.cube` = `out.ambientCube` and no local lights; so does a NaN
    * or infinite position (reported unlit, with zero cubes).
    *
@@ -798,7 +798,7 @@ export class AmbientSidecar {
     out.lit = this.sampleAmbientCubeInLeaf(leaf, x, y, z, out.ambientCube, 0);
     const lights = this.#lights;
     if (lights === null || !(Number.isFinite(x) && Number.isFinite(y) && Number.isFinite(z))) {
-      // No lights, and none at a NaN or infinite position, which is reported unlit (as pipeline/lighting.py).
+      // No lights, and none at a NaN or infinite position, which is reported unlit (as pipeline/leafcube/reference/lighting.py).
       clearLighting(out);
     } else {
       // The spec's `lit`: the leaf's sample count (not the position's finiteness, which only zeroes the cube).
@@ -948,7 +948,7 @@ function validateIndices(arrays, counts) {
     const src = ambient[3 * leaf];
     const first = ambient[3 * leaf + 1];
     const count = ambient[3 * leaf + 2];
-    // The same rule as pipeline/sidecar/read.py: unlit is exactly (-1, 0, 0), lit has samples.
+    // The same rule as pipeline/leafcube/sidecar/read.py: unlit is exactly (-1, 0, 0), lit has samples.
     if (src === -1) {
       if (count !== 0 || first !== 0) fail(`leafAmbient row ${leaf} is unlit (source -1) but not (-1, 0, 0)`);
     } else if (!(src >= 0 && src < L)) {

@@ -1,6 +1,6 @@
 /**
  * leafcube client lighting (sidecar format 1.1): the world lights the engine adds on top of the leaf ambient cube,
- * evaluated at a point exactly as the format's "Lighting at a point" prescribes (pipeline/sidecar/__init__.py),
+ * evaluated at a point exactly as the format's "Lighting at a point" prescribes (pipeline/leafcube/sidecar/__init__.py),
  * and the light styles that scale them. No three.js dependency.
  *
  * The light selection (candidates, ranking, the fold into the cube) is the reading of the public evidence that

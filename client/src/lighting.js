@@ -1,6 +1,6 @@
 /**
  * leafcube client lighting (sidecar format 1.1): the world lights the engine adds on top of the leaf ambient cube,
- * evaluated at a point exactly as the format's "Lighting at a point" prescribes (pipeline/sidecar/__init__.py), and
+ * evaluated at a point exactly as the format's "Lighting at a point" prescribes (pipeline/leafcube/sidecar/__init__.py), and
  * the light styles (animated and switchable lights) that scale them.
  *
  * - {@link LightingResult}: what `AmbientSidecar#computeLighting` writes: up to four local lights for the shader

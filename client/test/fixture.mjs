@@ -1,6 +1,6 @@
 /**
  * Test fixtures: a small hand-designed sidecar built in memory exactly per the format 1.0 spec
- * (pipeline/sidecar/__init__.py), independently of the client code, plus a literal reference lookup; and
+ * (pipeline/leafcube/sidecar/__init__.py), independently of the client code, plus a literal reference lookup; and
  * format 1.1 sidecars with world lights (LIGHT_TREE, withLights) and a literal reference of the spec's
  * "Lighting at a point" (referenceLighting), written from the docstring without sharing code with the client.
  *
@@ -505,7 +505,7 @@ export function referenceLighting(tree, x, y, z, sv) {
   // 1. The 1.0 lookup; lit = count > 0; the list of the leaf's cluster.
   const { leaf, lit: lit10, cube: cube0 } = referenceLookup(tree, x, y, z);
   const none = { leaf, lit: lit10, ambientCube: cube0, cube: cube0, candidates: 0, folded: 0, styleMask: [0, 0], local: [] };
-  // "clients report NaN/inf positions unlit": no lights there either (as pipeline/lighting.py reads it).
+  // "clients report NaN/inf positions unlit": no lights there either (as pipeline/leafcube/reference/lighting.py reads it).
   if (![x, y, z].every(Number.isFinite)) return none;
   const lit = tree.leafAmbient[leaf][2] > 0;
   const [cluster, flags] = tree.leafVis[leaf];

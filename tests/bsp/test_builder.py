@@ -1,4 +1,4 @@
-"""Tests of the BSP writer (pipeline.bsp.builder, pipeline.bsp.testmap) and the sample map.
+"""Tests of the BSP writer (leafcube.testing.builder, leafcube.testing.testmap) and the sample map.
 
 Self-contained: files are parsed here with numpy and the structs, never with the project's reader.
 """
@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import SHARED_MAPS
 
-from pipeline.bsp import structs as s
-from pipeline.bsp.builder import (
+from conftest import SHARED_MAPS
+from leafcube.bsp import structs as s
+from leafcube.testing.builder import (
     Lump,
     entities_text,
     pack,
@@ -23,7 +23,8 @@ from pipeline.bsp.builder import (
     valve_lzma_decompress,
     write_bsp,
 )
-from pipeline.bsp.testmap import (
+from leafcube.testing.sample import SAMPLE_MAP_NAME, sample_map, sample_map_bytes
+from leafcube.testing.testmap import (
     UNLIT,
     Borrow,
     BrushModel,
@@ -35,7 +36,6 @@ from pipeline.bsp.testmap import (
     decode_cube,
     uniform_cube,
 )
-from pipeline.sample import SAMPLE_MAP_NAME, sample_map, sample_map_bytes
 
 MAPS = SHARED_MAPS
 AMBIENT_LUMPS = (51, 52, 55, 56)

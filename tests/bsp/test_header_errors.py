@@ -13,20 +13,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from conftest import SHARED_MAPS, require_real_maps
 from designed_maps import build_rooms, expected_lookup, rooms_points, write_map
+from leafcube.bsp import structs as s
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.world import read_world
+from leafcube.build import build_in_memory
+from leafcube.cli import main
+from leafcube.errors import BspFormatError, LeafcubeError, UnsupportedBspError
+from leafcube.reference.lookup import lookup
+from leafcube.testing.builder import Lump, pack, write_bsp
+from leafcube.testing.testmap import BuiltMap
 from plain_reference import PlainBsp
 from points import random_points, split_plane_points
-
-from pipeline.bsp import structs as s
-from pipeline.bsp.builder import Lump, pack, write_bsp
-from pipeline.bsp.lumps import BspFile
-from pipeline.bsp.testmap import BuiltMap
-from pipeline.bsp.world import read_world
-from pipeline.build import build_in_memory
-from pipeline.cli import main
-from pipeline.errors import BspFormatError, LeafcubeError, UnsupportedBspError
-from pipeline.lookup import lookup
 
 EDGE = SHARED_MAPS / "edge"
 NAME = "broken.bsp"

@@ -1,4 +1,4 @@
-"""Light styles from the entity lump (pipeline.bsp.lightstyles), table-driven over the server's rules.
+"""Light styles from the entity lump (leafcube.bsp.lightstyles), table-driven over the server's rules.
 
 Expected values are written out here from Source SDK 2013's ``world.cpp`` (the built-in patterns)
 and ``CLight::Spawn`` (``lights.cpp``), never computed by the code under test.
@@ -10,16 +10,16 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+
 from conftest import SHARED_MAPS, real_map_params, require_real_maps
 from designed_maps import ROOMS_BOX, rooms_tree, write_map
-
-from pipeline.bsp import structs as s
-from pipeline.bsp.entities import parse_entities
-from pipeline.bsp.lightstyles import BUILTIN_PATTERNS, LightStyle, light_styles
-from pipeline.bsp.lumps import BspFile
-from pipeline.bsp.testmap import WorldLight, build_map
-from pipeline.bsp.worldlights import read_world_lights
-from pipeline.errors import SidecarError
+from leafcube.bsp import structs as s
+from leafcube.bsp.entities import parse_entities
+from leafcube.bsp.lightstyles import BUILTIN_PATTERNS, LightStyle, light_styles
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.worldlights import read_world_lights
+from leafcube.errors import SidecarError
+from leafcube.testing.testmap import WorldLight, build_map
 
 WORLD = {"classname": "worldspawn"}
 SDK_PATTERNS = {

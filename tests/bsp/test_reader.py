@@ -1,4 +1,4 @@
-"""The BSP reader (pipeline.bsp.*) on maps we design, against the builder's ground truth.
+"""The BSP reader (leafcube.bsp.*) on maps we design, against the builder's ground truth.
 
 Table-driven over ambient layout x lump order x LZMA x byte order x BSP version. For each case
 ``read_world`` must give the builder's planes, nodes, leaf bounds, head node, sides, layout and
@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from conftest import SHARED_MAPS, require_real_maps
 from designed_maps import (
     DIAGONAL,
@@ -27,16 +28,15 @@ from designed_maps import (
     split_plane_points,
     write_map,
 )
-
-from pipeline.bsp import structs as s
-from pipeline.bsp.builder import Lump, write_bsp
-from pipeline.bsp.lumps import BspFile
-from pipeline.bsp.testmap import BuiltMap
-from pipeline.bsp.world import read_world
-from pipeline.build import build_in_memory
-from pipeline.cli import main
-from pipeline.errors import FlavourError
-from pipeline.lookup import lookup
+from leafcube.bsp import structs as s
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.world import read_world
+from leafcube.build import build_in_memory
+from leafcube.cli import main
+from leafcube.errors import FlavourError
+from leafcube.reference.lookup import lookup
+from leafcube.testing.builder import Lump, write_bsp
+from leafcube.testing.testmap import BuiltMap
 
 FEW = (5, 10, 52, 55)  # nodes, leafs (the inline cubes), LDR index, HDR samples
 LZMA = {"none": (), "all": True, "few": FEW}

@@ -1,4 +1,4 @@
-"""LUMP_VISIBILITY (pipeline.bsp.visibility): the PVS, against the builder and a plain reference decoder.
+"""LUMP_VISIBILITY (leafcube.bsp.visibility): the PVS, against the builder and a plain reference decoder.
 
 The reference here is a straight port of the engine's ``CM_DecompressVis`` (byte by byte, an
 overrunning zero run clamped to the row) with bounds checks added; the reader must agree with it
@@ -15,15 +15,15 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from conftest import SHARED_MAPS, real_map_params, require_real_maps
 from designed_maps import build_rooms, write_map
-
-from pipeline.bsp import structs as s
-from pipeline.bsp.builder import Lump, compress_vis_row, visibility_lump, write_bsp
-from pipeline.bsp.lumps import BspFile
-from pipeline.bsp.testmap import Leaf, Split, build_map
-from pipeline.bsp.visibility import Visibility, read_visibility
-from pipeline.errors import BspFormatError
+from leafcube.bsp import structs as s
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.visibility import Visibility, read_visibility
+from leafcube.errors import BspFormatError
+from leafcube.testing.builder import Lump, compress_vis_row, visibility_lump, write_bsp
+from leafcube.testing.testmap import Leaf, Split, build_map
 
 # --------------------------------------------------------------------------------------------
 # The reference decoder

@@ -1,4 +1,4 @@
-"""World-light lumps 15/54 (pipeline.bsp.worldlights) and dleaf_t's flag bits.
+"""World-light lumps 15/54 (leafcube.bsp.worldlights) and dleaf_t's flag bits.
 
 Designed maps are checked against the builder's ground truth (``BuiltMap.world_lights``,
 ``BuiltMap.leaf_flags``) over record version x BSP version x lump order x LZMA x byte order; the
@@ -14,16 +14,16 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from conftest import real_map_params, require_real_maps
 from designed_maps import build_rooms, write_map
-
-from pipeline.bsp import structs as s
-from pipeline.bsp.builder import Lump, write_bsp
-from pipeline.bsp.lumps import BspFile
-from pipeline.bsp.testmap import BuiltMap, Leaf, Split, WorldLight, build_map
-from pipeline.bsp.visibility import read_visibility
-from pipeline.bsp.worldlights import leaf_flags, read_world_lights
-from pipeline.errors import BspFormatError
+from leafcube.bsp import structs as s
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.visibility import read_visibility
+from leafcube.bsp.worldlights import leaf_flags, read_world_lights
+from leafcube.errors import BspFormatError
+from leafcube.testing.builder import Lump, write_bsp
+from leafcube.testing.testmap import BuiltMap, Leaf, Split, WorldLight, build_map
 
 # Lights of every lump type, with values exact in float32 and every field distinct.
 LIGHTS = (

@@ -1,12 +1,12 @@
 """The JavaScript client answers every lookup exactly as Python does, on every shared map.
 
 ``node client/bin/trace.mjs`` records lookups from a sidecar; ``leafcube replay`` recomputes them
-from the BSP; and the trace is also compared directly with pipeline.lookup. Points: random in the
+from the BSP; and the trace is also compared directly with leafcube.reference.lookup. Points: random in the
 world bounds, exactly on axial split planes and node-box corners, inside borrowing leaves, and every
 entity origin.
 
 With ``--lighting`` the client also records world lighting (sidecar 1.1): the same local lights in
-the same order and the same folded cube as pipeline.lighting (to float32 precision: a spot's
+the same order and the same folded cube as leafcube.reference.lighting (to float32 precision: a spot's
 ``t ** exponent`` may round differently in V8 and numpy), under the same style values.
 """
 
@@ -19,17 +19,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from conftest import IN_CI, ROOT, real_map_params, require_real_maps
+from leafcube.build import build
+from leafcube.reference.lighting import compute_lighting, style_values
+from leafcube.reference.lookup import lookup
+from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.testing.sample import sample_map_bytes
+from leafcube.verify.replay import replay
+from leafcube.verify.trace import read_trace
 from plain_reference import PlainBsp
 from points import entity_points, random_points, split_plane_points
-
-from pipeline.build import build
-from pipeline.lighting import compute_lighting, style_values
-from pipeline.lookup import lookup
-from pipeline.sample import sample_map_bytes
-from pipeline.sidecar.flatten import SidecarArrays
-from pipeline.verify.replay import replay
-from pipeline.verify.trace import read_trace
 
 TRACE_JS = ROOT / "client" / "bin" / "trace.mjs"
 

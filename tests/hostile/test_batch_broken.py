@@ -9,12 +9,12 @@ import struct
 from pathlib import Path
 
 import pytest
-from designed_maps import build_rooms, write_map
 
-from pipeline.bsp import structs as s
-from pipeline.bsp.builder import Lump, pack, write_bsp
-from pipeline.cli import main
-from pipeline.sidecar.read import read_sidecar
+from designed_maps import build_rooms, write_map
+from leafcube.bsp import structs as s
+from leafcube.cli import main
+from leafcube.sidecar.read import read_sidecar
+from leafcube.testing.builder import Lump, pack, write_bsp
 
 
 def _cycle() -> bytes:

@@ -8,7 +8,7 @@ maps are mutated; for every mutated file:
   random, NaN and infinite points terminate;
 * ``leafcube build`` on the same file returns 0 (built) or 2 (refused, one line on stderr) and prints no
   traceback (every fifth case ``leafcube inspect`` too); a sample of the files also goes through a real
-  ``python -m pipeline build`` batch in a subprocess.
+  ``python -m leafcube build`` batch in a subprocess.
 
 ``derandomize=True`` makes every run the same cases; the last test checks (and prints) how many ran.
 Longer, coverage-guided runs: ``make fuzz`` (fuzz/fuzz_bsp.py, atheris).
@@ -30,19 +30,19 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import ROOT, SHARED_MAPS, require_real_maps
-from designed_maps import build_rooms
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pipeline.bsp import structs as s
-from pipeline.build import build_in_memory
-from pipeline.cli import main
-from pipeline.errors import LeafcubeError
-from pipeline.lighting import compute_lighting
-from pipeline.lookup import lookup
-from pipeline.sample import sample_map_bytes
-from pipeline.sidecar.read import decode_arrays, validate_indices
+from conftest import ROOT, SHARED_MAPS, require_real_maps
+from designed_maps import build_rooms
+from leafcube.bsp import structs as s
+from leafcube.build import build_in_memory
+from leafcube.cli import main
+from leafcube.errors import LeafcubeError
+from leafcube.reference.lighting import compute_lighting
+from leafcube.reference.lookup import lookup
+from leafcube.sidecar.read import decode_arrays, validate_indices
+from leafcube.testing.sample import sample_map_bytes
 
 # Examples per test, about 25 s together; LEAFCUBE_FUZZ_SCALE=10 runs ten times as many (still deterministic).
 SCALE = float(os.environ.get("LEAFCUBE_FUZZ_SCALE", "1"))
@@ -320,7 +320,7 @@ def test_fuzz_real_maps(case: tuple[str, bytes], scratch: Path, saved: Path) -> 
 
 
 def test_saved_cases_through_a_real_cli_batch(saved: Path, tmp_path_factory: pytest.TempPathFactory) -> None:
-    """A sample of the fuzzed files, built by ``python -m pipeline build`` in a subprocess: a batch that
+    """A sample of the fuzzed files, built by ``python -m leafcube build`` in a subprocess: a batch that
     goes on past every bad map, lists each failure, and never prints a traceback."""
     files = sorted(saved.glob("*.bsp"))
     if not files:
@@ -328,7 +328,7 @@ def test_saved_cases_through_a_real_cli_batch(saved: Path, tmp_path_factory: pyt
     out = tmp_path_factory.mktemp("fuzz-batch")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     batch = subprocess.run(
-        [sys.executable, "-m", "pipeline", "build", *map(str, files), "--out-root", str(out), "-q"],
+        [sys.executable, "-m", "leafcube", "build", *map(str, files), "--out-root", str(out), "-q"],
         capture_output=True, text=True, timeout=120, env=env,
     )  # fmt: skip
     assert batch.returncode in (0, 1), batch.stderr[-2000:]
@@ -343,7 +343,7 @@ def test_saved_cases_through_a_real_cli_batch(saved: Path, tmp_path_factory: pyt
     # One refused file alone: exit 2 and one line.
     if failed:
         one = subprocess.run(
-            [sys.executable, "-m", "pipeline", "build", str(failed[0]), "-o", str(out / "single")],
+            [sys.executable, "-m", "leafcube", "build", str(failed[0]), "-o", str(out / "single")],
             capture_output=True, text=True, timeout=60, env=env,
         )  # fmt: skip
         assert one.returncode == 2 and len(one.stderr.splitlines()) == 1 and "Traceback" not in one.stderr

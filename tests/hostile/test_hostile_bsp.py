@@ -19,17 +19,17 @@ from typing import Any
 
 import numpy as np
 import pytest
-from designed_maps import build_rooms, write_map
-from plain_reference import PlainBsp
 
-from pipeline.bsp import structs as s
-from pipeline.bsp.builder import Lump, pack, valve_lzma_compress, write_bsp
-from pipeline.bsp.lzma import MAX_INFLATED_SIZE, MIN_INFLATE_LIMIT, decompress_lump, inflate_limit
-from pipeline.bsp.testmap import BuiltMap
-from pipeline.build import build_in_memory
-from pipeline.cli import main
-from pipeline.errors import BspFormatError
-from pipeline.lookup import lookup
+from designed_maps import build_rooms, write_map
+from leafcube.bsp import structs as s
+from leafcube.bsp.lzma import MAX_INFLATED_SIZE, MIN_INFLATE_LIMIT, decompress_lump, inflate_limit
+from leafcube.build import build_in_memory
+from leafcube.cli import main
+from leafcube.errors import BspFormatError
+from leafcube.reference.lookup import lookup
+from leafcube.testing.builder import Lump, pack, valve_lzma_compress, write_bsp
+from leafcube.testing.testmap import BuiltMap
+from plain_reference import PlainBsp
 
 NAME = "hostile.bsp"
 # The lumps a build reads, in the order it reads them (auto flavour reads both sides).

@@ -1,4 +1,4 @@
-"""Hostile sidecars for the Python reader (pipeline.sidecar.read): each refused at load with a
+"""Hostile sidecars for the Python reader (leafcube.sidecar.read): each refused at load with a
 SidecarError naming the file and the field, before any large allocation, without reading outside
 the sidecar folder and without blocking on odd files.
 """
@@ -18,15 +18,15 @@ from typing import Any
 import numpy as np
 import pytest
 import zstandard
-from designed_maps import build_rooms, write_map
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pipeline.build import build
-from pipeline.errors import SidecarError
-from pipeline.lookup import lookup
-from pipeline.sidecar import BUFFER_NAME, BUFFER_NAME_ZSTD, MANIFEST_NAME
-from pipeline.sidecar.read import MAX_BUFFER_BYTES, ZSTD_MAX_RATIO, read_sidecar
+from designed_maps import build_rooms, write_map
+from leafcube.build import build
+from leafcube.errors import SidecarError
+from leafcube.reference.lookup import lookup
+from leafcube.sidecar import BUFFER_NAME, BUFFER_NAME_ZSTD, MANIFEST_NAME
+from leafcube.sidecar.read import MAX_BUFFER_BYTES, ZSTD_MAX_RATIO, read_sidecar
 
 pytestmark = pytest.mark.invalid_manifest  # these manifests break the schema on purpose
 

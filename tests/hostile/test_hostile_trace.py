@@ -1,4 +1,4 @@
-"""Hostile lookup traces (pipeline.verify.trace): mutated msgpack, wrong field types and sizes, deep
+"""Hostile lookup traces (leafcube.verify.trace): mutated msgpack, wrong field types and sizes, deep
 nesting, odd files. Each ends in a TraceError (through ``leafcube replay``: exit 2, one line), never
 another exception, a hang or a huge allocation.
 """
@@ -12,13 +12,14 @@ from typing import Any
 import msgpack
 import numpy as np
 import pytest
-from designed_maps import build_rooms, write_map
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pipeline.cli import main
-from pipeline.errors import TraceError
-from pipeline.verify.trace import encode_trace, parse_trace, read_trace
+from designed_maps import build_rooms, write_map
+from leafcube.cli import main
+from leafcube.errors import TraceError
+from leafcube.testing.trace import encode_trace
+from leafcube.verify.trace import parse_trace, read_trace
 
 N = 4
 GOOD = encode_trace(

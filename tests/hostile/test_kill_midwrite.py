@@ -4,7 +4,7 @@ leftover folder is a dot-folder that neither ``leafcube build --out-root`` nor `
 for a sidecar.
 
 The build runs in a subprocess whose ``os.fsync`` / ``os.rename`` are wrapped to announce the moment
-and sleep there (pipeline/sidecar/write.py fsyncs each file, then renames), and is killed at that point.
+and sleep there (pipeline/leafcube/sidecar/write.py fsyncs each file, then renames), and is killed at that point.
 """
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ import textwrap
 from pathlib import Path
 
 import pytest
+
 from conftest import ROOT
 from designed_maps import build_rooms, write_map
-
-from pipeline.cli import main
-from pipeline.errors import SidecarError
-from pipeline.sidecar import BUFFER_NAME, MANIFEST_NAME
-from pipeline.sidecar.read import read_sidecar
+from leafcube.cli import main
+from leafcube.errors import SidecarError
+from leafcube.sidecar import BUFFER_NAME, MANIFEST_NAME
+from leafcube.sidecar.read import read_sidecar
 
 HOOKED_BUILD = textwrap.dedent(
     """
@@ -50,7 +50,7 @@ HOOKED_BUILD = textwrap.dedent(
             stop_here()
 
     os.fsync, os.rename = fsync, rename
-    from pipeline.cli import main
+    from leafcube.cli import main
     sys.exit(main(sys.argv[2:]))
     """
 )

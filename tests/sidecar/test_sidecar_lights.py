@@ -10,17 +10,17 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sidecar.test_sidecar_roundtrip import _rewrite_array
 
-from pipeline.build import build, build_in_memory
-from pipeline.errors import SidecarError
-from pipeline.lighting import compute_lighting, style_values
-from pipeline.sample import sample_map_bytes
-from pipeline.sidecar import BUFFER_NAME, MANIFEST_NAME
-from pipeline.sidecar.flatten import LIGHT_ARRAY_DTYPES
-from pipeline.sidecar.manifest import Manifest, parse_manifest_bytes
-from pipeline.sidecar.read import read_sidecar
-from pipeline.sidecar.write import layout_buffer, sidecar_counts, write_sidecar
+from leafcube.build import build, build_in_memory
+from leafcube.errors import SidecarError
+from leafcube.reference.lighting import compute_lighting, style_values
+from leafcube.sidecar import BUFFER_NAME, MANIFEST_NAME
+from leafcube.sidecar.flatten import LIGHT_ARRAY_DTYPES
+from leafcube.sidecar.manifest import Manifest, parse_manifest_bytes
+from leafcube.sidecar.read import read_sidecar
+from leafcube.sidecar.write import layout_buffer, sidecar_counts, write_sidecar
+from leafcube.testing.sample import sample_map_bytes
+from sidecar.test_sidecar_roundtrip import _rewrite_array
 
 
 @pytest.fixture

@@ -13,21 +13,21 @@ from typing import Any
 
 import numpy as np
 import pytest
+
+import leafcube.sidecar.write as sidecar_write
 from conftest import SCHEMAS
 from designed_maps import build_rooms, expected_lookup, leaf_bounds, rooms_points, world_nodes, write_map
-
-import pipeline.sidecar.write as sidecar_write
-from pipeline.bsp import structs as s
-from pipeline.bsp.builder import Lump, pack, write_bsp
-from pipeline.bsp.testmap import BuiltMap
-from pipeline.bsp.world import World, read_world
-from pipeline.build import build
-from pipeline.cli import main
-from pipeline.errors import SidecarError
-from pipeline.lookup import lookup
-from pipeline.sidecar import ALIGNMENT, BUFFER_NAME, BUFFER_NAME_ZSTD, MANIFEST_NAME
-from pipeline.sidecar.manifest import Manifest
-from pipeline.sidecar.read import Sidecar, read_sidecar
+from leafcube.bsp import structs as s
+from leafcube.bsp.world import World, read_world
+from leafcube.build import build
+from leafcube.cli import main
+from leafcube.errors import SidecarError
+from leafcube.reference.lookup import lookup
+from leafcube.sidecar import ALIGNMENT, BUFFER_NAME, BUFFER_NAME_ZSTD, MANIFEST_NAME
+from leafcube.sidecar.manifest import Manifest
+from leafcube.sidecar.read import Sidecar, read_sidecar
+from leafcube.testing.builder import Lump, pack, write_bsp
+from leafcube.testing.testmap import BuiltMap
 
 _COUNTER = iter(range(10**6))
 
@@ -555,7 +555,7 @@ def test_failed_encode_leaves_the_old_sidecar(
 ) -> None:
     _, second, out = two_maps
     before = _snapshot(out)
-    import pipeline.build as build_module
+    import leafcube.build as build_module
 
     def boom(*args: Any, **kwargs: Any) -> Any:
         raise RuntimeError("encoder crashed")
@@ -665,7 +665,7 @@ def test_check_mode(two_maps: tuple[Path, Path, Path], capsys: pytest.CaptureFix
 
 def test_sweep_keeps_folders_of_live_builds(tmp_path: Path) -> None:
     """Only folders whose writing process is gone are swept; a parallel live build's are kept."""
-    from pipeline.sidecar.write import sweep_stale_folders
+    from leafcube.sidecar.write import sweep_stale_folders
 
     target = tmp_path / "map"
     live = tmp_path / f".map.tmp-{os.getpid()}-abc"

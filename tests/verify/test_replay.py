@@ -8,13 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.build import build
-from pipeline.cli import main
-from pipeline.lookup import find_leaves, lookup
-from pipeline.sample import sample_map_bytes
-from pipeline.sidecar.flatten import SidecarArrays
-from pipeline.verify.replay import replay
-from pipeline.verify.trace import encode_trace, parse_trace, read_trace
+from leafcube.build import build
+from leafcube.cli import main
+from leafcube.reference.lookup import find_leaves, lookup
+from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.testing.sample import sample_map_bytes
+from leafcube.testing.trace import encode_trace
+from leafcube.verify.replay import replay
+from leafcube.verify.trace import parse_trace, read_trace
 
 
 @pytest.fixture(scope="module")

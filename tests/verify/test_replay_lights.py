@@ -13,16 +13,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.bsp.structs import LEAF_FLAGS_SKY
-from pipeline.build import build
-from pipeline.cli import main
-from pipeline.errors import TraceError
-from pipeline.lighting import compute_lighting, style_values
-from pipeline.sample import sample_map_bytes
-from pipeline.sidecar.flatten import SidecarArrays
-from pipeline.sidecar.read import read_sidecar
-from pipeline.verify.replay import replay
-from pipeline.verify.trace import TraceLighting, encode_trace, parse_trace
+from leafcube.bsp.structs import LEAF_FLAGS_SKY
+from leafcube.build import build
+from leafcube.cli import main
+from leafcube.errors import TraceError
+from leafcube.reference.lighting import compute_lighting, style_values
+from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.sidecar.read import read_sidecar
+from leafcube.testing.sample import sample_map_bytes
+from leafcube.testing.trace import encode_trace
+from leafcube.verify.replay import replay
+from leafcube.verify.trace import TraceLighting, parse_trace
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +136,7 @@ def test_wrong_lighting_clients_are_caught(sample, wrong: str, stage: str) -> No
 
 def test_equal_scores_may_trade_places(tmp_path: Path) -> None:
     # Two identical lamps at the same distance: equal scores, so either order is a client's rounding.
-    from pipeline.bsp.testmap import Leaf, Sample, Split, WorldLight, build_map, uniform_cube
+    from leafcube.testing.testmap import Leaf, Sample, Split, WorldLight, build_map, uniform_cube
 
     tree = Split(
         0,

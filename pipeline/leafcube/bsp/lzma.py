@@ -25,8 +25,8 @@ import lzma
 import struct
 from typing import Final
 
-from pipeline.bsp.structs import LZMA_HEADER_SIZE
-from pipeline.errors import BspFormatError
+from leafcube.bsp.structs import LZMA_HEADER_SIZE
+from leafcube.errors import BspFormatError
 
 MAX_INFLATED_SIZE: Final = 256 << 20  # never more than this, whatever the file's size
 MIN_INFLATE_LIMIT: Final = 16 << 20  # always allowed, even for a tiny file

@@ -1,6 +1,6 @@
-"""Flatten a :class:`~pipeline.bsp.world.World` into the sidecar's arrays (format 1.0).
+"""Flatten a :class:`~leafcube.bsp.world.World` into the sidecar's arrays (format 1.0).
 
-The arrays and their meaning are specified in :mod:`pipeline.sidecar`. Flattening is a pure
+The arrays and their meaning are specified in :mod:`leafcube.sidecar`. Flattening is a pure
 function of the world: the same BSP gives the same arrays, element for element.
 """
 
@@ -11,8 +11,8 @@ from typing import Final
 
 import numpy as np
 
-from pipeline.bsp.ambient import resolve_borrowing
-from pipeline.bsp.structs import (
+from leafcube.bsp.ambient import resolve_borrowing
+from leafcube.bsp.structs import (
     DWL_FLAGS_INAMBIENTCUBE,
     EMIT_POINT,
     EMIT_QUAKELIGHT,
@@ -24,8 +24,8 @@ from pipeline.bsp.structs import (
     LUMP_PLANES,
     lump_name,
 )
-from pipeline.bsp.world import WORLDLIGHT_LUMP, World
-from pipeline.errors import BspFormatError
+from leafcube.bsp.world import WORLDLIGHT_LUMP, World
+from leafcube.errors import BspFormatError
 
 # A real tree is a few dozen levels deep; the bound stops a degenerate or hostile tree early.
 MAX_TREE_DEPTH: Final = 1024

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from pipeline.fields import integer, sha256_hex, string
+from leafcube.fields import integer, sha256_hex, string
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 :func:`write_bsp` lays out a header, 64 lump entries and the lump data; :class:`Lump` says what
 goes into one entry. :func:`valve_lzma_compress` produces Valve's LZMA lump format. The high-level
-"design a map from a kd-tree" API is in :mod:`pipeline.bsp.testmap`. Output is deterministic:
+"design a map from a kd-tree" API is in :mod:`leafcube.testing.testmap`. Output is deterministic:
 the same input gives the same bytes. Nothing here reads a BSP.
 """
 
@@ -16,7 +16,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from pipeline.bsp.structs import HEADER_LUMPS, HEADER_SIZE, LUMP_ENTITIES, LUMP_T, LUMP_T_L4D2, swapped
+from leafcube.bsp.structs import HEADER_LUMPS, HEADER_SIZE, LUMP_ENTITIES, LUMP_T, LUMP_T_L4D2, swapped
 
 __all__ = [
     "LZMA_FILTERS",
@@ -89,7 +89,7 @@ def valve_lzma_decompress(blob: bytes) -> bytes:
 
 
 def pack(array: np.ndarray[Any, Any], *, big_endian: bool = False) -> bytes:
-    """The bytes of a structured array (a dtype from :mod:`pipeline.bsp.structs`), optionally big-endian."""
+    """The bytes of a structured array (a dtype from :mod:`leafcube.bsp.structs`), optionally big-endian."""
     if big_endian:
         return array.astype(swapped(array.dtype)).tobytes()
     return array.tobytes()

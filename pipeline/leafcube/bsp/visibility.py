@@ -12,10 +12,10 @@ What is accepted, and why
 - A zero run that overshoots the end of its row is clamped to the row, as the engine's decoder does
   (it warns "Vis decompression overrun"). VVIS never writes one: none of the 14 real maps with vis
   data has one (measured: every row ends exactly on a token boundary, and rows lie back to back).
-- Everything else that is malformed raises :class:`~pipeline.errors.BspFormatError`: a lump over
+- Everything else that is malformed raises :class:`~leafcube.errors.BspFormatError`: a lump over
   ``MAX_MAP_VISIBILITY`` (16 MiB, VVIS's own limit) or shorter than its header, a negative
   ``numclusters``, more than ``MAX_MAP_CLUSTERS`` (65,536) or so many that the decoded [C, C]
-  matrix would exceed :func:`~pipeline.bsp.lzma.inflate_limit` of the file (the same allowance an
+  matrix would exceed :func:`~leafcube.bsp.lzma.inflate_limit` of the file (the same allowance an
   LZMA lump gets; 874 clusters, the largest real map here, need 0.8 MB), an offset inside the
   header or past the lump, and a row whose data runs past the end of the lump. PAS offsets are
   range-checked too, though only the PVS is decoded.
@@ -34,10 +34,10 @@ from typing import Any, Final
 
 import numpy as np
 
-from pipeline.bsp.lumps import BspFile
-from pipeline.bsp.lzma import inflate_limit
-from pipeline.bsp.structs import LUMP_VISIBILITY
-from pipeline.errors import BspFormatError
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.lzma import inflate_limit
+from leafcube.bsp.structs import LUMP_VISIBILITY
+from leafcube.errors import BspFormatError
 
 __all__ = ["MAX_MAP_CLUSTERS", "MAX_MAP_VISIBILITY", "Visibility", "read_visibility"]
 

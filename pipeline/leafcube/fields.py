@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pipeline.errors import SidecarError
+from leafcube.errors import SidecarError
 
 
 def field(data: Any, key: str, path: str) -> Any:

@@ -22,8 +22,8 @@ from typing import Final, Literal
 
 import numpy as np
 
-from pipeline.bsp.lumps import BspFile
-from pipeline.bsp.structs import (
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.structs import (
     COMPRESSED_LIGHT_CUBE,
     DLEAF_AMBIENT_INDEX_T,
     DLEAF_AMBIENT_LIGHTING_T,
@@ -34,7 +34,7 @@ from pipeline.bsp.structs import (
     LUMP_LIGHTING,
     LUMP_LIGHTING_HDR,
 )
-from pipeline.errors import BspFormatError
+from leafcube.errors import BspFormatError
 
 # VRAD writes 1..16 samples for a leaf it lights; the engine reads any ambientSampleCount.
 MAX_LEAF_SAMPLES: Final = 16

@@ -29,8 +29,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final
 
-from pipeline.errors import SidecarError
-from pipeline.fields import boolean, field, integer, string
+from leafcube.errors import SidecarError
+from leafcube.fields import boolean, field, integer, string
 
 __all__ = [
     "BUILTIN_PATTERNS",
@@ -125,7 +125,7 @@ def light_styles(
 ) -> tuple[tuple[LightStyle, ...], tuple[str, ...]]:
     """The table of every non-zero style in ``styles_used`` (ascending, once each) and the warnings.
 
-    ``entities`` is the parsed entity lump (:func:`~pipeline.bsp.entities.parse_entities`).
+    ``entities`` is the parsed entity lump (:func:`~leafcube.bsp.entities.parse_entities`).
     """
     warnings: list[str] = []
     by_style: dict[int, list[Mapping[str, str]]] = {}

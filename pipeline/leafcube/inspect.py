@@ -8,12 +8,12 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.bsp.lumps import BspFile
-from pipeline.bsp.structs import LUMP_NAMES
-from pipeline.bsp.world import World, read_world
-from pipeline.sidecar import MANIFEST_NAME
-from pipeline.sidecar.flatten import flatten
-from pipeline.sidecar.read import read_sidecar
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.structs import LUMP_NAMES
+from leafcube.bsp.world import World, read_world
+from leafcube.sidecar import MANIFEST_NAME
+from leafcube.sidecar.flatten import flatten
+from leafcube.sidecar.read import read_sidecar
 
 LIGHT_TYPE_NAMES = ("surface", "point", "spot", "skylight", "quakelight", "skyambient")
 

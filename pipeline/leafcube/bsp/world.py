@@ -9,13 +9,13 @@ from typing import Literal
 
 import numpy as np
 
-from pipeline.bsp.ambient import LIGHTMAP_LUMP, AmbientSide, Flavour, read_inline_side, read_side
-from pipeline.bsp.entities import entity_origins, parse_entities
-from pipeline.bsp.header import BspHeader
-from pipeline.bsp.lightstyles import LightStyle, light_styles
-from pipeline.bsp.lumps import BspFile
-from pipeline.bsp.source import SourceBsp
-from pipeline.bsp.structs import (
+from leafcube.bsp.ambient import LIGHTMAP_LUMP, AmbientSide, Flavour, read_inline_side, read_side
+from leafcube.bsp.entities import entity_origins, parse_entities
+from leafcube.bsp.header import BspHeader
+from leafcube.bsp.lightstyles import LightStyle, light_styles
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.source import SourceBsp
+from leafcube.bsp.structs import (
     DLEAF_T,
     DLEAF_V0_T,
     DMODEL_T,
@@ -32,9 +32,9 @@ from pipeline.bsp.structs import (
     LUMP_WORLDLIGHTS_HDR,
     lump_name,
 )
-from pipeline.bsp.visibility import Visibility, read_visibility
-from pipeline.bsp.worldlights import leaf_flags, read_world_lights
-from pipeline.errors import BspFormatError, FlavourError
+from leafcube.bsp.visibility import Visibility, read_visibility
+from leafcube.bsp.worldlights import leaf_flags, read_world_lights
+from leafcube.errors import BspFormatError, FlavourError
 
 FlavourChoice = Literal["auto", "hdr", "ldr"]
 FLAVOUR_CHOICES: tuple[FlavourChoice, ...] = ("auto", "hdr", "ldr")

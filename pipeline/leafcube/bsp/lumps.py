@@ -10,10 +10,10 @@ from typing import BinaryIO
 
 import numpy as np
 
-from pipeline.bsp.header import BspHeader, LumpEntry, read_header
-from pipeline.bsp.lzma import decompress_lump, inflate_limit
-from pipeline.bsp.structs import HEADER_SIZE, lump_name, swapped
-from pipeline.errors import BspFormatError
+from leafcube.bsp.header import BspHeader, LumpEntry, read_header
+from leafcube.bsp.lzma import decompress_lump, inflate_limit
+from leafcube.bsp.structs import HEADER_SIZE, lump_name, swapped
+from leafcube.errors import BspFormatError
 
 
 class BspFile:
@@ -72,7 +72,7 @@ class BspFile:
 
         The directory entry is checked against the file before anything is read, so a claimed 2 GB
         lump in a 1 MB file costs nothing; an LZMA lump may inflate to at most
-        :func:`~pipeline.bsp.lzma.inflate_limit` of the file's size. Lumps may overlap each other
+        :func:`~leafcube.bsp.lzma.inflate_limit` of the file's size. Lumps may overlap each other
         (nothing forbids it and nothing here depends on it), but not the header.
         """
         entry = self.entry(index)

@@ -19,12 +19,12 @@ from typing import Final
 import numpy as np
 import zstandard
 
-from pipeline import __version__
-from pipeline.bsp.world import World
-from pipeline.errors import LeafcubeError, SidecarError
-from pipeline.sidecar import ALIGNMENT, BUFFER_NAME, BUFFER_NAME_ZSTD, FORMAT_VERSION, MANIFEST_NAME
-from pipeline.sidecar.flatten import SidecarArrays, runtime_lights
-from pipeline.sidecar.manifest import ArrayInfo, BufferInfo, Lighting, Manifest, WorldLights
+from leafcube import __version__
+from leafcube.bsp.world import World
+from leafcube.errors import LeafcubeError, SidecarError
+from leafcube.sidecar import ALIGNMENT, BUFFER_NAME, BUFFER_NAME_ZSTD, FORMAT_VERSION, MANIFEST_NAME
+from leafcube.sidecar.flatten import SidecarArrays, runtime_lights
+from leafcube.sidecar.manifest import ArrayInfo, BufferInfo, Lighting, Manifest, WorldLights
 
 DEFAULT_ZSTD_LEVEL: Final = 19
 

@@ -22,10 +22,10 @@ from typing import Final
 import numpy as np
 import zstandard
 
-from pipeline.errors import SidecarError
-from pipeline.sidecar import ALIGNMENT, MANIFEST_NAME
-from pipeline.sidecar.flatten import ARRAY_DTYPES, LIGHT_ARRAY_DTYPES, MAX_STYLE, SidecarArrays
-from pipeline.sidecar.manifest import Manifest, parse_manifest_bytes
+from leafcube.errors import SidecarError
+from leafcube.sidecar import ALIGNMENT, MANIFEST_NAME
+from leafcube.sidecar.flatten import ARRAY_DTYPES, LIGHT_ARRAY_DTYPES, MAX_STYLE, SidecarArrays
+from leafcube.sidecar.manifest import Manifest, parse_manifest_bytes
 
 # A manifest is a few kilobytes; anything far larger is not one.
 MAX_MANIFEST_BYTES: Final = 1 << 20

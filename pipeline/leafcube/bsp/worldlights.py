@@ -1,6 +1,6 @@
 """The world-light lumps (15 LDR, 54 HDR): VRAD's direct lights, and dleaf_t's flag bits.
 
-Both record layouts come out as :data:`~pipeline.bsp.structs.DWORLDLIGHT_V1_T`, so callers see one
+Both record layouts come out as :data:`~leafcube.bsp.structs.DWORLDLIGHT_V1_T`, so callers see one
 dtype whatever the map's game.
 """
 
@@ -10,9 +10,9 @@ from typing import Any, Final
 
 import numpy as np
 
-from pipeline.bsp.lumps import BspFile
-from pipeline.bsp.structs import DWORLDLIGHT_V0_T, DWORLDLIGHT_V1_T
-from pipeline.errors import BspFormatError
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.structs import DWORLDLIGHT_V0_T, DWORLDLIGHT_V1_T
+from leafcube.errors import BspFormatError
 
 __all__ = ["WORLDLIGHT_DTYPES", "leaf_flags", "read_world_lights"]
 

@@ -7,8 +7,8 @@ from typing import BinaryIO, Final, Literal
 
 import numpy as np
 
-from pipeline.bsp.structs import HEADER_LUMPS, HEADER_SIZE, LUMP_T, LUMP_T_L4D2, swapped
-from pipeline.errors import BspFormatError, UnsupportedBspError
+from leafcube.bsp.structs import HEADER_LUMPS, HEADER_SIZE, LUMP_T, LUMP_T_L4D2, swapped
+from leafcube.errors import BspFormatError, UnsupportedBspError
 
 SUPPORTED_VERSIONS: Final = (19, 20, 21)
 

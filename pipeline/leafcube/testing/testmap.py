@@ -23,8 +23,8 @@ from typing import Any, Final, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pipeline.bsp import structs as s
-from pipeline.bsp.builder import Lump, entities_text, pack, visibility_lump, write_bsp
+from leafcube.bsp import structs as s
+from leafcube.testing.builder import Lump, entities_text, pack, visibility_lump, write_bsp
 
 __all__ = [
     "UNLIT",

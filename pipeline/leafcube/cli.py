@@ -16,13 +16,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pipeline import __version__
-from pipeline.bsp.world import FLAVOUR_CHOICES
-from pipeline.errors import LeafcubeError
-from pipeline.sidecar.write import DEFAULT_ZSTD_LEVEL
+from leafcube import __version__
+from leafcube.bsp.world import FLAVOUR_CHOICES
+from leafcube.errors import LeafcubeError
+from leafcube.sidecar.write import DEFAULT_ZSTD_LEVEL
 
 if TYPE_CHECKING:
-    from pipeline.build import BuildResult
+    from leafcube.build import BuildResult
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -66,7 +66,7 @@ def _add_build(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def _build_one(bsp: Path, out: Path, args: argparse.Namespace) -> tuple[BuildResult, str, list[str]]:
     """Build (or with --check, compare) one map: the result, a status line and any staleness found."""
-    from pipeline.build import build, check
+    from leafcube.build import build, check
 
     options = {"flavour": args.flavour, "compression": args.compress, "zstd_level": args.zstd_level}
     if args.check:
@@ -123,9 +123,9 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 
 def _cmd_lookup(args: argparse.Namespace) -> int:
-    from pipeline.lighting import compute_lighting, parse_style_setting, style_values
-    from pipeline.lookup import lookup
-    from pipeline.sidecar.read import read_sidecar
+    from leafcube.reference.lighting import compute_lighting, parse_style_setting, style_values
+    from leafcube.reference.lookup import lookup
+    from leafcube.sidecar.read import read_sidecar
 
     sidecar = read_sidecar(args.sidecar)
     try:
@@ -158,7 +158,7 @@ def _cmd_lookup(args: argparse.Namespace) -> int:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from pipeline.inspect import format_summary, inspect_path
+    from leafcube.inspect import format_summary, inspect_path
 
     info = inspect_path(args.path)
     print(json.dumps(info, indent=2) if args.json else format_summary(info))
@@ -166,7 +166,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _cmd_sample(args: argparse.Namespace) -> int:
-    from pipeline.sample import SAMPLE_MAP_NAME, sample_map_bytes
+    from leafcube.testing.sample import SAMPLE_MAP_NAME, sample_map_bytes
 
     out: Path = args.output if args.output is not None else Path(SAMPLE_MAP_NAME)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -178,8 +178,8 @@ def _cmd_sample(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from pipeline.verify.replay import format_report, replay
-    from pipeline.verify.trace import read_trace
+    from leafcube.verify.replay import format_report, replay
+    from leafcube.verify.trace import read_trace
 
     report = replay(args.bsp, read_trace(args.trace), flavour=args.flavour, limit=args.show)
     print(json.dumps(report.to_dict(), indent=2) if args.json else format_report(report))

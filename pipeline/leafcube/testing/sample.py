@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from typing import Final
 
-from pipeline.bsp.structs import (
+from leafcube.bsp.structs import (
     DWL_FLAGS_INAMBIENTCUBE,
     EMIT_POINT,
     EMIT_SKYLIGHT,
@@ -36,7 +36,7 @@ from pipeline.bsp.structs import (
     EMIT_SURFACE,
     LEAF_FLAGS_SKY,
 )
-from pipeline.bsp.testmap import (
+from leafcube.testing.testmap import (
     UNLIT,
     Borrow,
     BuiltMap,

@@ -19,13 +19,13 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.bsp.world import FlavourChoice, read_world
-from pipeline.errors import FlavourError
-from pipeline.lighting import SCORE_RTOL, compute_lighting, light_scores
-from pipeline.lookup import LookupResult, lookup
-from pipeline.sidecar.flatten import SidecarArrays, flatten
-from pipeline.sidecar.write import DEFAULT_ZSTD_LEVEL, encode_sidecar
-from pipeline.verify.trace import Trace
+from leafcube.bsp.world import FlavourChoice, read_world
+from leafcube.errors import FlavourError
+from leafcube.reference.lighting import SCORE_RTOL, compute_lighting, light_scores
+from leafcube.reference.lookup import LookupResult, lookup
+from leafcube.sidecar.flatten import SidecarArrays, flatten
+from leafcube.sidecar.write import DEFAULT_ZSTD_LEVEL, encode_sidecar
+from leafcube.verify.trace import Trace
 
 STAGES = ("leaf", "lit", "borrowed leaf", "cube", "lights", "folded cube")
 CUBE_RTOL = 2.5e-7  # two float32 ulps: the folded cube may differ by the rounding of one pow

@@ -6,9 +6,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.bsp.world import FlavourChoice, World, read_world
-from pipeline.sidecar.flatten import SidecarArrays, flatten
-from pipeline.sidecar.write import (
+from leafcube.bsp.world import FlavourChoice, World, read_world
+from leafcube.sidecar.flatten import SidecarArrays, flatten
+from leafcube.sidecar.write import (
     DEFAULT_ZSTD_LEVEL,
     SidecarFiles,
     compare_sidecar,

@@ -11,11 +11,11 @@ import json
 from dataclasses import dataclass
 from typing import Any, Final
 
-from pipeline.bsp.lightstyles import LightStyle
-from pipeline.bsp.source import SourceBsp
-from pipeline.errors import SidecarError
-from pipeline.fields import boolean, field, integer, sha256_hex, string
-from pipeline.sidecar import FORMAT_NAME, FORMAT_VERSION
+from leafcube.bsp.lightstyles import LightStyle
+from leafcube.bsp.source import SourceBsp
+from leafcube.errors import SidecarError
+from leafcube.fields import boolean, field, integer, sha256_hex, string
+from leafcube.sidecar import FORMAT_NAME, FORMAT_VERSION
 
 FORMAT_MAJOR: Final = int(FORMAT_VERSION.split(".")[0])
 CUBE_FACE_ORDER: Final = ("+x", "-x", "+y", "-y", "+z", "-z")

@@ -24,7 +24,7 @@ from typing import Any, Final
 import msgpack
 import numpy as np
 
-from pipeline.errors import TraceError
+from leafcube.errors import TraceError
 
 TRACE_FORMAT: Final = "leafcube.trace"
 TRACE_MAJOR: Final = 1
@@ -172,41 +172,3 @@ def read_trace(path: str | os.PathLike[str]) -> Trace:
     if len(data) > MAX_TRACE_BYTES:
         raise TraceError(f"{p}: over the {MAX_TRACE_BYTES}-byte limit for a trace")
     return parse_trace(data, str(p))
-
-
-def encode_trace(
-    manifest_sha256: str,
-    positions: np.ndarray,
-    leaf: np.ndarray,
-    lit: np.ndarray,
-    cube: np.ndarray,
-    sidecar_format_version: str = "1.0",
-    lighting: TraceLighting | None = None,
-) -> bytes:
-    """Encode a trace as the client does (used by tests to make wrong traces on purpose)."""
-    count = len(leaf)
-    extra: dict[str, Any] = {}
-    if lighting is not None:
-        extra = {
-            "lights": np.ascontiguousarray(lighting.lights, dtype="<i4").tobytes(),
-            "litCube": np.ascontiguousarray(lighting.lit_cube, dtype="<f4").tobytes(),
-            "styleSet": np.ascontiguousarray(lighting.style_set, dtype="<i4").tobytes(),
-            "styleValues": np.ascontiguousarray(lighting.style_values, dtype="<f8").tobytes(),
-            "styleSetCount": len(lighting.style_values),
-        }
-    packed: bytes = msgpack.packb(
-        {
-            **extra,
-            "format": TRACE_FORMAT,
-            "formatVersion": "1.0" if lighting is None else "1.1",
-            "manifestSha256": manifest_sha256,
-            "sidecarFormatVersion": sidecar_format_version,
-            "count": count,
-            "positions": np.ascontiguousarray(positions, dtype="<f8").tobytes(),
-            "leaf": np.ascontiguousarray(leaf, dtype="<i4").tobytes(),
-            "lit": np.ascontiguousarray(lit, dtype="u1").tobytes(),
-            "cube": np.ascontiguousarray(cube, dtype="<f4").tobytes(),
-        },
-        use_bin_type=True,
-    )
-    return packed

@@ -1,6 +1,6 @@
 """Vectorised lookups on sidecar arrays: which leaf holds each point, and its ambient cube.
 
-The arithmetic is the one the sidecar format specifies (:mod:`pipeline.sidecar`), in float64 and
+The arithmetic is the one the sidecar format specifies (:mod:`leafcube.sidecar`), in float64 and
 in the same operation order as the JavaScript client, so both give identical bits. Positions are
 Source units; cubes are linear RGB, faces +X, -X, +Y, -Y, +Z, -Z.
 """
@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.sidecar.flatten import SidecarArrays
+from leafcube.sidecar.flatten import SidecarArrays
 
 CHUNK = 1 << 12  # points per pass: keeps the per-pass temporaries in cache (bench/speedups.py)
 

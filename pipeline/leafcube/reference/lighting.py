@@ -1,6 +1,6 @@
 """World lights at a point: the ambient cube plus up to four local lights, the rest folded in.
 
-This is the Python reference of "Lighting at a point" in :mod:`pipeline.sidecar` (format 1.1),
+This is the Python reference of "Lighting at a point" in :mod:`leafcube.sidecar` (format 1.1),
 vectorised over points: float64 throughout, each expression evaluated in the order the spec writes
 it, so that it gives the JavaScript client's bits (``t ** exponent`` of a spot light aside, which
 libm and V8 may round differently by an ulp). Valve's own selection code is not public: the
@@ -19,8 +19,8 @@ from typing import Final, Protocol
 
 import numpy as np
 
-from pipeline.bsp.lightstyles import BUILTIN_PATTERNS, TESTING_STYLE
-from pipeline.bsp.structs import (
+from leafcube.bsp.lightstyles import BUILTIN_PATTERNS, TESTING_STYLE
+from leafcube.bsp.structs import (
     DWL_FLAGS_INAMBIENTCUBE,
     EMIT_POINT,
     EMIT_SKYLIGHT,
@@ -29,9 +29,9 @@ from pipeline.bsp.structs import (
     LEAF_FLAGS_SKY,
     LEAF_FLAGS_SKY2D,
 )
-from pipeline.errors import LeafcubeError
-from pipeline.lookup import LookupResult, PreparedArrays, lookup
-from pipeline.sidecar.flatten import SidecarArrays
+from leafcube.errors import LeafcubeError
+from leafcube.reference.lookup import LookupResult, PreparedArrays, lookup
+from leafcube.sidecar.flatten import SidecarArrays
 
 STYLE_COUNT: Final = 64
 LOCAL_LIGHTS: Final = 4
