@@ -11,7 +11,7 @@ BUILD := build
 FLAVOUR ?= auto
 COMPRESS ?= none
 
-.PHONY: all demo test test-python test-client lint sidecars bench clean help
+.PHONY: all demo test test-python test-client lint sidecars bench clean help generate
 
 all: help
 
@@ -24,6 +24,7 @@ help:
 	@echo "make view [MAP=x.bsp]         build a map's sidecar and serve the viewer on 127.0.0.1"
 	@echo "make bench                    benchmarks against peers and the floor -> bench/results.md"
 	@echo "make fuzz [FUZZ_SECONDS=60]   atheris fuzzing of the BSP reader and sidecar build"
+	@echo "make generate                 rewrite the copies of the sidecar declaration (JS table, schema, README)"
 	@echo "make clean                    remove build outputs"
 
 $(STAMP): pyproject.toml
@@ -63,7 +64,7 @@ lint: $(STAMP)
 ifdef MAPS
 OUT ?= $(BUILD)/sidecars
 SIDECAR_MANIFESTS := $(patsubst $(MAPS)/%.bsp,$(OUT)/%/manifest.json,$(wildcard $(MAPS)/*.bsp))
-LEAFCUBE_SOURCES := $(shell find pipeline -name '*.py')
+LEAFCUBE_SOURCES := $(shell find pipeline/leafcube -name '*.py')
 
 sidecars: $(SIDECAR_MANIFESTS)
 
@@ -87,6 +88,10 @@ bench:
 
 clean:
 	rm -rf $(BUILD)
+
+# The sidecar format is declared once (pipeline/leafcube/sidecar/format.py); this rewrites its copies.
+generate: $(STAMP)
+	$(PY) scripts/generate.py
 
 # --- the whole loop on every shared map: build, JS client lookups, replay against the BSP -----------
 .PHONY: verify
