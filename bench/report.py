@@ -557,7 +557,7 @@ def render_lighting(r: dict[str, Any]) -> list[str]:
         lines += [
             "Bytes of `leafVis`, `lightParams`, `lightInfo`, `clusterLights`, `visibleLights` as stored "
             "(uncompressed), and the sidecar buffer laid out (`layout_buffer`) with them and without them "
-            "(`dataclasses.replace(arrays, <the five>=None)`: the same arrays as a 1.0 buffer), both compressed "
+            "(`layout_buffer(arrays, \"1.0\")`: the same arrays as a 1.0 buffer), both compressed "
             f"with zstd level {r['zstd_level']} as `encode_sidecar` does. Growth = with − without; `of BSP` = "
             "the zstd growth as a share of the BSP file. The manifest (JSON, not compressed; in section 3) is "
             "not counted here. The sizes of section 3 already include these arrays.",

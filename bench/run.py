@@ -718,7 +718,6 @@ def _listed_per_point(arrays: Any, leaves: np.ndarray) -> np.ndarray:
 
 def lighting_size(builds: dict[str, Any], bsp_sizes: dict[str, int]) -> dict[str, Any]:
     """Bytes of the five lighting arrays, and the sidecar buffer with and without them (raw and zstd)."""
-    import dataclasses
 
     import zstandard
 
@@ -732,11 +731,11 @@ def lighting_size(builds: dict[str, Any], bsp_sizes: dict[str, int]) -> dict[str
     for name, b in builds.items():
         arrays = b.arrays
         full, _ = layout_buffer(arrays)
-        bare, _ = layout_buffer(dataclasses.replace(arrays, **dict.fromkeys(LIGHT_ARRAYS)))
+        bare, _ = layout_buffer(arrays, "1.0")
         full_z, bare_z = zstd(full), zstd(bare)
         out[name] = {
             "bsp": bsp_sizes[name],
-            "arrays": {k: int(getattr(arrays, k).nbytes) for k in LIGHT_ARRAYS if getattr(arrays, k) is not None},
+            "arrays": {k: int(arrays[k].nbytes) for k in LIGHT_ARRAYS},
             "raw_with": len(full),
             "raw_without": len(bare),
             "zstd_with": full_z,

@@ -40,7 +40,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import leafcube.reference.lookup as L
 from leafcube.bsp.world import read_world
 from leafcube.errors import BspFormatError
-from leafcube.sidecar.flatten import MAX_TREE_DEPTH, SidecarArrays, flatten, preorder_nodes
+from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.sidecar.flatten import MAX_TREE_DEPTH, flatten, preorder_nodes
 from leafcube.sidecar.write import layout_buffer
 
 CHUNK = getattr(L, "CHUNK", 1 << 13)

@@ -124,7 +124,7 @@ def compare(ref: Extracted, got: Extracted) -> list[str]:
 def run_leafcube(path: str, spec: Spec, ctx: dict[str, Any]) -> tuple[None, dict[str, float]]:
     """read_world + flatten + encode (uncompressed), each timed; then zstd encode and sha256 alone."""
     from leafcube.bsp.world import file_sha256, read_world
-    from leafcube.sidecar.flatten import flatten
+    from leafcube.sidecar.flatten import describe, flatten
     from leafcube.sidecar.write import encode_sidecar
 
     r0 = rchar()
@@ -134,9 +134,9 @@ def run_leafcube(path: str, spec: Spec, ctx: dict[str, Any]) -> tuple[None, dict
     read_rchar = rchar() - r0
     arrays, _ = flatten(world)
     t2 = time.perf_counter()
-    encode_sidecar(world, arrays, compression="none")
+    encode_sidecar(arrays, describe(world), compression="none")
     t3 = time.perf_counter()
-    encode_sidecar(world, arrays, compression="zstd", zstd_level=spec["zstd_level"])
+    encode_sidecar(arrays, describe(world), compression="zstd", zstd_level=spec["zstd_level"])
     t4 = time.perf_counter()
     file_sha256(path)
     t5 = time.perf_counter()

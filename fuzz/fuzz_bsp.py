@@ -30,7 +30,7 @@ with atheris.instrument_imports():
     from leafcube.errors import LeafcubeError
     from leafcube.reference.lighting import compute_lighting
     from leafcube.reference.lookup import lookup
-    from leafcube.sidecar.read import decode_arrays, validate_indices
+    from leafcube.sidecar.read import check_layout, decode_arrays, validate_indices
     from leafcube.testing.sample import sample_map_bytes
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -79,7 +79,7 @@ def test_one_input(data: bytes) -> None:
             raise AssertionError(f"message does not name the file on one line: {message!r}") from None
         return
     files = result.files
-    arrays = decode_arrays(files.manifest, files.files[files.manifest.buffer.uri], "fuzz")
+    arrays = decode_arrays(check_layout(files.manifest, "fuzz"), files.files[files.manifest.buffer.uri], "fuzz")
     validate_indices(arrays, "fuzz")
     got = lookup(arrays, POINTS)
     if got.leaf.min() < 0 or got.leaf.max() >= len(arrays.leafBounds) or got.lit[-3:].any():

@@ -49,9 +49,12 @@ def manifest_validator():  # type: ignore[no-untyped-def]
 
 @pytest.fixture(autouse=True)
 def _every_manifest_validates(request: pytest.FixtureRequest):  # type: ignore[no-untyped-def]
-    """After each test, every manifest.json it wrote under its tmp_path validates against the schema.
+    """After each test, every manifest.json it wrote under its tmp_path validates against the schema,
+    whatever its version (a "1.0" manifest against the 1.0 rules, a newer minor against the rules
+    for newer minors).
 
-    Tests that break a manifest on purpose carry ``@pytest.mark.invalid_manifest``.
+    Tests that break a manifest on purpose carry ``@pytest.mark.invalid_manifest``; a file that is
+    not JSON, or not a leafcube manifest at all, is a test's garbage on purpose and is not checked.
     """
     yield
     tmp = request.node.funcargs.get("tmp_path")
@@ -71,8 +74,8 @@ def _every_manifest_validates(request: pytest.FixtureRequest):  # type: ignore[n
             data = json.loads(path.read_bytes())
         except ValueError:
             continue  # a test that corrupts a manifest on purpose
-        if data.get("format") != "leafcube.sidecar" or data.get("formatVersion") != "1.0":
-            continue  # a test that edits the version on purpose
+        if not isinstance(data, dict) or data.get("format") != "leafcube.sidecar":
+            continue  # a test's garbage on purpose
         errors = sorted(validator.iter_errors(data), key=str)
         if errors and request.node.get_closest_marker("invalid_manifest") is None:
             pytest.fail(f"{path}: manifest fails the schema: {errors[0].message}", pytrace=False)

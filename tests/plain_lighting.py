@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from leafcube.reference.lookup import lookup
-from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.sidecar.arrays import SidecarArrays
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ import pytest
 from leafcube.bsp.structs import DWL_FLAGS_INAMBIENTCUBE, LEAF_FLAGS_SKY, LEAF_FLAGS_SKY2D
 from leafcube.build import build_in_memory
 from leafcube.reference.lighting import LightingResult, compute_lighting, style_values
-from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.testing.testmap import UNLIT, Leaf, Sample, Split, WorldLight, build_map, uniform_cube
 
 POINT, SPOT, SURFACE, SUN = 1, 2, 0, 3

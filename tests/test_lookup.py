@@ -12,7 +12,7 @@ import pytest
 from designed_maps import DIAGONAL, DIAGONAL_DIST, build_rooms, exact_point_on_plane, write_map
 from leafcube.build import build_in_memory
 from leafcube.reference.lookup import PreparedArrays, find_leaves, lookup, sample_cubes
-from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.testing.sample import sample_map
 from leafcube.testing.testmap import Borrow, BuiltMap, Leaf, Sample, Split, build_map, decode_cube, uniform_cube
 

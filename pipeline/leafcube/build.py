@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from leafcube.bsp.world import FlavourChoice, World, read_world
-from leafcube.sidecar.flatten import SidecarArrays, flatten
+from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.sidecar.flatten import describe, flatten
 from leafcube.sidecar.write import (
     DEFAULT_ZSTD_LEVEL,
     SidecarFiles,
@@ -37,7 +38,7 @@ def build_in_memory(
     """Everything a build writes, as bytes; nothing touches the disk but reading the BSP."""
     world = read_world(bsp_path, flavour)
     arrays, flatten_warnings = flatten(world)
-    files = encode_sidecar(world, arrays, compression=compression, zstd_level=zstd_level)
+    files = encode_sidecar(arrays, describe(world), compression=compression, zstd_level=zstd_level)
     return BuildResult(world, arrays, files, world.warnings + flatten_warnings)
 
 

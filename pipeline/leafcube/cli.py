@@ -143,7 +143,7 @@ def _cmd_lookup(args: argparse.Namespace) -> int:
         "cube": result.cube.astype(np.float32),
     }
     lights_note = ""
-    if sidecar.arrays.has_light_arrays:
+    if "lightParams" in sidecar.manifest.arrays:  # a 1.0 sidecar: the cube alone, as it was written
         values = style_values(sidecar.manifest.light_styles, args.time)
         for text in args.style:
             style, value = parse_style_setting(text, args.time)

@@ -12,7 +12,7 @@ from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.structs import LUMP_NAMES
 from leafcube.bsp.world import World, read_world
 from leafcube.sidecar import MANIFEST_NAME
-from leafcube.sidecar.flatten import flatten
+from leafcube.sidecar.flatten import describe, flatten
 from leafcube.sidecar.read import read_sidecar
 
 LIGHT_TYPE_NAMES = ("surface", "point", "spot", "skylight", "quakelight", "skyambient")
@@ -34,12 +34,12 @@ def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
         }
     return {
         "kind": "bsp",
-        "file": world.source.file_name,
-        "byteLength": world.source.byte_length,
-        "bspVersion": world.source.bsp_version,
-        "mapRevision": world.source.map_revision,
-        "lumpOrder": world.source.lump_order,
-        "byteOrder": world.source.byte_order,
+        "file": world.file_name,
+        "byteLength": world.byte_length,
+        "bspVersion": world.header.version,
+        "mapRevision": world.header.map_revision,
+        "lumpOrder": world.header.lump_order,
+        "byteOrder": world.header.byte_order,
         "leafLumpVersion": world.leaf_lump_version,
         "lumpsUsed": lumps,
         "bytesRead": world.bytes_read,
@@ -73,7 +73,7 @@ def _light_summary(world: World) -> dict[str, Any]:
         "lumpVersion": world.lights_lump_version,
         "byType": {name: int(n) for name, n in zip(LIGHT_TYPE_NAMES, kinds, strict=True) if n},
         "clusters": world.visibility.num_clusters if world.visibility is not None else None,
-        "styles": [entry.to_dict() for entry in world.light_styles],
+        "styles": [entry.to_dict() for entry in describe(world).light_styles],
     }
 
 

@@ -314,7 +314,7 @@ def test_big_endian_twin_gives_the_same_arrays(tmp_path: Path) -> None:
         assert big.data[:4] == b"PSBV" and big.data != little.data
         a = build_in_memory(write_map(tmp_path, little, "little.bsp"), flavour="ldr")
         b = build_in_memory(write_map(tmp_path, big, "big.bsp"), flavour="ldr")
-        assert b.world.source.byte_order == "big" and a.world.source.byte_order == "little"
+        assert b.world.header.byte_order == "big" and a.world.header.byte_order == "little"
         for (name, x), (_, y) in zip(a.arrays.items(), b.arrays.items(), strict=True):
             assert x.dtype == y.dtype and x.shape == y.shape, name
             np.testing.assert_array_equal(x, y, err_msg=f"{layout}: {name}")

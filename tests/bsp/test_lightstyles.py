@@ -7,7 +7,6 @@ and ``CLight::Spawn`` (``lights.cpp``), never computed by the code under test.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import pytest
 
@@ -15,10 +14,9 @@ from conftest import SHARED_MAPS, real_map_params, require_real_maps
 from designed_maps import ROOMS_BOX, rooms_tree, write_map
 from leafcube.bsp import structs as s
 from leafcube.bsp.entities import parse_entities
-from leafcube.bsp.lightstyles import BUILTIN_PATTERNS, LightStyle, light_styles
+from leafcube.bsp.lightstyles import BUILTIN_PATTERNS, EntityStyle, light_styles
 from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.worldlights import read_world_lights
-from leafcube.errors import SidecarError
 from leafcube.testing.testmap import WorldLight, build_map
 
 WORLD = {"classname": "worldspawn"}
@@ -45,11 +43,11 @@ def light(style: str, name: str | None = "lamp", classname: str = "light", **key
     return entity
 
 
-def LS(style: int, pattern: str, on: bool = True, names: tuple[str, ...] = ()) -> LightStyle:
-    return LightStyle(style, pattern, on, names)
+def LS(style: int, pattern: str, on: bool = True, names: tuple[str, ...] = ()) -> EntityStyle:
+    return EntityStyle(style, pattern, on, names)
 
 
-CASES: list[tuple[str, list[dict[str, str]], list[int], list[LightStyle], list[str]]] = [
+CASES: list[tuple[str, list[dict[str, str]], list[int], list[EntityStyle], list[str]]] = [
     # id, entities, styles used, expected table, words expected in the warnings (one list entry each)
     ("none", [WORLD], [], [], []),
     ("zero-only", [WORLD], [0, 0], [], []),
@@ -159,7 +157,7 @@ CASES: list[tuple[str, list[dict[str, str]], list[int], list[LightStyle], list[s
 
 
 @pytest.mark.parametrize(("entities", "used", "table", "warned"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
-def test_rules(entities: list[dict[str, str]], used: list[int], table: list[LightStyle], warned: list[str]) -> None:
+def test_rules(entities: list[dict[str, str]], used: list[int], table: list[EntityStyle], warned: list[str]) -> None:
     got, warnings = light_styles(entities, used)
     assert list(got) == table
     if warned:
@@ -173,35 +171,6 @@ def test_rules(entities: list[dict[str, str]], used: list[int], table: list[Ligh
 def test_builtin_patterns_match_the_sdk() -> None:
     assert BUILTIN_PATTERNS[0] == "m"
     assert dict(enumerate(BUILTIN_PATTERNS)) == {0: "m", **SDK_PATTERNS}
-
-
-def test_dict_round_trip() -> None:
-    style = LightStyle(32, "abc", False, ("x", "y"))
-    data = style.to_dict()
-    assert data == {"style": 32, "pattern": "abc", "startsOn": False, "targetnames": ["x", "y"]}
-    assert LightStyle.from_dict(data) == style
-
-
-@pytest.mark.parametrize(
-    ("data", "words"),
-    [
-        ({"style": 0, "pattern": "m", "startsOn": True, "targetnames": []}, ("lightStyle.style", "found 0")),
-        ({"style": 64, "pattern": "m", "startsOn": True, "targetnames": []}, ("lightStyle.style", "1..63")),
-        ({"style": True, "pattern": "m", "startsOn": True, "targetnames": []}, ("lightStyle.style",)),
-        ({"style": 1, "pattern": "", "startsOn": True, "targetnames": []}, ("lightStyle.pattern", "a..z")),
-        ({"style": 1, "pattern": "mA", "startsOn": True, "targetnames": []}, ("lightStyle.pattern", "'mA'")),
-        ({"style": 1, "pattern": "m", "startsOn": 1, "targetnames": []}, ("lightStyle.startsOn",)),
-        ({"style": 1, "pattern": "m", "startsOn": True, "targetnames": "x"}, ("lightStyle.targetnames",)),
-        ({"style": 1, "pattern": "m", "startsOn": True, "targetnames": [1]}, ("lightStyle.targetnames",)),
-        ({"style": 1, "pattern": "m", "startsOn": True}, ("lightStyle.targetnames", "missing")),
-        ([], ("lightStyle", "object")),
-    ],
-)
-def test_from_dict_refuses(data: Any, words: tuple[str, ...]) -> None:
-    with pytest.raises(SidecarError) as info:
-        LightStyle.from_dict(data)
-    for word in words:
-        assert word in str(info.value), str(info.value)
 
 
 def test_designed_map(tmp_path: Path) -> None:

@@ -24,7 +24,7 @@ from conftest import IN_CI, ROOT, real_map_params, require_real_maps
 from leafcube.build import build
 from leafcube.reference.lighting import compute_lighting, style_values
 from leafcube.reference.lookup import lookup
-from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.testing.sample import sample_map_bytes
 from leafcube.verify.replay import replay
 from leafcube.verify.trace import read_trace

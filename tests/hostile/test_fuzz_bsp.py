@@ -41,7 +41,7 @@ from leafcube.cli import main
 from leafcube.errors import LeafcubeError
 from leafcube.reference.lighting import compute_lighting
 from leafcube.reference.lookup import lookup
-from leafcube.sidecar.read import decode_arrays, validate_indices
+from leafcube.sidecar.read import check_layout, decode_arrays, validate_indices
 from leafcube.testing.sample import sample_map_bytes
 
 # Examples per test, about 25 s together; LEAFCUBE_FUZZ_SCALE=10 runs ten times as many (still deterministic).
@@ -275,7 +275,7 @@ def check_one(label: str, data: bytes, scratch: Path, saved: Path, kind: str) ->
             RAN["built"] += 1
             files = result.files
             buffer = files.files[files.manifest.buffer.uri]
-            arrays = decode_arrays(files.manifest, buffer, label)
+            arrays = decode_arrays(check_layout(files.manifest, label), buffer, label)
             validate_indices(arrays, label)
             got = lookup(arrays, POINTS)
             assert got.leaf.min() >= 0 and got.leaf.max() < len(arrays.leafBounds)

@@ -26,6 +26,7 @@ from leafcube.build import build
 from leafcube.errors import SidecarError
 from leafcube.reference.lookup import lookup
 from leafcube.sidecar import BUFFER_NAME, BUFFER_NAME_ZSTD, MANIFEST_NAME
+from leafcube.sidecar.format import FORMAT
 from leafcube.sidecar.read import MAX_BUFFER_BYTES, ZSTD_MAX_RATIO, read_sidecar
 
 pytestmark = pytest.mark.invalid_manifest  # these manifests break the schema on purpose
@@ -115,35 +116,16 @@ def test_buffer_uri_outside_the_folder_is_refused(sidecar: Path, uri: str) -> No
 
 
 def _claim_counts(data: dict[str, Any], key: str, rows: int) -> None:
-    """Set counts[key] to ``rows`` and make every array that depends on it agree, laid out in order."""
+    """Set counts[key] to ``rows`` and make every array that depends on it agree, laid out in order
+    (shapes from the declaration, as a writer that believes the counts would lay them out)."""
     data["counts"][key] = rows
-    tails = {"planes": 4, "nodes": 3, "leafBounds": 6, "leafAmbient": 3, "samplePositions": 3, "sampleColors": 18,
-             "leafVis": 2, "lightParams": 16, "lightInfo": 3, "clusterLights": 2}  # fmt: skip
-    sizes = {"float32": 4, "int32": 4, "int16": 2, "uint16": 2, "uint8": 1, "int8": 1}
-    rows_of = {
-        "planes": "planes",
-        "nodes": "nodes",
-        "leafBounds": "leafs",
-        "leafAmbient": "leafs",
-        "samplePositions": "samples",
-        "sampleColors": "samples",
-        "sampleExponents": "samples",
-        "leafVis": "leafs",
-        "lightParams": "lights",
-        "lightInfo": "lights",
-        "clusterLights": "clusters",
-        "visibleLights": "visibleLights",
-    }
+    counts = FORMAT.symbols(data["counts"])
     offset = 0
     for name, info in data["arrays"].items():
-        n = data["counts"][rows_of[name]] + (name == "clusterLights")
-        if name == "visibleLights":
-            info["shape"] = [n]
-        else:
-            info["shape"] = [n, 6, 3] if name == "sampleColors" else [n, tails.get(name, 6)]
+        info["shape"] = list(FORMAT.array(name).dims(counts))
         info["count"] = int(np.prod(info["shape"], dtype=object))
-        info["byteLength"] = info["count"] * sizes[info["dtype"]]
-        offset += -offset % 16
+        info["byteLength"] = info["count"] * np.dtype(info["dtype"]).itemsize
+        offset += -offset % FORMAT.alignment
         info["byteOffset"] = offset
         offset += info["byteLength"]
     data["buffer"]["byteLength"] = offset
@@ -158,7 +140,15 @@ def _claim_counts(data: dict[str, Any], key: str, rows: int) -> None:
 )  # fmt: skip
 def test_absurd_counts_are_refused_before_anything_is_read(sidecar: Path, key: str, rows: int) -> None:
     _edit(sidecar, lambda d: _claim_counts(d, key, rows))
-    _refused(sidecar, "buffer.byteLength", f"over the {MAX_BUFFER_BYTES}-byte limit")
+    if key == "lights":  # over the declared maximum: refused with the counts, before the layout
+        _refused(sidecar, "counts.lights", f"at most {next(c.maximum for c in FORMAT.counts if c.key == key)}")
+    else:
+        _refused(sidecar, "buffer.byteLength", f"over the {MAX_BUFFER_BYTES}-byte limit")
+
+
+def test_every_count_is_tried() -> None:
+    tried = {"nodes", "planes", "samples", "leafs", "lights", "clusters", "visibleLights"}
+    assert tried == {c.key for c in FORMAT.counts}
 
 
 def test_absurd_counts_with_a_small_declared_buffer(sidecar: Path) -> None:

@@ -15,7 +15,7 @@ from leafcube.build import build, build_in_memory
 from leafcube.errors import SidecarError
 from leafcube.reference.lighting import compute_lighting, style_values
 from leafcube.sidecar import BUFFER_NAME, MANIFEST_NAME
-from leafcube.sidecar.flatten import LIGHT_ARRAY_DTYPES
+from leafcube.sidecar.format import FORMAT
 from leafcube.sidecar.manifest import Manifest, parse_manifest_bytes
 from leafcube.sidecar.read import read_sidecar
 from leafcube.sidecar.write import layout_buffer, sidecar_counts, write_sidecar
@@ -40,8 +40,8 @@ def lit_sidecar(sample_bsp: Path, tmp_path: Path) -> Path:
 def test_lighting_arrays_round_trip(sample_bsp: Path, tmp_path: Path, compression: str) -> None:
     result = build(sample_bsp, tmp_path / "out", compression=compression)
     back = read_sidecar(tmp_path / "out")
-    assert back.manifest.format_version == "1.1" and back.arrays.has_light_arrays
-    for name in LIGHT_ARRAY_DTYPES:
+    assert back.manifest.format_version == "1.1"
+    for name in (a.name for a in FORMAT.arrays if a.since == "1.1"):
         np.testing.assert_array_equal(getattr(back.arrays, name), getattr(result.arrays, name), err_msg=name)
     assert back.manifest.counts["lights"] == 9 and back.manifest.world_lights is not None
     assert [(s.style, s.starts_on, s.targetnames) for s in back.manifest.light_styles] == [
@@ -54,15 +54,15 @@ def test_lighting_arrays_round_trip(sample_bsp: Path, tmp_path: Path, compressio
 
 def _as_format_1_0(result: Any, folder: Path) -> None:
     """Write what a 1.0 writer wrote: the seven 1.0 arrays, formatVersion "1.0", no light fields."""
-    arrays = dataclasses.replace(result.arrays, **dict.fromkeys(LIGHT_ARRAY_DTYPES))
-    buffer, infos = layout_buffer(arrays)
+    arrays = result.arrays
+    buffer, infos = layout_buffer(arrays, "1.0")
     m = result.files.manifest
     old = Manifest(
         format_version="1.0",
         generator=m.generator,
         source=m.source,
         lighting=m.lighting,
-        counts=sidecar_counts(arrays),
+        counts=sidecar_counts(arrays, "1.0"),
         buffer=dataclasses.replace(
             m.buffer,
             uri=BUFFER_NAME,
@@ -87,7 +87,8 @@ def test_a_format_1_0_sidecar_still_reads_and_lights_with_the_cube_alone(
     manifest_validator.validate(manifest)
     assert "worldLights" not in manifest and next(iter(manifest["arrays"])) == "planes"
     old = read_sidecar(tmp_path / "old")
-    assert old.manifest.format_version == "1.0" and not old.arrays.has_light_arrays
+    assert old.manifest.format_version == "1.0"
+    assert len(old.arrays.lightParams) == 0 and old.arrays.clusterLights.tolist() == [[0, 0]]  # the zero fill
     points = np.random.default_rng(0).uniform((0, 0, 0), (1536, 1088, 256), (500, 3))
     lit = compute_lighting(old.arrays, points, style_values(()))
     assert np.all(lit.lights == -1)

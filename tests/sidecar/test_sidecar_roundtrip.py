@@ -321,6 +321,7 @@ def _rewrite_array(folder: Path, name: str, change: Any) -> None:
     (folder / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2))
 
 
+@pytest.mark.invalid_manifest  # leaves a manifest of version 1.7 with garbage counts
 def test_reader_checks_the_format_version_first(sidecar_dir: Path) -> None:
     def set_version(v: str) -> Any:
         def edit(d: dict[str, Any]) -> None:
@@ -337,6 +338,7 @@ def test_reader_checks_the_format_version_first(sidecar_dir: Path) -> None:
         read_sidecar(sidecar_dir)
 
 
+@pytest.mark.invalid_manifest  # ends with a "10.0" manifest
 def test_reader_accepts_a_newer_minor_version(sidecar_dir: Path) -> None:
     _edit_manifest(sidecar_dir, lambda d: d.__setitem__("formatVersion", "1.7"))
     sidecar = read_sidecar(sidecar_dir)

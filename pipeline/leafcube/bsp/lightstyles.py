@@ -27,76 +27,38 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Final
+from typing import Final
 
-from leafcube.errors import SidecarError
-from leafcube.fields import boolean, field, integer, string
+# The engine's built-in patterns are part of the sidecar's declaration (clients need them for the
+# styles a manifest does not list); the rules for the entities that set the others are the reader's.
+from leafcube.sidecar.format import BUILTIN_PATTERNS, TESTING_STYLE
+from leafcube.sidecar.format import LIGHT_STYLE_COUNT as MAX_LIGHTSTYLES
 
 __all__ = [
     "BUILTIN_PATTERNS",
     "MAX_LIGHTSTYLES",
     "SF_LIGHT_START_OFF",
     "SWITCHABLE_FIRST",
-    "LightStyle",
+    "EntityStyle",
     "light_styles",
 ]
 
-# CWorld::Precache: styles 0..12 (0 is constant, 'm' = full brightness).
-BUILTIN_PATTERNS: Final[tuple[str, ...]] = (
-    "m",  # 0 normal
-    "mmnmmommommnonmmonqnmmo",  # 1 flicker (first variety)
-    "abcdefghijklmnopqrstuvwxyzyxwvutsrqponmlkjihgfedcba",  # 2 slow strong pulse
-    "mmmmmaaaaammmmmaaaaaabcdefgabcdefg",  # 3 candle (first variety)
-    "mamamamamama",  # 4 fast strobe
-    "jklmnopqrstuvwxyzyxwvutsrqponmlkj",  # 5 gentle pulse 1
-    "nmonqnmomnmomomno",  # 6 flicker (second variety)
-    "mmmaaaabcdefgmmmmaaaammmaamm",  # 7 candle (second variety)
-    "mmmaaammmaaammmabcdefaaaammmmabcdefmmmaaaa",  # 8 candle (third variety)
-    "aaaaaaaazzzzzzzz",  # 9 slow strobe (fourth variety)
-    "mmamammmmammamamaaamammma",  # 10 fluorescent flicker
-    "abcdefghijklmnopqrrqponmlkjihgfedcba",  # 11 slow pulse not fade to black
-    "mmnnmmnnnmmnn",  # 12 underwater light mutation
-)
 SWITCHABLE_FIRST: Final = 32  # vbsp numbers switchable (named) lights from here
-TESTING_STYLE: Final = 63
-MAX_LIGHTSTYLES: Final = 64
 SF_LIGHT_START_OFF: Final = 1
 _DEFAULT: Final = "m"
-_PATTERN: Final = re.compile(r"[a-z]+")
+STYLE_PATTERN: Final = re.compile(r"[a-z]+")
 _ATOI: Final = re.compile(r"\s*([+-]?\d+)")
 
 
 @dataclass(frozen=True)
-class LightStyle:
-    """One light style: its number, the pattern it plays when on ('a'..'z', 10 per second), whether it
-    starts on, and the targetnames of the light entities that switch it."""
+class EntityStyle:
+    """One light style as the map sets it: its number, the pattern it plays when on ('a'..'z', 10
+    per second), whether it starts on, and the targetnames of the light entities that switch it."""
 
     style: int
     pattern: str
     starts_on: bool
     targetnames: tuple[str, ...]
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "style": self.style,
-            "pattern": self.pattern,
-            "startsOn": self.starts_on,
-            "targetnames": list(self.targetnames),
-        }
-
-    @classmethod
-    def from_dict(cls, data: Any, path: str = "lightStyle") -> LightStyle:
-        """The inverse of :meth:`to_dict`; raises :class:`SidecarError` naming the bad field."""
-        style = integer(data, "style", path, minimum=1)
-        if style >= MAX_LIGHTSTYLES:
-            raise SidecarError(f"{path}.style: expected 1..{MAX_LIGHTSTYLES - 1}, found {style}")
-        pattern = string(data, "pattern", path)
-        if not _PATTERN.fullmatch(pattern):
-            raise SidecarError(f"{path}.pattern: expected a non-empty string of a..z, found {pattern!r}")
-        names = field(data, "targetnames", path)
-        if not isinstance(names, list) or any(not isinstance(n, str) for n in names):
-            raise SidecarError(f"{path}.targetnames: expected a list of strings, found {names!r}")
-        return cls(style, pattern, boolean(data, "startsOn", path), tuple(names))
 
 
 def _atoi(text: str | None) -> int:
@@ -112,7 +74,7 @@ def _is_light_entity(entity: Mapping[str, str]) -> bool:
 
 def _checked_pattern(raw: str, style: int, owner: str, warnings: list[str]) -> str:
     pattern = raw.lower()
-    if _PATTERN.fullmatch(pattern):
+    if STYLE_PATTERN.fullmatch(pattern):
         if pattern != raw:
             warnings.append(f"light style {style}: pattern {raw!r} of {owner} lower-cased to {pattern!r}")
         return pattern
@@ -122,7 +84,7 @@ def _checked_pattern(raw: str, style: int, owner: str, warnings: list[str]) -> s
 
 def light_styles(
     entities: Sequence[Mapping[str, str]], styles_used: Iterable[int]
-) -> tuple[tuple[LightStyle, ...], tuple[str, ...]]:
+) -> tuple[tuple[EntityStyle, ...], tuple[str, ...]]:
     """The table of every non-zero style in ``styles_used`` (ascending, once each) and the warnings.
 
     ``entities`` is the parsed entity lump (:func:`~leafcube.bsp.entities.parse_entities`).
@@ -133,7 +95,7 @@ def light_styles(
         if _is_light_entity(entity):
             by_style.setdefault(_atoi(entity.get("style")), []).append(entity)
 
-    table: list[LightStyle] = []
+    table: list[EntityStyle] = []
     for style in sorted({int(s) for s in styles_used} - {0}):
         if not 0 < style < MAX_LIGHTSTYLES:
             warnings.append(f"light style {style}: outside 1..{MAX_LIGHTSTYLES - 1}, left out of the style table")
@@ -141,7 +103,7 @@ def light_styles(
         owners = by_style.get(style, []) if style >= SWITCHABLE_FIRST else []
         names = tuple(dict.fromkeys(entity["targetname"] for entity in owners))
         if style < len(BUILTIN_PATTERNS):
-            table.append(LightStyle(style, BUILTIN_PATTERNS[style], True, names))
+            table.append(EntityStyle(style, BUILTIN_PATTERNS[style], True, names))
         elif owners:
             first = owners[0]
             owner = f"light entity {first['targetname']!r}"
@@ -153,9 +115,9 @@ def light_styles(
             else:
                 pattern = _DEFAULT  # GetDefaultLightstyleString's answer for any other index, too
             starts_on = not (_atoi(first.get("spawnflags")) & SF_LIGHT_START_OFF)
-            table.append(LightStyle(style, pattern, starts_on, names))
+            table.append(EntityStyle(style, pattern, starts_on, names))
         elif style == TESTING_STYLE:
-            table.append(LightStyle(style, "a", True, ()))
+            table.append(EntityStyle(style, "a", True, ()))
         else:
-            table.append(LightStyle(style, _DEFAULT, True, ()))
+            table.append(EntityStyle(style, _DEFAULT, True, ()))
     return tuple(table), tuple(warnings)

@@ -12,9 +12,8 @@ import numpy as np
 from leafcube.bsp.ambient import LIGHTMAP_LUMP, AmbientSide, Flavour, read_inline_side, read_side
 from leafcube.bsp.entities import entity_origins, parse_entities
 from leafcube.bsp.header import BspHeader
-from leafcube.bsp.lightstyles import LightStyle, light_styles
+from leafcube.bsp.lightstyles import EntityStyle, light_styles
 from leafcube.bsp.lumps import BspFile
-from leafcube.bsp.source import SourceBsp
 from leafcube.bsp.structs import (
     DLEAF_T,
     DLEAF_V0_T,
@@ -45,7 +44,9 @@ WORLDLIGHT_LUMP: dict[Flavour, int] = {"ldr": LUMP_WORLDLIGHTS, "hdr": LUMP_WORL
 class World:
     """The world model's tree, every leaf, and the chosen flavour's ambient side (None: unlit)."""
 
-    source: SourceBsp
+    file_name: str
+    byte_length: int
+    sha256: str  # of the whole file
     header: BspHeader
     planes: np.ndarray  # DPLANE_T [P]
     nodes: np.ndarray  # DNODE_T [N]
@@ -66,7 +67,7 @@ class World:
     lights_flavour: Flavour | None = None
     lights_lump_version: int | None = None
     visibility: Visibility | None = None
-    light_styles: tuple[LightStyle, ...] = ()  # every non-zero style the lights use
+    light_styles: tuple[EntityStyle, ...] = ()  # every non-zero style the lights use
 
     @property
     def flavour(self) -> Flavour | None:
@@ -155,7 +156,7 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
         lights_flavour = choose_lights_flavour(bsp, chosen.flavour if chosen else None, lightmaps, warnings)
         lights = np.zeros(0, DWORLDLIGHT_V1_T)
         lights_version: int | None = None
-        styles: tuple[LightStyle, ...] = ()
+        styles: tuple[EntityStyle, ...] = ()
         if lights_flavour is not None:
             lump = WORLDLIGHT_LUMP[lights_flavour]
             lights = read_world_lights(bsp, lump)
@@ -170,17 +171,10 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
         if visibility is not None:
             used.append(LUMP_VISIBILITY)
         leaf_vis = np.stack([leafs["cluster"], leaf_flags(leafs["area_flags"]).astype(np.int16)], axis=1)
-        source = SourceBsp(
+        return World(
             file_name=bsp.name,
             byte_length=bsp.size,
             sha256=file_sha256(bsp.path),
-            bsp_version=bsp.header.version,
-            map_revision=bsp.header.map_revision,
-            lump_order=bsp.header.lump_order,
-            byte_order=bsp.header.byte_order,
-        )
-        return World(
-            source=source,
             header=bsp.header,
             planes=planes,
             nodes=nodes,

@@ -19,23 +19,26 @@ from typing import Final, Protocol
 
 import numpy as np
 
-from leafcube.bsp.lightstyles import BUILTIN_PATTERNS, TESTING_STYLE
-from leafcube.bsp.structs import (
-    DWL_FLAGS_INAMBIENTCUBE,
-    EMIT_POINT,
-    EMIT_SKYLIGHT,
-    EMIT_SPOTLIGHT,
-    EMIT_SURFACE,
-    LEAF_FLAGS_SKY,
-    LEAF_FLAGS_SKY2D,
-)
 from leafcube.errors import LeafcubeError
 from leafcube.reference.lookup import LookupResult, PreparedArrays, lookup
-from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.sidecar.format import (
+    BUILTIN_PATTERNS,
+    LEAF_FLAGS_SKY,
+    LEAF_FLAGS_SKY2D,
+    LIGHT_FLAG_IN_AMBIENT_CUBE,
+    LIGHT_POINT,
+    LIGHT_SKY,
+    LIGHT_SPOT,
+    LIGHT_STYLE_COUNT,
+    LIGHT_STYLE_RATE,
+    LIGHT_SURFACE,
+    TESTING_STYLE,
+)
 
-STYLE_COUNT: Final = 64
+STYLE_COUNT: Final = LIGHT_STYLE_COUNT
 LOCAL_LIGHTS: Final = 4
-STYLE_FRAMES_PER_SECOND: Final = 10
+STYLE_FRAMES_PER_SECOND: Final = LIGHT_STYLE_RATE
 LEAF_SKY_FLAGS: Final = LEAF_FLAGS_SKY | LEAF_FLAGS_SKY2D
 SCORE_RTOL: Final = 1e-9  # scores closer than this may rank either way in another client (pow)
 # Points x candidates per pass: bounds the temporaries at a few tens of MB.
@@ -122,14 +125,7 @@ class _Lights:
 
     @classmethod
     def from_arrays(cls, arrays: SidecarArrays) -> _Lights | None:
-        if (
-            arrays.lightParams is None
-            or arrays.lightInfo is None
-            or arrays.leafVis is None
-            or arrays.clusterLights is None
-            or arrays.visibleLights is None
-            or len(arrays.lightParams) == 0
-        ):
+        if len(arrays.lightParams) == 0:
             return None
         info = arrays.lightInfo.astype(np.int64)
         return cls(
@@ -158,9 +154,9 @@ def _gated(lights: _Lights, row: int, sky: bool, lit: bool) -> np.ndarray:
     listed = lights.visible[first : first + count]
     keep = np.ones(len(listed), dtype=bool)
     if not sky:
-        keep &= lights.kind[listed] != EMIT_SKYLIGHT
+        keep &= lights.kind[listed] != LIGHT_SKY
     if lit:
-        keep &= (lights.flags[listed] & DWL_FLAGS_INAMBIENTCUBE) == 0
+        keep &= (lights.flags[listed] & LIGHT_FLAG_IN_AMBIENT_CUBE) == 0
     return listed[keep]
 
 
@@ -175,10 +171,10 @@ def _candidate_terms(
     stopdot, stopdot2, exponent, radius = p[:, 9], p[:, 10], p[:, 11], p[:, 12]
     constant, linear, quadratic = p[:, 13], p[:, 14], p[:, 15]
     x, y, z = points[:, 0:1], points[:, 1:2], points[:, 2:3]
-    sun = kind == EMIT_SKYLIGHT
-    point = kind == EMIT_POINT
-    spot = kind == EMIT_SPOTLIGHT
-    surface = kind == EMIT_SURFACE
+    sun = kind == LIGHT_SKY
+    point = kind == LIGHT_POINT
+    spot = kind == LIGHT_SPOT
+    surface = kind == LIGHT_SURFACE
 
     dx = ox - x
     dy = oy - y

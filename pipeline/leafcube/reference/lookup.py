@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.sidecar.arrays import SidecarArrays
 
 CHUNK = 1 << 12  # points per pass: keeps the per-pass temporaries in cache (bench/speedups.py)
 

@@ -21,6 +21,10 @@ A sidecar is a directory holding two files:
     and a content checksum; a browser decodes it in JavaScript (no ``Content-Encoding`` set-up), and
     ``buffer.byteLength`` is the decoded length.
 
+The arrays, counts and manifest keys are declared once in :mod:`leafcube.sidecar.format`, which
+the writer, the reader, the JS client (``client/src/format.js``), the schema and the README table
+follow; the tables below are the prose of the same declaration (a test checks they agree).
+
 The manifest's ``arrays`` object maps each array name to ``dtype``, ``shape``, ``count`` (number of
 elements, the product of the shape), ``byteOffset`` and ``byteLength`` within the uncompressed
 buffer, and the ``sha256`` of those bytes. ``buffer.sha256`` hashes the whole uncompressed buffer,
@@ -152,9 +156,11 @@ an ulp, so ``leafcube replay`` compares the folded cube to float32 precision and
 lights in swapped order only when their scores agree to 1e-9 (relative).
 """
 
-FORMAT_NAME = "leafcube.sidecar"
-FORMAT_VERSION = "1.1"
-ALIGNMENT = 16
+from leafcube.sidecar.format import FORMAT
+
+FORMAT_NAME = FORMAT.name
+FORMAT_VERSION = FORMAT.version
+ALIGNMENT = FORMAT.alignment
 MANIFEST_NAME = "manifest.json"
 BUFFER_NAME = "arrays.bin"
 BUFFER_NAME_ZSTD = "arrays.bin.zst"

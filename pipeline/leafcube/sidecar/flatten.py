@@ -1,12 +1,14 @@
-"""Flatten a :class:`~leafcube.bsp.world.World` into the sidecar's arrays (format 1.0).
+"""Flatten a :class:`~leafcube.bsp.world.World` into the sidecar's arrays and the manifest's
+description of them: the one place that turns the BSP reader's structs into the sidecar's.
 
-The arrays and their meaning are specified in :mod:`leafcube.sidecar`. Flattening is a pure
-function of the world: the same BSP gives the same arrays, element for element.
+The arrays are declared in :mod:`leafcube.sidecar.format` and their meaning specified in
+:mod:`leafcube.sidecar`. Flattening is a pure function of the world: the same BSP gives the same
+arrays, element for element.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
@@ -26,63 +28,30 @@ from leafcube.bsp.structs import (
 )
 from leafcube.bsp.world import WORLDLIGHT_LUMP, World
 from leafcube.errors import BspFormatError
+from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.sidecar.format import (
+    LIGHT_FLAG_IN_AMBIENT_CUBE,
+    LIGHT_POINT,
+    LIGHT_SKY,
+    LIGHT_SPOT,
+    LIGHT_STYLE_COUNT,
+    LIGHT_SURFACE,
+    MAX_LIGHTS,
+)
+from leafcube.sidecar.manifest import Lighting, LightStyle, SourceBsp, WorldLights
 
 # A real tree is a few dozen levels deep; the bound stops a degenerate or hostile tree early.
 MAX_TREE_DEPTH: Final = 1024
-MAX_LIGHTS: Final = 65535  # visibleLights is uint16 (VRAD's MAX_MAP_WORLDLIGHTS is 8192)
-MAX_STYLE: Final = 63  # the engine has 64 light styles
-RUNTIME_LIGHT_TYPES: Final = (EMIT_SURFACE, EMIT_POINT, EMIT_SPOTLIGHT, EMIT_SKYLIGHT)
+MAX_STYLE: Final = LIGHT_STYLE_COUNT - 1
+# The BSP's emittype_t of each run-time light, and the sidecar's code for it.
+SIDECAR_LIGHT_TYPE: Final = {
+    EMIT_SURFACE: LIGHT_SURFACE,
+    EMIT_POINT: LIGHT_POINT,
+    EMIT_SPOTLIGHT: LIGHT_SPOT,
+    EMIT_SKYLIGHT: LIGHT_SKY,
+}
+RUNTIME_LIGHT_TYPES: Final = tuple(SIDECAR_LIGHT_TYPE)
 DROPPED_LIGHT_TYPES: Final = (EMIT_QUAKELIGHT, EMIT_SKYAMBIENT)
-
-
-@dataclass(frozen=True)
-class SidecarArrays:
-    """The seven arrays of a sidecar, in their on-disk dtypes and shapes (P planes, N nodes, L leafs, S samples)."""
-
-    planes: np.ndarray  # float32 [P, 4]
-    nodes: np.ndarray  # int32 [N, 3]
-    leafBounds: np.ndarray  # int16 [L, 6]
-    leafAmbient: np.ndarray  # int32 [L, 3]
-    samplePositions: np.ndarray  # uint8 [S, 3]
-    sampleColors: np.ndarray  # uint8 [S, 6, 3]
-    sampleExponents: np.ndarray  # int8 [S, 6]
-    # Format 1.1 (K lights, C clusters, M visible-light entries); None in a 1.0 sidecar.
-    leafVis: np.ndarray | None = None  # int16 [L, 2]: cluster, flags
-    lightParams: np.ndarray | None = None  # float32 [K, 16]
-    lightInfo: np.ndarray | None = None  # int32 [K, 3]: type, style, flags
-    clusterLights: np.ndarray | None = None  # int32 [C + 1, 2]: first, count into visibleLights
-    visibleLights: np.ndarray | None = None  # uint16 [M]
-
-    @property
-    def has_light_arrays(self) -> bool:
-        return self.lightParams is not None
-
-    def items(self) -> list[tuple[str, np.ndarray]]:
-        """(name, array) pairs in the order they are laid out in the buffer: the 1.1 lighting
-        arrays first (so a 1.0 reader, which checks that the buffer ends after its arrays, reads a
-        1.1 sidecar), then the seven 1.0 arrays."""
-        present = [(f.name, getattr(self, f.name)) for f in fields(self) if getattr(self, f.name) is not None]
-        return sorted(present, key=lambda item: item[0] not in LIGHT_ARRAY_DTYPES)
-
-
-ARRAY_DTYPES: Final[dict[str, tuple[str, int]]] = {
-    # name: (dtype, trailing shape product) -- the contract readers check
-    "planes": ("float32", 4),
-    "nodes": ("int32", 3),
-    "leafBounds": ("int16", 6),
-    "leafAmbient": ("int32", 3),
-    "samplePositions": ("uint8", 3),
-    "sampleColors": ("uint8", 18),
-    "sampleExponents": ("int8", 6),
-}
-LIGHT_ARRAY_DTYPES: Final[dict[str, tuple[str, int]]] = {
-    # format 1.1: required when the manifest's minor version is >= 1
-    "leafVis": ("int16", 2),
-    "lightParams": ("float32", 16),
-    "lightInfo": ("int32", 3),
-    "clusterLights": ("int32", 2),
-    "visibleLights": ("uint16", 1),
-}
 
 
 def preorder_nodes(children: np.ndarray, head: int, leaf_count: int, where: str) -> np.ndarray:
@@ -98,9 +67,7 @@ def preorder_nodes(children: np.ndarray, head: int, leaf_count: int, where: str)
     while stack:
         node, depth = stack.pop()
         if seen[node]:
-            raise BspFormatError(
-                f"{where}: node {node} is reached twice from the root (a cycle or shared subtree)"
-            )
+            raise BspFormatError(f"{where}: node {node} is reached twice from the root (a cycle or shared subtree)")
         if depth > MAX_TREE_DEPTH:
             raise BspFormatError(f"{where}: the tree is deeper than {MAX_TREE_DEPTH} nodes")
         seen[node] = True
@@ -118,7 +85,7 @@ def preorder_nodes(children: np.ndarray, head: int, leaf_count: int, where: str)
 
 def flatten(world: World) -> tuple[SidecarArrays, tuple[str, ...]]:
     """The sidecar arrays for ``world`` and any warnings raised while resolving its ambient data."""
-    name = world.source.file_name
+    name = world.file_name
     leaf_count = len(world.leaf_bounds)
     children = world.nodes["children"].astype(np.int64)
     order = preorder_nodes(children, world.head_node, leaf_count, f"{name}: {lump_name(LUMP_NODES)}")
@@ -185,7 +152,7 @@ def runtime_lights(world: World) -> np.ndarray:
 
 def flatten_lights(world: World) -> dict[str, np.ndarray]:
     """The five format-1.1 arrays: leafVis, lightParams, lightInfo, clusterLights, visibleLights."""
-    name = world.source.file_name
+    name = world.file_name
     lump = lump_name(WORLDLIGHT_LUMP[world.lights_flavour]) if world.lights_flavour else "world lights"
     lights = runtime_lights(world)
     unknown = np.setdiff1d(world.lights["type"], (*RUNTIME_LIGHT_TYPES, *DROPPED_LIGHT_TYPES))
@@ -215,7 +182,9 @@ def flatten_lights(world: World) -> dict[str, np.ndarray]:
     if not np.all(np.isfinite(params)):
         raise BspFormatError(f"{name}: {lump}: light {int(np.flatnonzero(~np.isfinite(params).all(1))[0])} "
                              "has a NaN or infinite field")  # fmt: skip
-    info = np.column_stack([lights["type"], style, lights["flags"] & DWL_FLAGS_INAMBIENTCUBE]).astype(np.int32)
+    kind = np.array([SIDECAR_LIGHT_TYPE[int(k)] for k in lights["type"]], dtype=np.int32)
+    in_cube = np.where(lights["flags"] & DWL_FLAGS_INAMBIENTCUBE, LIGHT_FLAG_IN_AMBIENT_CUBE, 0)
+    info = np.column_stack([kind, style, in_cube]).astype(np.int32)
     cluster_lights, visible = light_lists(world, lights)
     return {
         "leafVis": np.ascontiguousarray(world.leaf_vis, dtype=np.int16),
@@ -253,3 +222,46 @@ def light_lists(world: World, lights: np.ndarray) -> tuple[np.ndarray, np.ndarra
         rows[row] = offsets[key]
     visible = np.concatenate(parts) if parts else np.zeros(0, dtype=np.uint16)
     return rows, visible.astype(np.uint16)
+
+
+@dataclass(frozen=True)
+class SidecarMetadata:
+    """What a manifest says besides the buffer's layout: the source BSP, the ambient lighting built,
+    where the world lights came from and the light styles. With :class:`SidecarArrays` it is all a
+    writer needs (:func:`leafcube.sidecar.write.encode_sidecar`)."""
+
+    source: SourceBsp
+    lighting: Lighting
+    world_lights: WorldLights
+    light_styles: tuple[LightStyle, ...]
+
+
+def describe(world: World) -> SidecarMetadata:
+    """The manifest's description of a sidecar flattened from ``world``."""
+    side = world.ambient
+    header = world.header
+    return SidecarMetadata(
+        source=SourceBsp(
+            file_name=world.file_name,
+            byte_length=world.byte_length,
+            sha256=world.sha256,
+            bsp_version=header.version,
+            map_revision=header.map_revision,
+            lump_order=header.lump_order,
+            byte_order=header.byte_order,
+        ),
+        lighting=Lighting(
+            flavour=side.flavour if side else None,
+            has_ambient=side is not None,
+            layout=side.layout if side else None,
+            placeholder=side.placeholder if side else False,
+            flavours_present=tuple(sorted(world.sides)),
+        ),
+        world_lights=WorldLights(
+            flavour=world.lights_flavour,
+            lump_version=world.lights_lump_version,
+            visibility=world.visibility is not None,
+            dropped=len(world.lights) - len(runtime_lights(world)),
+        ),
+        light_styles=tuple(LightStyle(s.style, s.pattern, s.starts_on, s.targetnames) for s in world.light_styles),
+    )

@@ -115,7 +115,8 @@ class FormatSpec:
     def __post_init__(self) -> None:
         newest = parse_version(self.version)
         symbols = {c.symbol for c in self.counts}
-        for item in (*self.counts, *self.arrays, *self.keys):
+        items: tuple[CountSpec | ArraySpec | KeySpec, ...] = (*self.counts, *self.arrays, *self.keys)
+        for item in items:
             since = parse_version(item.since)
             if since[0] != newest[0] or since > newest:
                 raise ValueError(f"{item}: version {item.since} is not a {newest[0]}.x up to {self.version}")
@@ -150,7 +151,8 @@ class FormatSpec:
     @property
     def versions(self) -> tuple[str, ...]:
         """Every minor version the declaration knows, oldest first."""
-        found = {parse_version(x.since) for x in (*self.counts, *self.arrays, *self.keys)}
+        items: tuple[CountSpec | ArraySpec | KeySpec, ...] = (*self.counts, *self.arrays, *self.keys)
+        found = {parse_version(x.since) for x in items}
         found.add(parse_version(self.version))
         return tuple(f"{a}.{b}" for a, b in sorted(found))
 
@@ -306,7 +308,7 @@ FORMAT: Final = FormatSpec(
         ArraySpec("samplePositions", "uint8", ("S", 3), "1.0", "sample position quantised in the source leaf's bounds"),
         ArraySpec("sampleColors", "uint8", ("S", 6, 3), "1.0", "r, g, b of each cube face +X, -X, +Y, -Y, +Z, -Z"),
         ArraySpec("sampleExponents", "int8", ("S", 6), "1.0", "signed exponent of each face"),
-    ),  # fmt: skip
+    ),
     keys=(
         *(
             KeySpec(name, "1.0")
@@ -322,7 +324,7 @@ FORMAT: Final = FormatSpec(
                 "buffer",
                 "arrays",
             )
-        ),  # fmt: skip
+        ),
         KeySpec("worldLights", "1.1"),
         KeySpec("lightStyles", "1.1"),
     ),

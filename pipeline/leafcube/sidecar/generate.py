@@ -1,6 +1,7 @@
 """Every copy of the sidecar declaration (:data:`leafcube.sidecar.format.FORMAT`) that is not Python.
 
-``scripts/generate.py`` (``make generate``) writes them; ``--check`` only says which differ, and ``tests/sidecar/test_format.py`` fails when one has drifted:
+``scripts/generate.py`` (``make generate``) writes them; ``--check`` only says which differ, and
+``tests/sidecar/test_format.py`` fails when one has drifted:
 
 - ``client/src/format.js``: the declaration as a frozen object, for the JS reader.
 - ``schemas/manifest.schema.json``: its ``counts`` and ``arrays`` sections and the per-version rules

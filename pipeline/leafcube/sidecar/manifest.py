@@ -1,42 +1,115 @@
-"""The sidecar manifest (``manifest.json``) as frozen metadata classes.
+"""The sidecar manifest (``manifest.json``) as frozen metadata classes: every object in it.
 
 Each class has ``from_dict`` and ``to_dict``; ``from_dict`` parses one field at a time so that an
 error names the field (``manifest.arrays.nodes.byteOffset: expected ...``). The format name and
-version are checked before anything else.
+version are checked before anything else; which counts and top-level keys a version has comes from
+the declaration (:data:`~leafcube.sidecar.format.FORMAT`). A manifest of an older version gets the
+newer objects' empty values (no world lights, no styles), so no consumer checks its version.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from typing import Any, Final
 
-from leafcube.bsp.lightstyles import LightStyle
-from leafcube.bsp.source import SourceBsp
 from leafcube.errors import SidecarError
 from leafcube.fields import boolean, field, integer, sha256_hex, string
-from leafcube.sidecar import FORMAT_NAME, FORMAT_VERSION
+from leafcube.sidecar.format import DTYPES, FORMAT, LIGHT_STYLE_COUNT, FormatSpec, parse_version
 
-FORMAT_MAJOR: Final = int(FORMAT_VERSION.split(".")[0])
-CUBE_FACE_ORDER: Final = ("+x", "-x", "+y", "-y", "+z", "-z")
-DTYPES: Final = ("float32", "int32", "int16", "uint16", "uint8", "int8")
+FORMAT_NAME: Final = FORMAT.name
+FORMAT_MAJOR: Final = FORMAT.major
+CUBE_FACE_ORDER: Final = tuple(FORMAT.constants["cubeFaceOrder"])
 COMPRESSIONS: Final = ("none", "zstd")
-BASE_COUNTS: Final = ("planes", "nodes", "leafs", "samples")
-LIGHT_COUNTS: Final = ("lights", "clusters", "visibleLights")  # format 1.1
+# buffer.uri: a plain file name beside the manifest (the JS client's rule too; no folders, no "..").
+PLAIN_FILE_NAME: Final = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]*")
+STYLE_PATTERN: Final = re.compile(r"[a-z]+")
 
 
-def check_format_version(data: Any, path: str = "manifest") -> str:
+def check_format_version(data: Any, path: str = "manifest", spec: FormatSpec = FORMAT) -> str:
     """Check ``format`` and ``formatVersion`` first; a different major version is refused."""
     name = string(data, "format", path)
-    if name != FORMAT_NAME:
-        raise SidecarError(f"{path}.format: expected {FORMAT_NAME!r}, found {name!r}")
+    if name != spec.name:
+        raise SidecarError(f"{path}.format: expected {spec.name!r}, found {name!r}")
     version = string(data, "formatVersion", path)
-    major, dot, minor = version.partition(".")
-    if not (dot and major.isdigit() and minor.isdigit()):
-        raise SidecarError(f'{path}.formatVersion: expected "major.minor", found {version!r}')
-    if int(major) != FORMAT_MAJOR:
-        raise SidecarError(f"{path}.formatVersion: this reader reads {FORMAT_MAJOR}.x, found {version!r}")
+    try:
+        major, _ = parse_version(version)
+    except ValueError:
+        raise SidecarError(f'{path}.formatVersion: expected "major.minor", found {version!r}') from None
+    if major != spec.major:
+        raise SidecarError(f"{path}.formatVersion: this reader reads {spec.major}.x, found {version!r}")
     return version
+
+
+@dataclass(frozen=True)
+class SourceBsp:
+    """The BSP a sidecar was built from: name, size and sha256 of the file, version, revision, lump order."""
+
+    file_name: str
+    byte_length: int
+    sha256: str
+    bsp_version: int
+    map_revision: int
+    lump_order: str
+    byte_order: str
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str = "manifest.source") -> SourceBsp:
+        return cls(
+            file_name=string(data, "fileName", path),
+            byte_length=integer(data, "byteLength", path),
+            sha256=sha256_hex(data, "sha256", path),
+            bsp_version=integer(data, "bspVersion", path),
+            map_revision=integer(data, "mapRevision", path, minimum=-(2**31)),
+            lump_order=string(data, "lumpOrder", path, ("standard", "l4d2")),
+            byte_order=string(data, "byteOrder", path, ("little", "big")),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "fileName": self.file_name,
+            "byteLength": self.byte_length,
+            "sha256": self.sha256,
+            "bspVersion": self.bsp_version,
+            "mapRevision": self.map_revision,
+            "lumpOrder": self.lump_order,
+            "byteOrder": self.byte_order,
+        }
+
+
+@dataclass(frozen=True)
+class LightStyle:
+    """One light style: its number, the pattern it plays when on ('a'..'z', 10 per second), whether it
+    starts on, and the targetnames of the light entities that switch it."""
+
+    style: int
+    pattern: str
+    starts_on: bool
+    targetnames: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "style": self.style,
+            "pattern": self.pattern,
+            "startsOn": self.starts_on,
+            "targetnames": list(self.targetnames),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str = "lightStyle") -> LightStyle:
+        """The inverse of :meth:`to_dict`; raises :class:`SidecarError` naming the bad field."""
+        style = integer(data, "style", path, minimum=1)
+        if style >= LIGHT_STYLE_COUNT:
+            raise SidecarError(f"{path}.style: expected 1..{LIGHT_STYLE_COUNT - 1}, found {style}")
+        pattern = string(data, "pattern", path)
+        if not STYLE_PATTERN.fullmatch(pattern):
+            raise SidecarError(f"{path}.pattern: expected a non-empty string of a..z, found {pattern!r}")
+        names = field(data, "targetnames", path)
+        if not isinstance(names, list) or any(not isinstance(n, str) for n in names):
+            raise SidecarError(f"{path}.targetnames: expected a list of strings, found {names!r}")
+        return cls(style, pattern, boolean(data, "startsOn", path), tuple(names))
 
 
 @dataclass(frozen=True)
@@ -74,21 +147,16 @@ class Lighting:
         }
 
 
-def minor_version(version: str) -> int:
-    """The minor number of a checked ``"major.minor"`` version."""
-    return int(version.partition(".")[2])
-
-
 @dataclass(frozen=True)
 class WorldLights:
     """Where the lights came from (format 1.1): the world-light lump's flavour (None: no lights) and
     record version, whether the map has vis data, and how many skyambient/quakelight records were
     dropped."""
 
-    flavour: str | None
-    lump_version: int | None
-    visibility: bool
-    dropped: int
+    flavour: str | None = None
+    lump_version: int | None = None
+    visibility: bool = False
+    dropped: int = 0
 
     @classmethod
     def from_dict(cls, data: Any, path: str = "manifest.worldLights") -> WorldLights:
@@ -123,8 +191,8 @@ class BufferInfo:
     @classmethod
     def from_dict(cls, data: Any, path: str = "manifest.buffer") -> BufferInfo:
         uri = string(data, "uri", path)
-        if "/" in uri or "\\" in uri or uri in ("", ".", ".."):
-            raise SidecarError(f"{path}.uri: expected a file name inside the sidecar folder, found {uri!r}")
+        if not PLAIN_FILE_NAME.fullmatch(uri):
+            raise SidecarError(f"{path}.uri: expected a plain file name beside the manifest, found {uri!r}")
         return cls(
             uri=uri,
             compression=string(data, "compression", path, COMPRESSIONS),
@@ -187,7 +255,7 @@ class ArrayInfo:
 
 @dataclass(frozen=True)
 class Manifest:
-    """A whole ``manifest.json`` (format ``leafcube.sidecar``)."""
+    """A whole ``manifest.json`` (format ``leafcube.sidecar``); ``counts`` is keyed by count key."""
 
     format_version: str
     generator: str
@@ -196,17 +264,12 @@ class Manifest:
     counts: dict[str, int]
     buffer: BufferInfo
     arrays: dict[str, ArrayInfo]
-    world_lights: WorldLights | None = None  # format 1.1
+    world_lights: WorldLights = dataclass_field(default_factory=WorldLights)  # format 1.1
     light_styles: tuple[LightStyle, ...] = ()  # format 1.1
 
-    @property
-    def has_light_arrays(self) -> bool:
-        """Whether the sidecar carries the 1.1 lighting arrays (minor version >= 1)."""
-        return minor_version(self.format_version) >= 1
-
     @classmethod
-    def from_dict(cls, data: Any, path: str = "manifest") -> Manifest:
-        version = check_format_version(data, path)
+    def from_dict(cls, data: Any, path: str = "manifest", spec: FormatSpec = FORMAT) -> Manifest:
+        version = check_format_version(data, path, spec)
         byte_order = string(data, "byteOrder", path)
         if byte_order != "little":
             raise SidecarError(f'{path}.byteOrder: expected "little", found {byte_order!r}')
@@ -218,13 +281,17 @@ class Manifest:
             if string(coordinates, key, f"{path}.coordinates") != expected:
                 raise SidecarError(f"{path}.coordinates.{key}: expected {expected!r}")
         counts_data = field(data, "counts", path)
-        lights = minor_version(version) >= 1
-        count_keys = BASE_COUNTS + (LIGHT_COUNTS if lights else ())
-        counts = {key: integer(counts_data, key, f"{path}.counts") for key in count_keys}
+        counts = {}
+        for c in spec.counts_of(version):
+            value = integer(counts_data, c.key, f"{path}.counts", minimum=c.minimum)
+            if c.maximum is not None and value > c.maximum:
+                raise SidecarError(f"{path}.counts.{c.key}: expected at most {c.maximum}, found {value}")
+            counts[c.key] = value
         arrays_data = field(data, "arrays", path)
         if not isinstance(arrays_data, dict):
             raise SidecarError(f"{path}.arrays: expected an object, found {type(arrays_data).__name__}")
         arrays = {name: ArrayInfo.from_dict(info, f"{path}.arrays.{name}") for name, info in arrays_data.items()}
+        keys = {k.name for k in spec.keys_of(version)}
         return cls(
             format_version=version,
             generator=string(data, "generator", path),
@@ -233,13 +300,18 @@ class Manifest:
             counts=counts,
             buffer=BufferInfo.from_dict(field(data, "buffer", path)),
             arrays=arrays,
-            world_lights=WorldLights.from_dict(field(data, "worldLights", path)) if lights else None,
-            light_styles=_light_styles(field(data, "lightStyles", path), f"{path}.lightStyles") if lights else (),
+            world_lights=WorldLights.from_dict(field(data, "worldLights", path))
+            if "worldLights" in keys
+            else WorldLights(),
+            light_styles=_light_styles(field(data, "lightStyles", path), f"{path}.lightStyles")
+            if "lightStyles" in keys
+            else (),
         )
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, spec: FormatSpec = FORMAT) -> dict[str, Any]:
+        """The JSON object, with the top-level keys of this manifest's version."""
         out: dict[str, Any] = {
-            "format": FORMAT_NAME,
+            "format": spec.name,
             "formatVersion": self.format_version,
             "byteOrder": "little",
             "generator": self.generator,
@@ -255,15 +327,15 @@ class Manifest:
             "counts": dict(self.counts),
             "buffer": self.buffer.to_dict(),
             "arrays": {name: info.to_dict() for name, info in self.arrays.items()},
+            "worldLights": self.world_lights.to_dict(),
+            "lightStyles": [entry.to_dict() for entry in self.light_styles],
         }
-        if self.world_lights is not None:
-            out["worldLights"] = self.world_lights.to_dict()
-            out["lightStyles"] = [entry.to_dict() for entry in self.light_styles]
-        return out
+        keys = {k.name for k in spec.keys_of(self.format_version)}
+        return {k: v for k, v in out.items() if k in keys}
 
-    def to_json_bytes(self) -> bytes:
+    def to_json_bytes(self, spec: FormatSpec = FORMAT) -> bytes:
         """The canonical bytes of ``manifest.json``: key order as written, two-space indent, final newline."""
-        return (json.dumps(self.to_dict(), indent=2, ensure_ascii=False) + "\n").encode("utf-8")
+        return (json.dumps(self.to_dict(spec), indent=2, ensure_ascii=False) + "\n").encode("utf-8")
 
 
 def _light_styles(data: Any, path: str) -> tuple[LightStyle, ...]:
@@ -276,13 +348,13 @@ def _light_styles(data: Any, path: str) -> tuple[LightStyle, ...]:
     return entries
 
 
-def parse_manifest_bytes(data: bytes, where: str) -> Manifest:
+def parse_manifest_bytes(data: bytes, where: str, spec: FormatSpec = FORMAT) -> Manifest:
     """Parse ``manifest.json`` bytes; ``where`` names the file for messages."""
     try:
         obj = json.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise SidecarError(f"{where}: not valid UTF-8 JSON: {exc}") from None
     try:
-        return Manifest.from_dict(obj)
+        return Manifest.from_dict(obj, spec=spec)
     except SidecarError as exc:
         raise SidecarError(f"{where}: {exc}") from None

@@ -2,18 +2,18 @@
 
 Order of checks, so that a hostile sidecar costs nothing before it is refused: the manifest (at most
 ``MAX_MANIFEST_BYTES``, format and version first), then the whole layout it declares
-(:func:`check_layout`: the buffer's name, its lengths against each other and against the arrays the
-counts imply, at most ``MAX_BUFFER_BYTES`` decoded), then the stored file's size, and only then are
-bytes read, hashed, zstd-decoded (never past the declared length) and the indices validated.
+(:func:`check_layout`: its lengths against each other and against the arrays the counts imply, as
+the declaration :data:`~leafcube.sidecar.format.FORMAT` gives them, at most ``MAX_BUFFER_BYTES``
+decoded), then the stored file's size, and only then are bytes read, hashed, zstd-decoded (never
+past the declared length) and the indices validated. The layout is checked once: the
+:class:`Layout` it returns is what decoding takes.
 """
 
 from __future__ import annotations
 
 import hashlib
 import itertools
-import math
 import os
-import re
 import stat
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,8 +23,10 @@ import numpy as np
 import zstandard
 
 from leafcube.errors import SidecarError
-from leafcube.sidecar import ALIGNMENT, MANIFEST_NAME
-from leafcube.sidecar.flatten import ARRAY_DTYPES, LIGHT_ARRAY_DTYPES, MAX_STYLE, SidecarArrays
+from leafcube.sidecar import MANIFEST_NAME
+from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.sidecar.flatten import MAX_STYLE
+from leafcube.sidecar.format import FORMAT, LIGHT_SKY, ArraySpec, FormatSpec
 from leafcube.sidecar.manifest import Manifest, parse_manifest_bytes
 
 # A manifest is a few kilobytes; anything far larger is not one.
@@ -34,8 +36,6 @@ MAX_MANIFEST_BYTES: Final = 1 << 20
 MAX_BUFFER_BYTES: Final = 256 << 20
 # A zstd block inflates to at most 128 KiB and an RLE block takes 4 bytes: no frame inflates further.
 ZSTD_MAX_RATIO: Final = 1 << 15
-# The buffer file: a plain file name beside the manifest (the same rule as the JS client's loader).
-PLAIN_FILE_NAME: Final = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]*")
 
 
 @dataclass(frozen=True)
@@ -52,33 +52,27 @@ class Sidecar:
         return self.manifest.lighting.has_ambient
 
 
-_ALL_ARRAYS: Final = {**ARRAY_DTYPES, **LIGHT_ARRAY_DTYPES}
-_ROWS: Final = {
-    "planes": "planes",
-    "nodes": "nodes",
-    "leafBounds": "leafs",
-    "leafAmbient": "leafs",
-    "samplePositions": "samples",
-    "sampleColors": "samples",
-    "sampleExponents": "samples",
-    "leafVis": "leafs",
-    "lightParams": "lights",
-    "lightInfo": "lights",
-    "visibleLights": "visibleLights",
-}
+@dataclass(frozen=True)
+class ArrayPlace:
+    """One checked array of a layout: its declaration, shape and byte offset in the decoded buffer."""
+
+    spec: ArraySpec
+    shape: tuple[int, ...]
+    byte_offset: int
 
 
-def _expected_shape(name: str, counts: dict[str, int]) -> tuple[int, ...]:
-    rows = counts["clusters"] + 1 if name == "clusterLights" else counts[_ROWS[name]]
-    if name == "visibleLights":
-        return (rows,)
-    tail = {"sampleColors": (6, 3)}.get(name, (_ALL_ARRAYS[name][1],))
-    return (rows, *tail)
+@dataclass(frozen=True)
+class Layout:
+    """A manifest whose buffer layout :func:`check_layout` has proven consistent: what
+    :func:`decode_arrays` takes (the manifest is not checked again)."""
 
+    manifest: Manifest
+    spec: FormatSpec
+    arrays: tuple[ArrayPlace, ...]
 
-def expected_arrays(manifest: Manifest) -> dict[str, tuple[str, int]]:
-    """The arrays a sidecar of this manifest's version must have: 1.0's seven, plus 1.1's five."""
-    return {**LIGHT_ARRAY_DTYPES, **ARRAY_DTYPES} if manifest.has_light_arrays else dict(ARRAY_DTYPES)
+    @property
+    def byte_length(self) -> int:
+        return self.manifest.buffer.byte_length
 
 
 def _zstd_bound(size: int) -> int:
@@ -86,18 +80,19 @@ def _zstd_bound(size: int) -> int:
     return size + (size >> 8) + 512
 
 
-def check_layout(manifest: Manifest, where: str, *, max_byte_length: int = MAX_BUFFER_BYTES) -> None:
+def check_layout(
+    manifest: Manifest, where: str, *, max_byte_length: int = MAX_BUFFER_BYTES, spec: FormatSpec = FORMAT
+) -> Layout:
     """Check everything the manifest says about the buffer against itself, before any byte is read.
 
-    The buffer's name is a plain file name; its decoded length is at most ``max_byte_length``, equals
-    the stored length when uncompressed and is one a zstd frame of the stored length can hold; each
-    array has the dtype, shape, element count and byte length its counts imply, starts at a multiple
-    of 16 inside the buffer and overlaps no other; and the buffer ends within 16 bytes of its last
-    array (so the counts, not the declared length alone, decide how much is read and allocated).
+    The buffer's decoded length is at most ``max_byte_length``, equals the stored length when
+    uncompressed and is one a zstd frame of the stored length can hold; each array the declaration
+    gives the manifest's version has the dtype, shape, element count and byte length its counts
+    imply, starts at a multiple of the alignment inside the buffer and overlaps no other; and the
+    buffer ends within one alignment of its last array (so the counts, not the declared length
+    alone, decide how much is read and allocated). Arrays a newer minor version adds are ignored.
     """
     b = manifest.buffer
-    if not PLAIN_FILE_NAME.fullmatch(b.uri):
-        raise SidecarError(f"{where}: buffer.uri: expected a plain file name beside the manifest, found {b.uri!r}")
     if b.byte_length > max_byte_length:
         raise SidecarError(
             f"{where}: buffer.byteLength: {b.byte_length} bytes is over the {max_byte_length}-byte limit "
@@ -114,64 +109,59 @@ def check_layout(manifest: Manifest, where: str, *, max_byte_length: int = MAX_B
         raise SidecarError(
             f"{where}: buffer: a {b.stored_byte_length}-byte zstd frame cannot hold {b.byte_length} bytes"
         )
-    for key in ("planes", "nodes", "leafs"):
-        if manifest.counts[key] < 1:
-            raise SidecarError(f"{where}: counts.{key}: expected at least 1 (the tree needs its root), found 0")
+    counts = spec.symbols(manifest.counts)
+    alignment = spec.alignment
     spans: list[tuple[int, int, str]] = []
-    for name, (dtype_name, _) in expected_arrays(manifest).items():
-        info = manifest.arrays.get(name)
-        path = f"{where}: arrays.{name}"
+    places: list[ArrayPlace] = []
+    for array in spec.arrays_of(manifest.format_version):
+        info = manifest.arrays.get(array.name)
+        path = f"{where}: arrays.{array.name}"
         if info is None:
             raise SidecarError(f"{path}: missing")
-        if info.dtype != dtype_name:
-            raise SidecarError(f"{path}.dtype: expected {dtype_name}, found {info.dtype}")
-        shape = _expected_shape(name, manifest.counts)
+        if info.dtype != array.dtype:
+            raise SidecarError(f"{path}.dtype: expected {array.dtype}, found {info.dtype}")
+        shape = array.dims(counts)
         if info.shape != shape:
-            raise SidecarError(
-                f"{path}.shape: expected {list(shape)} from the counts, found {list(info.shape)}"
-            )
-        count = math.prod(shape)
-        itemsize = np.dtype(dtype_name).itemsize
+            raise SidecarError(f"{path}.shape: expected {list(shape)} from the counts, found {list(info.shape)}")
+        count = array.count(counts)
+        itemsize = np.dtype(array.dtype).itemsize
         if info.count != count or info.byte_length != count * itemsize:
             raise SidecarError(
                 f"{path}: expected {count} elements in {count * itemsize} bytes, "
                 f"found count {info.count} in {info.byte_length} bytes"
             )
-        if info.byte_offset % ALIGNMENT or info.byte_offset + info.byte_length > b.byte_length:
+        if info.byte_offset % alignment or info.byte_offset + info.byte_length > b.byte_length:
             raise SidecarError(
-                f"{path}.byteOffset: expected a multiple of {ALIGNMENT} with the array inside the "
+                f"{path}.byteOffset: expected a multiple of {alignment} with the array inside the "
                 f"{b.byte_length}-byte buffer, found {info.byte_offset} (+{info.byte_length})"
             )
         if info.byte_length:
-            spans.append((info.byte_offset, info.byte_offset + info.byte_length, name))
+            spans.append((info.byte_offset, info.byte_offset + info.byte_length, array.name))
+        places.append(ArrayPlace(array, shape, info.byte_offset))
     spans.sort()
     for (_, end, first), (start, _, second) in itertools.pairwise(spans):
         if start < end:
             raise SidecarError(f"{where}: arrays.{second}: overlaps arrays.{first}")
     last = max((end for _, end, _ in spans), default=0)
-    if b.byte_length > last + (-last % ALIGNMENT):
+    if b.byte_length > last + (-last % alignment):
         raise SidecarError(
             f"{where}: buffer.byteLength: the arrays end at byte {last}, so expected at most "
-            f"{last + (-last % ALIGNMENT)}, found {b.byte_length}"
+            f"{last + (-last % alignment)}, found {b.byte_length}"
         )
+    return Layout(manifest, spec, tuple(places))
 
 
-def decode_arrays(manifest: Manifest, buffer: bytes, where: str) -> SidecarArrays:
-    """Views of every array in the decoded buffer, after checking each against the manifest."""
-    check_layout(manifest, where, max_byte_length=max(MAX_BUFFER_BYTES, len(buffer)))
-    if len(buffer) != manifest.buffer.byte_length:
-        raise SidecarError(
-            f"{where}: expected a {manifest.buffer.byte_length}-byte buffer, found {len(buffer)}"
-        )
-    views: dict[str, np.ndarray] = {}
-    for name, (dtype_name, _) in expected_arrays(manifest).items():
-        info = manifest.arrays[name]
-        shape = _expected_shape(name, manifest.counts)
-        dtype = np.dtype(dtype_name).newbyteorder("<")
-        views[name] = np.frombuffer(buffer, dtype=dtype, count=math.prod(shape), offset=info.byte_offset).reshape(
-            shape
-        )
-    arrays = SidecarArrays(**views)
+def decode_arrays(layout: Layout, buffer: bytes, where: str) -> SidecarArrays:
+    """Zero-copy views of every array of a checked layout in the decoded buffer, indices validated."""
+    if len(buffer) != layout.byte_length:
+        raise SidecarError(f"{where}: expected a {layout.byte_length}-byte buffer, found {len(buffer)}")
+    views = {
+        p.spec.name: np.frombuffer(
+            buffer, dtype=np.dtype(p.spec.dtype).newbyteorder("<"), count=int(np.prod(p.shape)), offset=p.byte_offset
+        ).reshape(p.shape)
+        for p in layout.arrays
+    }
+    arrays = SidecarArrays(layout.spec, **views)
     validate_indices(arrays, where)
     return arrays
 
@@ -197,9 +187,7 @@ def validate_indices(arrays: SidecarArrays, where: str) -> None:
     parent = np.arange(nodes, dtype=np.int64)[:, None]
     is_node = children >= 0
     if np.any(is_node & ((children <= parent) | (children >= nodes))):
-        raise SidecarError(
-            f"{where}: arrays.nodes: a child node index is not after its parent within 0..{nodes - 1}"
-        )
+        raise SidecarError(f"{where}: arrays.nodes: a child node index is not after its parent within 0..{nodes - 1}")
     if np.any(~is_node & (-1 - children >= leafs)):
         raise SidecarError(f"{where}: arrays.nodes: a child leaf index is outside 0..{leafs - 1}")
     ambient = arrays.leafAmbient.astype(np.int64)
@@ -219,13 +207,10 @@ def validate_indices(arrays: SidecarArrays, where: str) -> None:
 
 def validate_light_indices(arrays: SidecarArrays, where: str) -> None:
     """The 1.1 arrays: light types 0..3, styles 0..63, finite parameters, list ranges inside
-    visibleLights and light indices inside the lights (nothing to check in a 1.0 sidecar)."""
-    if arrays.lightInfo is None or arrays.lightParams is None:
-        return
-    assert arrays.clusterLights is not None and arrays.visibleLights is not None
+    visibleLights and light indices inside the lights (empty, so trivially right, in a 1.0 sidecar)."""
     kind, style = arrays.lightInfo[:, 0], arrays.lightInfo[:, 1]
-    if np.any((kind < 0) | (kind > 3)):
-        raise SidecarError(f"{where}: arrays.lightInfo: a light type is outside 0..3")
+    if np.any((kind < 0) | (kind > LIGHT_SKY)):
+        raise SidecarError(f"{where}: arrays.lightInfo: a light type is outside 0..{LIGHT_SKY}")
     if np.any((style < 0) | (style > MAX_STYLE)):
         raise SidecarError(f"{where}: arrays.lightInfo: a light style is outside 0..{MAX_STYLE}")
     if not np.all(np.isfinite(arrays.lightParams)):
@@ -235,9 +220,7 @@ def validate_light_indices(arrays: SidecarArrays, where: str) -> None:
     if np.any((ranges[:, 0] < 0) | (ranges[:, 1] < 0) | (ranges[:, 0] + ranges[:, 1] > total)):
         raise SidecarError(f"{where}: arrays.clusterLights: a (first, count) range runs outside 0..{total}")
     if np.any(arrays.visibleLights >= len(arrays.lightInfo)):
-        raise SidecarError(
-            f"{where}: arrays.visibleLights: a light index is outside 0..{len(arrays.lightInfo) - 1}"
-        )
+        raise SidecarError(f"{where}: arrays.visibleLights: a light index is outside 0..{len(arrays.lightInfo) - 1}")
     # Strictly ascending within each list (as the clients require): a list then holds each light once.
     lights = arrays.visibleLights.astype(np.int64)
     rising = np.diff(lights) > 0
@@ -280,11 +263,16 @@ def _read_stored(path: Path, size: int) -> bytes:
 
 
 def read_sidecar(
-    path: str | os.PathLike[str], *, verify_sha256: bool = True, max_byte_length: int = MAX_BUFFER_BYTES
+    path: str | os.PathLike[str],
+    *,
+    verify_sha256: bool = True,
+    max_byte_length: int = MAX_BUFFER_BYTES,
+    spec: FormatSpec = FORMAT,
 ) -> Sidecar:
     """Load and check the sidecar in directory ``path``.
 
-    ``max_byte_length`` bounds the decoded buffer (and so everything the reader allocates).
+    ``max_byte_length`` bounds the decoded buffer (and so everything the reader allocates); ``spec``
+    is the declaration to read by (another one only in tests of the declaration itself).
     """
     folder = Path(path)
     manifest_path = folder / MANIFEST_NAME
@@ -296,8 +284,8 @@ def read_sidecar(
         raise SidecarError(f"{manifest_path}: cannot read: {exc.strerror}") from None
     if len(manifest_bytes) > MAX_MANIFEST_BYTES:
         raise SidecarError(f"{manifest_path}: over {MAX_MANIFEST_BYTES} bytes: not a leafcube manifest")
-    manifest = parse_manifest_bytes(manifest_bytes, str(manifest_path))
-    check_layout(manifest, str(manifest_path), max_byte_length=max_byte_length)
+    manifest = parse_manifest_bytes(manifest_bytes, str(manifest_path), spec)
+    layout = check_layout(manifest, str(manifest_path), max_byte_length=max_byte_length, spec=spec)
     buffer_path = folder / manifest.buffer.uri
     stored = _read_stored(buffer_path, manifest.buffer.stored_byte_length)
     if verify_sha256 and hashlib.sha256(stored).hexdigest() != manifest.buffer.stored_sha256:
@@ -308,7 +296,7 @@ def read_sidecar(
         buffer = stored
     if verify_sha256 and hashlib.sha256(buffer).hexdigest() != manifest.buffer.sha256:
         raise SidecarError(f"{buffer_path}: decoded sha256 differs from manifest buffer.sha256")
-    arrays = decode_arrays(manifest, buffer, str(buffer_path))
+    arrays = decode_arrays(layout, buffer, str(buffer_path))
     return Sidecar(folder, manifest, arrays, hashlib.sha256(manifest_bytes).hexdigest())
 
 

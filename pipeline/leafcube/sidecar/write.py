@@ -20,11 +20,11 @@ import numpy as np
 import zstandard
 
 from leafcube import __version__
-from leafcube.bsp.world import World
 from leafcube.errors import LeafcubeError, SidecarError
-from leafcube.sidecar import ALIGNMENT, BUFFER_NAME, BUFFER_NAME_ZSTD, FORMAT_VERSION, MANIFEST_NAME
-from leafcube.sidecar.flatten import SidecarArrays, runtime_lights
-from leafcube.sidecar.manifest import ArrayInfo, BufferInfo, Lighting, Manifest, WorldLights
+from leafcube.sidecar import BUFFER_NAME, BUFFER_NAME_ZSTD, MANIFEST_NAME
+from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.sidecar.flatten import SidecarMetadata
+from leafcube.sidecar.manifest import ArrayInfo, BufferInfo, Manifest
 
 DEFAULT_ZSTD_LEVEL: Final = 19
 
@@ -41,13 +41,15 @@ class SidecarFiles:
         return self.files[MANIFEST_NAME]
 
 
-def layout_buffer(arrays: SidecarArrays) -> tuple[bytes, dict[str, ArrayInfo]]:
-    """Lay the arrays out little-endian, each at a multiple of ALIGNMENT, zero-filled gaps."""
+def layout_buffer(arrays: SidecarArrays, version: str | None = None) -> tuple[bytes, dict[str, ArrayInfo]]:
+    """The buffer of a ``version`` sidecar (default: the declaration's): its arrays in the declared
+    order, little-endian, each at a multiple of the alignment, zero-filled gaps."""
+    alignment = arrays.spec.alignment
     parts: list[bytes] = []
     infos: dict[str, ArrayInfo] = {}
     offset = 0
-    for name, array in arrays.items():
-        pad = -offset % ALIGNMENT
+    for name, array in arrays.items(version):
+        pad = -offset % alignment
         parts.append(b"\0" * pad)
         offset += pad
         data = np.ascontiguousarray(array, dtype=array.dtype.newbyteorder("<")).tobytes()
@@ -64,25 +66,20 @@ def layout_buffer(arrays: SidecarArrays) -> tuple[bytes, dict[str, ArrayInfo]]:
     return b"".join(parts), infos
 
 
-def sidecar_counts(arrays: SidecarArrays) -> dict[str, int]:
-    """The manifest's ``counts`` for these arrays (format 1.1 when they carry the lighting arrays)."""
-    counts = {
-        "planes": len(arrays.planes),
-        "nodes": len(arrays.nodes),
-        "leafs": len(arrays.leafBounds),
-        "samples": len(arrays.samplePositions),
-    }
-    if arrays.lightParams is not None and arrays.clusterLights is not None and arrays.visibleLights is not None:
-        counts["lights"] = len(arrays.lightParams)
-        counts["clusters"] = len(arrays.clusterLights) - 1
-        counts["visibleLights"] = len(arrays.visibleLights)
-    return counts
+def sidecar_counts(arrays: SidecarArrays, version: str | None = None) -> dict[str, int]:
+    """The manifest's ``counts`` of a ``version`` sidecar (default: the declaration's), by key."""
+    return {c.key: arrays.counts[c.symbol] for c in arrays.spec.counts_of(version or arrays.spec.version)}
 
 
 def encode_sidecar(
-    world: World, arrays: SidecarArrays, *, compression: str = "none", zstd_level: int = DEFAULT_ZSTD_LEVEL
+    arrays: SidecarArrays,
+    metadata: SidecarMetadata,
+    *,
+    compression: str = "none",
+    zstd_level: int = DEFAULT_ZSTD_LEVEL,
 ) -> SidecarFiles:
-    """Encode a flattened world; ``compression`` is ``"none"`` or ``"zstd"``."""
+    """Encode arrays and their description as a sidecar of the declaration's version;
+    ``compression`` is ``"none"`` or ``"zstd"``."""
     buffer, infos = layout_buffer(arrays)
     if compression == "zstd":
         compressor = zstandard.ZstdCompressor(level=zstd_level, write_content_size=True, write_checksum=True)
@@ -92,18 +89,11 @@ def encode_sidecar(
         stored, uri = buffer, BUFFER_NAME
     else:
         raise LeafcubeError(f"compression: expected 'none' or 'zstd', found {compression!r}")
-    side = world.ambient
     manifest = Manifest(
-        format_version=FORMAT_VERSION,
+        format_version=arrays.spec.version,
         generator=f"leafcube {__version__}",
-        source=world.source,
-        lighting=Lighting(
-            flavour=side.flavour if side else None,
-            has_ambient=side is not None,
-            layout=side.layout if side else None,
-            placeholder=side.placeholder if side else False,
-            flavours_present=tuple(sorted(world.sides)),
-        ),
+        source=metadata.source,
+        lighting=metadata.lighting,
         counts=sidecar_counts(arrays),
         buffer=BufferInfo(
             uri=uri,
@@ -114,15 +104,11 @@ def encode_sidecar(
             stored_sha256=hashlib.sha256(stored).hexdigest(),
         ),
         arrays=infos,
-        world_lights=WorldLights(
-            flavour=world.lights_flavour,
-            lump_version=world.lights_lump_version,
-            visibility=world.visibility is not None,
-            dropped=len(world.lights) - len(runtime_lights(world)),
-        ),
-        light_styles=world.light_styles,
+        world_lights=metadata.world_lights,
+        light_styles=metadata.light_styles,
     )
-    return SidecarFiles(manifest, {MANIFEST_NAME: manifest.to_json_bytes(), uri: stored})
+    files = {MANIFEST_NAME: manifest.to_json_bytes(arrays.spec), uri: stored}
+    return SidecarFiles(manifest, files)
 
 
 def _pid_alive(pid: int) -> bool:
