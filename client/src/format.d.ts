@@ -39,6 +39,8 @@ export interface FormatDeclaration {
     readonly testingStyle: number;
     readonly builtinPatterns: ReadonlyArray<string>;
     readonly cubeFaceOrder: ReadonlyArray<string>;
+    /** buffer.uri: a plain file name beside the manifest (a regular expression, anchored). */
+    readonly bufferUriPattern: string;
   };
 }
 

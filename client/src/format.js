@@ -289,6 +289,7 @@ export const FORMAT = deepFreeze({
       "-y",
       "+z",
       "-z"
-    ]
+    ],
+    "bufferUriPattern": "^[A-Za-z0-9_][A-Za-z0-9._-]*$"
   }
 });

@@ -60,14 +60,13 @@ class World:
     ambient: AmbientSide | None  # the chosen side
     lumps_used: tuple[int, ...]
     bytes_read: int
+    leaf_vis: np.ndarray  # int16 [L, 2]: cluster, flags
+    lights: np.ndarray  # DWORLDLIGHT_V1_T [K]: every record of the world-light lump read, lump order
+    lights_flavour: Flavour | None  # the world-light lump read; None: both are empty
+    lights_lump_version: int | None
+    visibility: Visibility | None  # None: the map has no vis data
+    light_styles: tuple[EntityStyle, ...]  # every non-zero style the lights use
     warnings: tuple[str, ...] = field(default=())
-    # World lights (format 1.1).
-    leaf_vis: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int16))  # int16 [L, 2]: cluster, flags
-    lights: np.ndarray = field(default_factory=lambda: np.zeros(0, DWORLDLIGHT_V1_T))  # every record, lump order
-    lights_flavour: Flavour | None = None
-    lights_lump_version: int | None = None
-    visibility: Visibility | None = None
-    light_styles: tuple[EntityStyle, ...] = ()  # every non-zero style the lights use
 
     @property
     def flavour(self) -> Flavour | None:

@@ -228,6 +228,9 @@ LIGHT_STYLE_COUNT: Final = 64
 LIGHT_STYLE_RATE: Final = 10  # pattern characters a second
 TESTING_STYLE: Final = 63  # world.cpp's "testing" style: "a" unless a light entity sets it
 MAX_LIGHTS: Final = 65535  # visibleLights is uint16
+# buffer.uri: a plain file name beside the manifest (no folder, no scheme, no ".."); the writer
+# names it arrays.bin or arrays.bin.zst. A regular expression both Python and JavaScript read alike.
+BUFFER_URI_PATTERN: Final = "^[A-Za-z0-9_][A-Za-z0-9._-]*$"
 # CWorld::Precache (Source SDK 2013 world.cpp): the patterns of styles 0..12, which no map stores.
 BUILTIN_PATTERNS: Final[tuple[str, ...]] = (
     "m",  # 0 normal
@@ -337,5 +340,6 @@ FORMAT: Final = FormatSpec(
         "testingStyle": TESTING_STYLE,
         "builtinPatterns": list(BUILTIN_PATTERNS),
         "cubeFaceOrder": ["+x", "-x", "+y", "-y", "+z", "-z"],
+        "bufferUriPattern": BUFFER_URI_PATTERN,
     },
 )

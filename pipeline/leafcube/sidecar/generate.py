@@ -4,8 +4,8 @@
 ``tests/sidecar/test_format.py`` fails when one has drifted:
 
 - ``client/src/format.js``: the declaration as a frozen object, for the JS reader.
-- ``schemas/manifest.schema.json``: its ``counts`` and ``arrays`` sections and the per-version rules
-  (``allOf``); the rest of the schema is written by hand.
+- ``schemas/manifest.schema.json``: its ``counts`` and ``arrays`` sections, ``buffer.uri`` and the
+  per-version rules (``allOf``); the rest of the schema is written by hand.
 - ``README.md``: the arrays table between the ``leafcube:arrays`` markers.
 """
 
@@ -105,6 +105,13 @@ def manifest_schema(schema: dict[str, Any], spec: FormatSpec = FORMAT) -> dict[s
     """``schema`` with its generated parts made from ``spec``."""
     out = dict(schema)
     props = dict(out["properties"])
+    buffer = json.loads(json.dumps(props["buffer"]))
+    buffer["properties"]["uri"] = {
+        "type": "string",
+        "pattern": spec.constants["bufferUriPattern"],
+        "description": "A plain file name beside the manifest (leafcube writes arrays.bin or arrays.bin.zst).",
+    }
+    props["buffer"] = buffer
     props["counts"] = _count_schema(spec)
     props["arrays"] = _array_schema(spec)
     out["properties"] = props

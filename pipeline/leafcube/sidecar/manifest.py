@@ -17,14 +17,13 @@ from typing import Any, Final
 
 from leafcube.errors import SidecarError
 from leafcube.fields import boolean, field, integer, sha256_hex, string
-from leafcube.sidecar.format import DTYPES, FORMAT, LIGHT_STYLE_COUNT, FormatSpec, parse_version
+from leafcube.sidecar.format import BUFFER_URI_PATTERN, DTYPES, FORMAT, LIGHT_STYLE_COUNT, FormatSpec, parse_version
 
 FORMAT_NAME: Final = FORMAT.name
 FORMAT_MAJOR: Final = FORMAT.major
 CUBE_FACE_ORDER: Final = tuple(FORMAT.constants["cubeFaceOrder"])
 COMPRESSIONS: Final = ("none", "zstd")
-# buffer.uri: a plain file name beside the manifest (the JS client's rule too; no folders, no "..").
-PLAIN_FILE_NAME: Final = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]*")
+PLAIN_FILE_NAME: Final = re.compile(BUFFER_URI_PATTERN)  # buffer.uri (the declaration's rule)
 STYLE_PATTERN: Final = re.compile(r"[a-z]+")
 
 
