@@ -55,6 +55,7 @@ from bench.tools import PEER_DIST, PEERS  # noqa: E402
 from leafcube.bsp.lumps import BspFile  # noqa: E402
 from leafcube.bsp.world import read_world  # noqa: E402
 from leafcube.build import build_in_memory  # noqa: E402
+from leafcube.sidecar.format import FORMAT  # noqa: E402
 from leafcube.sidecar.write import DEFAULT_ZSTD_LEVEL, write_sidecar  # noqa: E402
 
 SHARED_MAPS = Path(os.environ.get("LEAFCUBE_SHARED_MAPS", ROOT.parent / "shared" / "maps"))
@@ -692,7 +693,7 @@ def replay_cli(m: dict[str, Any], arrays: Any, trace: Any, reps: int) -> dict[st
 # --------------------------------------------------------------------------------------------------
 # World lighting (sidecar format 1.1): Node computeLighting, the Python reference and verifier, size
 
-LIGHT_ARRAYS = ("leafVis", "lightParams", "lightInfo", "clusterLights", "visibleLights")
+LIGHT_ARRAYS = tuple(a.name for a in FORMAT.arrays if a.since == "1.1")  # what format 1.1 added
 
 
 def sample_map_path() -> Path:

@@ -14,6 +14,7 @@ from designed_maps import build_rooms, expected_lookup, rooms_points, world_node
 from leafcube import __version__
 from leafcube.cli import main
 from leafcube.sidecar import BUFFER_NAME, MANIFEST_NAME
+from leafcube.sidecar.format import FORMAT
 from leafcube.sidecar.read import read_sidecar
 from leafcube.testing.sample import sample_map, sample_map_bytes
 from leafcube.testing.testmap import BuiltMap
@@ -239,20 +240,7 @@ def test_inspect_sidecar(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys: p
         assert info["lighting"]["flavour"] == "hdr" and info["compression"] == "zstd"
         assert info["counts"]["leafs"] == len(built.leaves)
         assert info["storedBytes"] == (out / "arrays.bin.zst").stat().st_size
-        assert set(info["arrays"]) == {
-            "leafVis",
-            "lightParams",
-            "lightInfo",
-            "clusterLights",
-            "visibleLights",
-            "planes",
-            "nodes",
-            "leafBounds",
-            "leafAmbient",
-            "samplePositions",
-            "sampleColors",
-            "sampleExponents",
-        }
+        assert set(info["arrays"]) == {a.name for a in FORMAT.arrays}
         assert set(info) >= {"bufferBytes", "compressionRatio", "fractionOfBsp", "manifestSha256", "generator"}
 
 

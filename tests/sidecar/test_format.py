@@ -77,6 +77,14 @@ def test_the_declaration_refuses_what_would_break_readers(change: Any, words: st
         change(FORMAT)
 
 
+def test_the_1_1_buffer_order_is_kept() -> None:
+    # Bit for bit what 1.1 sidecars hold: the lighting arrays first, then 1.0's seven in their order.
+    assert [a.name for a in FORMAT.arrays] == [
+        "leafVis", "lightParams", "lightInfo", "clusterLights", "visibleLights",
+        "planes", "nodes", "leafBounds", "leafAmbient", "samplePositions", "sampleColors", "sampleExponents",
+    ]  # fmt: skip
+
+
 def test_versions_arrays_and_counts_by_version() -> None:
     assert FORMAT.versions == ("1.0", "1.1")
     assert [a.name for a in FORMAT.arrays_of("1.0")][-1] == "sampleExponents"

@@ -24,6 +24,7 @@ from leafcube.cli import main
 from leafcube.errors import SidecarError
 from leafcube.reference.lookup import lookup
 from leafcube.sidecar import ALIGNMENT, BUFFER_NAME, BUFFER_NAME_ZSTD, MANIFEST_NAME
+from leafcube.sidecar.format import FORMAT
 from leafcube.sidecar.manifest import Manifest
 from leafcube.sidecar.read import Sidecar, read_sidecar
 from leafcube.testing.builder import Lump, pack, write_bsp
@@ -178,20 +179,7 @@ def test_manifest_validates_and_arrays_are_aligned_views(layout: str, compress: 
     )
     assert manifest["buffer"]["compression"] == compress
     arrays = manifest["arrays"]
-    assert list(arrays) == [  # the 1.1 lighting arrays first, so a 1.0 reader reads the rest unchanged
-        "leafVis",
-        "lightParams",
-        "lightInfo",
-        "clusterLights",
-        "visibleLights",
-        "planes",
-        "nodes",
-        "leafBounds",
-        "leafAmbient",
-        "samplePositions",
-        "sampleColors",
-        "sampleExponents",
-    ]
+    assert list(arrays) == [a.name for a in FORMAT.arrays]  # the declared buffer order
     for name, info in arrays.items():
         assert info["byteOffset"] % ALIGNMENT == 0, name
         view = getattr(sidecar.arrays, name)
