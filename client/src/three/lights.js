@@ -5,7 +5,8 @@
  *
  * A LightingResult (client/src/core.js, `sidecar.computeLighting(x, y, z, out)`) holds, in Source space, the
  * folded cube and up to four local lights. Per pixel at surface point P with unit normal N (both Source space),
- * each local light i adds (js-api.md):
+ * each local light i adds (the per-pixel terms of the spec's "Lighting at a point",
+ * pipeline/leafcube/sidecar/__init__.py):
  *
  *     D = (position - P) / d, d = |position - P|         (sun: D = -direction)
  *     dist = 1 / (c + l d + q d^2)                        (surface: 1 / max(1, d^2); sun: 1); 0 when radius > 0, d > radius
@@ -294,7 +295,7 @@ export function evaluateLocalLights(result, px, py, pz, nx, ny, nz, out) {
 }
 
 /**
- * Whether a style touched by a lighting result changed after `version` (js-api.md: styleMask bit s set and
+ * Whether a style touched by a lighting result changed after `version` (LightingResult.styleMask: bit s set and
  * `styles.changedAt[s] > version`). Allocates nothing.
  * @param {{ styleMask: Uint32Array }} result
  * @param {{ version: number, changedAt: Int32Array } | null | undefined} styles the sidecar's LightStyles

@@ -13,8 +13,8 @@
  * The local lights come from a leafcube 1.1 LightingResult (`sidecar.computeLighting`): point, spot, sun
  * (directional) and surface lights, each with its distance and cone terms evaluated per pixel at the fragment's
  * world position, distances in Source units. They are diffuse (Lambert) light added to the cube's irradiance, as
- * js-api.md specifies: no specular highlight. With no local light (count 0, a 1.0 sidecar) the result is the cube
- * alone, bit for bit as before.
+ * the spec ("Lighting at a point", pipeline/leafcube/sidecar/__init__.py) specifies: no specular highlight. With
+ * no local light (count 0, a 1.0 sidecar) the result is the cube alone, bit for bit as before.
  *
  * The value replaces three's AmbientLight, HemisphereLight, LightProbe and light-probe-grid terms; three's direct
  * lights (point, spot, directional) still add on top. Lightmaps and environment maps (`envMap`,
@@ -154,7 +154,7 @@ vec3 leafcubeAmbient( const in vec3 threeWorldNormal ) {
 		+ w.y * ( n.y < 0.0 ? LEAFCUBE_FACE3 : LEAFCUBE_FACE2 )
 		+ w.z * ( n.z < 0.0 ? LEAFCUBE_FACE5 : LEAFCUBE_FACE4 );
 }
-// The local lights (js-api.md): color * dist * cone * max(0, N.D) each; P world position, N world normal.
+// The local lights (the spec's per-pixel terms): color * dist * cone * max(0, N.D) each; P world position, N world normal.
 // Per light: position, type | direction, radius | color | constant, linear, quadratic | stopdot, stopdot2, exponent.
 vec3 leafcubeLocalLights( const in vec3 P, const in vec3 N ) {
 	vec3 sum = vec3( 0.0 );
