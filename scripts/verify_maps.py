@@ -2,7 +2,8 @@
 
 For each map: build the sidecar, run the JS client (client/bin/trace.mjs --lighting, styles at
 1.25 s) on 100k random points in the world bounds plus every entity origin, and replay the trace
-against the BSP: leaf, lit, cube, local lights and folded cube. Exit 1 on any
+against the BSP: leaf, lit, cube, local lights and folded cube. The sidecar column says whether
+replay identified the trace's sidecar (by content, trace 1.2) as this BSP's. Exit 1 on any
 mismatch or failed step; maps leafcube does not read (v25) are listed as refused.
 """
 
@@ -65,7 +66,7 @@ def verify_map(bsp: Path, out: Path, points_per_map: int) -> dict[str, object]:
         "litLookups": int(trace.lit.sum()),
         "localLights": int((trace.lighting.lights >= 0).sum()) if trace.lighting is not None else 0,
         **report.counts,
-        "sidecar": "this BSP" if report.sidecar["matches"] else "stale",
+        "sidecar": report.sidecar["status"],
         "seconds": time.perf_counter() - t0,
     }
 
@@ -75,10 +76,15 @@ def main() -> int:
     parser.add_argument("--maps", type=Path, default=ROOT.parent / "shared" / "maps")
     parser.add_argument("--out", type=Path, default=ROOT / "build" / "verify")
     parser.add_argument("--points", type=int, default=100_000)
+    parser.add_argument(
+        "--map", action="append", default=[], metavar="NAME", help="only this map (file name or stem); repeatable"
+    )
     args = parser.parse_args()
     maps = sorted(args.maps.glob("*.bsp")) + sorted(args.maps.glob("edge/*.bsp"))
+    if args.map:
+        maps = [m for m in maps if m.name in args.map or m.stem in args.map]
     if not maps:
-        print(f"verify: no maps in {args.maps}", file=sys.stderr)
+        print(f"verify: no maps in {args.maps}" + (f" named {', '.join(args.map)}" if args.map else ""), file=sys.stderr)
         return 1
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []

@@ -6,8 +6,10 @@
  *       [--lighting [--style STYLE=PATTERN|VALUE]... [--on STYLE]... [--off STYLE]... [--time SECONDS]]
  *
  * POINTS.f64 holds raw little-endian float64 x, y, z triples in Source units. The sidecar is read from disk with
- * the core module only (no three.js); its sha256 sums are verified unless --no-verify. With --lighting every
- * point is a computeLighting (trace format 1.1) with the light styles set as asked. One summary line goes to
+ * the core module only (no three.js); its sha256 sums are verified unless --no-verify. The trace (format 1.2)
+ * names the sidecar by its manifest sha256 and by what it holds (the manifest's buffer.sha256, source.sha256,
+ * source.fileName and lighting.flavour), which `leafcube replay` identifies it by, whatever its compression.
+ * With --lighting every point is a computeLighting with the light styles set as asked. One summary line goes to
  * stderr. Exit codes: 0 done, 2 bad input (usage, missing file, bad points length, bad sidecar, bad style),
  * 1 anything else.
  */
@@ -23,12 +25,13 @@ const USAGE = `usage: trace.mjs SIDECAR_DIR POINTS.f64 -o TRACE.msgpack [--no-ve
          [--lighting [--style STYLE=PATTERN|VALUE]... [--on STYLE]... [--off STYLE]... [--time SECONDS]]
 
 Looks up every point of POINTS.f64 (raw little-endian float64 x, y, z triples, Source units) in the sidecar
-SIDECAR_DIR (manifest.json + arrays.bin or arrays.bin.zst) and writes a leafcube.trace msgpack.
+SIDECAR_DIR (manifest.json + arrays.bin or arrays.bin.zst) and writes a leafcube.trace msgpack (format 1.2:
+the sidecar named by its manifest sha256 and by content, its buffer, source and flavour).
 
   -o, --output FILE   where to write the trace (required)
   --no-verify         skip the sha256 checks of the sidecar
   --lighting          record computeLighting for every point: local lights, folded cube and the style values
-                      (trace format 1.1; without it the trace is 1.0, cube only)
+                      (without it the trace is cube only)
   --style STYLE=P     (with --lighting; repeatable) STYLE plays pattern P ('a'..'z', from time 0), or holds the
                       value P when P is a number (>= 0; 1 = 'm'). STYLE is a style number 0..63 or a light
                       targetname from the manifest (every style of those lights).
@@ -224,7 +227,12 @@ async function main() {
 
   if (args.lighting) applyStyles(sidecar.lightStyles, args.settings, args.time);
 
-  const recorder = new LookupRecorder(sidecar, { initialCapacity: Math.max(1, n), lighting: args.lighting });
+  let recorder;
+  try {
+    recorder = new LookupRecorder(sidecar, { initialCapacity: Math.max(1, n), lighting: args.lighting });
+  } catch (e) {
+    throw new InputError(`${args.sidecarDir}: ${/** @type {Error} */ (e).message}`); // a manifest without its identity
+  }
   let lit = 0;
   for (let i = 0; i < n; i++) {
     const o = 24 * i;

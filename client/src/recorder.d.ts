@@ -1,6 +1,6 @@
 /**
- * Recording lookups into a msgpack "leafcube.trace" (format 1.0; 1.1 with `{ lighting: true }`: the local lights,
- * the folded cube and the style values too).
+ * Recording lookups into a msgpack "leafcube.trace" (format 1.2: the sidecar named by its manifest sha256 and by
+ * content; with `{ lighting: true }` the local lights, the folded cube and the style values too).
  * @module leafcube-client/recorder
  */
 
@@ -8,10 +8,22 @@ import type { AmbientSidecar } from './core.js';
 
 /** The `format` string of a trace: "leafcube.trace". */
 export declare const TRACE_FORMAT_NAME: 'leafcube.trace';
-/** The trace format version a recorder without lighting writes: "1.0". */
-export declare const TRACE_FORMAT_VERSION: '1.0';
-/** The trace format version a recorder with `{ lighting: true }` writes: "1.1". */
-export declare const TRACE_FORMAT_VERSION_LIGHTING: '1.1';
+/** The trace format version the recorder writes, with or without lighting: "1.2". */
+export declare const TRACE_FORMAT_VERSION: '1.2';
+/** The trace format version a recorder with `{ lighting: true }` writes: the same, "1.2". */
+export declare const TRACE_FORMAT_VERSION_LIGHTING: '1.2';
+
+/** What a trace 1.2 identifies its sidecar by, copied from the sidecar's manifest. */
+export interface SidecarIdentity {
+  /** buffer.sha256: sha256 hex of the uncompressed buffer (the arrays; compression never changes it). */
+  bufferSha256: string;
+  /** source.sha256: sha256 hex of the BSP the sidecar was built from. */
+  sourceSha256: string;
+  /** source.fileName. */
+  sourceFileName: string;
+  /** lighting.flavour: the flavour built, null when unlit. */
+  flavour: 'hdr' | 'ldr' | null;
+}
 
 /** A decoded trace, with aligned typed arrays. */
 export interface Trace {
@@ -19,6 +31,14 @@ export interface Trace {
   formatVersion: string;
   manifestSha256: string;
   sidecarFormatVersion: string;
+  /** (1.2) the sidecar manifest's buffer.sha256. */
+  bufferSha256?: string;
+  /** (1.2) its source.sha256. */
+  sourceSha256?: string;
+  /** (1.2) its source.fileName. */
+  sourceFileName?: string;
+  /** (1.2) its lighting.flavour. */
+  flavour?: 'hdr' | 'ldr' | null;
   count: number;
   /** [count, 3] float64 Source positions. */
   positions: Float64Array;
@@ -41,12 +61,12 @@ export interface Trace {
 
 /**
  * Records lookups against one sidecar in growable typed arrays (capacity doubles). With `{ lighting: true }` each
- * record is a computeLighting at the sidecar's current lightStyles (trace 1.1).
+ * record is a computeLighting at the sidecar's current lightStyles (the trace's lighting fields).
  */
 export declare class LookupRecorder {
   /** @param sidecar binds the recorder now (otherwise the first record does) */
   constructor(sidecar?: AmbientSidecar, options?: { initialCapacity?: number; lighting?: boolean });
-  /** Whether this recorder records lighting (trace 1.1). */
+  /** Whether this recorder records lighting (the trace's lighting fields). */
   readonly lighting: boolean;
   /** Lighting: [count, 4] local-light indices, -1 padded (a view). */
   readonly lights: Int32Array;
@@ -64,6 +84,8 @@ export declare class LookupRecorder {
   readonly manifestSha256: string | null;
   /** formatVersion of that sidecar, or null before binding. */
   readonly sidecarFormatVersion: string | null;
+  /** What identifies that sidecar by content (a copy, from its manifest), or null before binding. */
+  readonly identity: SidecarIdentity | null;
   /** [count, 3] positions (a view, valid until the next record). */
   readonly positions: Float64Array;
   /** Leaf of each lookup (a view). */
@@ -74,7 +96,8 @@ export declare class LookupRecorder {
   readonly cube: Float32Array;
   /**
    * Looks a point up and records it.
-   * @throws Error "LookupRecorder: ..." when the sidecar has no manifestSha256 or differs from earlier records
+   * @throws Error "LookupRecorder: ..." when the sidecar has no manifestSha256, its manifest lacks buffer.sha256,
+   *   source.sha256, source.fileName or lighting.flavour, or it differs from earlier records
    * @returns lit
    */
   record(sidecar: AmbientSidecar, x: number, y: number, z: number): boolean;

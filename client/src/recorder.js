@@ -3,13 +3,19 @@
  * `{ lighting: true }`, its world lighting), kept in growable typed arrays and written as a msgpack
  * "leafcube.trace" that the Python side can compare against its own lookups.
  *
- * Trace format 1.0, a msgpack map:
+ * The recorder writes trace format 1.2, a msgpack map:
  * ```
- * { "format": "leafcube.trace", "formatVersion": "1.0", "manifestSha256": hex, "sidecarFormatVersion": "1.0",
+ * { "format": "leafcube.trace", "formatVersion": "1.2", "manifestSha256": hex, "sidecarFormatVersion": "1.1",
+ *   "bufferSha256": hex, "sourceSha256": hex, "sourceFileName": "map.bsp", "flavour": "hdr" | "ldr" | null,
  *   "count": N, "positions": bin(float64 LE, N*3), "leaf": bin(int32 LE, N), "lit": bin(uint8, N),
  *   "cube": bin(float32 LE, N*18) }
  * ```
- * Trace format 1.1 (a recorder made with `{ lighting: true }`) has formatVersion "1.1" and adds, all together:
+ * `bufferSha256`, `sourceSha256`, `sourceFileName` and `flavour` (new in 1.2) are the sidecar manifest's
+ * buffer.sha256 (the uncompressed arrays), source.sha256, source.fileName and lighting.flavour: what the
+ * verifier identifies the sidecar by, whatever its compression. Traces 1.0 and 1.1 lack them (the verifier then
+ * identifies the sidecar by manifestSha256 alone).
+ *
+ * A recorder made with `{ lighting: true }` adds, all together (trace 1.1 and later):
  * ```
  *   "lights": bin(int32 LE, N*4)          local-light indices in rank order, -1 padded
  *   "litCube": bin(float32 LE, N*18)      the folded cube (LightingResult.cube)
@@ -19,7 +25,7 @@
  *   "styleSetCount": Q
  * ```
  * `cube` stays the 1.0 ambient cube (LightingResult.ambientCube) and `lit` the 1.0 lit flag. A recorder without
- * lighting writes exactly the 1.0 trace.
+ * lighting writes the fields above only (a cube-only trace).
  *
  * @module leafcube-client/recorder
  */
@@ -30,12 +36,16 @@ import { LightingResult } from './lighting.js';
 
 /** The `format` string of a trace. */
 export const TRACE_FORMAT_NAME = 'leafcube.trace';
-/** The trace format version a recorder without lighting writes ("1.0", readable by every 1.x verifier). */
-export const TRACE_FORMAT_VERSION = '1.0';
-/** The trace format version a recorder with `{ lighting: true }` writes. */
-export const TRACE_FORMAT_VERSION_LIGHTING = '1.1';
+/** The trace format version the recorder writes, with or without lighting (a 1.0 or 1.1 verifier reads it too). */
+export const TRACE_FORMAT_VERSION = '1.2';
+/** The trace format version a recorder with `{ lighting: true }` writes: the same as without, since 1.2. */
+export const TRACE_FORMAT_VERSION_LIGHTING = TRACE_FORMAT_VERSION;
 /** The keys trace 1.1 adds, all present or all absent. */
 const LIGHTING_KEYS = ['lights', 'litCube', 'styleSet', 'styleValues', 'styleSetCount'];
+/** The keys trace 1.2 adds (the sidecar's identity), all present or all absent; required from 1.2 on. */
+const IDENTITY_KEYS = ['bufferSha256', 'sourceSha256', 'sourceFileName', 'flavour'];
+const SHA256_HEX = /^[0-9a-f]{64}$/;
+const MAX_FILE_NAME = 1024;
 
 const PREFIX = 'LookupRecorder: ';
 const INITIAL_CAPACITY = 64;
@@ -49,7 +59,7 @@ const INITIAL_CAPACITY = 64;
  * arrays grow (capacity doubles, so appends are amortised O(1)).
  *
  * With `{ lighting: true }` each record is a {@link AmbientSidecar#computeLighting} at the sidecar's current
- * `lightStyles`, and the trace (format 1.1) also holds the local lights, the folded cube and the style values
+ * `lightStyles`, and the trace also holds the local lights, the folded cube and the style values
  * in force.
  *
  * @example
@@ -78,6 +88,8 @@ export class LookupRecorder {
   #manifestSha256 = null;
   /** @type {string | null} */
   #sidecarFormatVersion = null;
+  /** @type {SidecarIdentity | null} */
+  #identity = null;
   #lighting = false;
   /** @type {Int32Array} */
   #lights = new Int32Array(0);
@@ -97,7 +109,7 @@ export class LookupRecorder {
   /**
    * @param {AmbientSidecar} [sidecar] binds the recorder to this sidecar now (otherwise the first record does)
    * @param {{ initialCapacity?: number, lighting?: boolean }} [options] `lighting`: record computeLighting
-   *   results too (trace format 1.1)
+   *   results too (the trace's lighting fields)
    */
   constructor(sidecar, options = {}) {
     const capacity = options.initialCapacity ?? INITIAL_CAPACITY;
@@ -115,7 +127,7 @@ export class LookupRecorder {
     if (sidecar !== undefined) this.#bind(sidecar);
   }
 
-  /** Whether this recorder records lighting (made with `{ lighting: true }`; trace format 1.1). */
+  /** Whether this recorder records lighting (made with `{ lighting: true }`; the trace's lighting fields). */
   get lighting() {
     return this.#lighting;
   }
@@ -133,6 +145,15 @@ export class LookupRecorder {
   /** The formatVersion of that sidecar, or null before the first record. */
   get sidecarFormatVersion() {
     return this.#sidecarFormatVersion;
+  }
+
+  /**
+   * What identifies that sidecar by content (from its manifest: buffer.sha256, source.sha256, source.fileName,
+   * lighting.flavour), or null before the first record.
+   * @returns {SidecarIdentity | null}
+   */
+  get identity() {
+    return this.#identity === null ? null : { ...this.#identity };
   }
 
   /** Positions recorded, [count, 3] float64 (a view, valid until the next record). */
@@ -187,7 +208,8 @@ export class LookupRecorder {
    * @param {number} y
    * @param {number} z
    * @returns {boolean} whether the point is lit
-   * @throws {Error} "LookupRecorder: ..." when the sidecar has no manifestSha256 or differs from earlier records
+   * @throws {Error} "LookupRecorder: ..." when the sidecar has no manifestSha256, its manifest lacks what identifies
+   *   it, or it differs from earlier records
    */
   record(sidecar, x, y, z) {
     if (this.#manifestSha256 === null || sidecar.manifestSha256 !== this.#manifestSha256) this.#bind(sidecar);
@@ -251,9 +273,10 @@ export class LookupRecorder {
     /** @type {Record<string, unknown>} */
     const trace = {
       format: TRACE_FORMAT_NAME,
-      formatVersion: this.#lighting ? TRACE_FORMAT_VERSION_LIGHTING : TRACE_FORMAT_VERSION,
+      formatVersion: TRACE_FORMAT_VERSION,
       manifestSha256: this.#manifestSha256,
       sidecarFormatVersion: this.#sidecarFormatVersion,
+      ...(/** @type {SidecarIdentity} */ (this.#identity)),
       count: n,
       positions: bytesOf(this.#positions, 3 * n),
       leaf: bytesOf(this.#leaf, n),
@@ -280,8 +303,10 @@ export class LookupRecorder {
     if (this.#manifestSha256 !== null && sha !== this.#manifestSha256) {
       throw new Error(`${PREFIX}this trace records sidecar ${this.#manifestSha256}, not ${sha}`);
     }
+    const identity = identityOf(sidecar.manifest);
     this.#manifestSha256 = sha;
     this.#sidecarFormatVersion = sidecar.formatVersion;
+    this.#identity = identity;
   }
 
   /** @param {number} capacity */
@@ -315,6 +340,35 @@ export class LookupRecorder {
 }
 
 /**
+ * @typedef {object} SidecarIdentity What a trace 1.2 identifies its sidecar by, from the sidecar's manifest.
+ * @property {string} bufferSha256 buffer.sha256: the sha256 hex of the uncompressed buffer (the arrays)
+ * @property {string} sourceSha256 source.sha256: the sha256 hex of the BSP it was built from
+ * @property {string} sourceFileName source.fileName
+ * @property {'hdr' | 'ldr' | null} flavour lighting.flavour: the flavour built, null when unlit
+ */
+
+/**
+ * The identity of a sidecar, from its parsed manifest.
+ * @param {Record<string, any> | undefined} manifest
+ * @returns {SidecarIdentity}
+ */
+function identityOf(manifest) {
+  const bad = (/** @type {string} */ what) => new Error(`${PREFIX}the sidecar's manifest has no valid ${what}: ` +
+    'a trace names its sidecar by buffer.sha256, source.sha256, source.fileName and lighting.flavour');
+  const bufferSha256 = manifest?.buffer?.sha256;
+  if (typeof bufferSha256 !== 'string' || !SHA256_HEX.test(bufferSha256)) throw bad('buffer.sha256');
+  const sourceSha256 = manifest?.source?.sha256;
+  if (typeof sourceSha256 !== 'string' || !SHA256_HEX.test(sourceSha256)) throw bad('source.sha256');
+  const sourceFileName = manifest?.source?.fileName;
+  if (typeof sourceFileName !== 'string' || sourceFileName.length < 1 || sourceFileName.length > MAX_FILE_NAME) {
+    throw bad('source.fileName');
+  }
+  const flavour = manifest?.lighting?.flavour;
+  if (flavour !== 'hdr' && flavour !== 'ldr' && flavour !== null) throw bad('lighting.flavour');
+  return { bufferSha256, sourceSha256, sourceFileName, flavour };
+}
+
+/**
  * @param {Float64Array | Float32Array | Int32Array | Uint8Array} array
  * @param {number} length elements
  */
@@ -328,6 +382,10 @@ function bytesOf(array, length) {
  * @property {string} formatVersion
  * @property {string} manifestSha256
  * @property {string} sidecarFormatVersion
+ * @property {string} [bufferSha256] (1.2) the sidecar manifest's buffer.sha256
+ * @property {string} [sourceSha256] (1.2) its source.sha256
+ * @property {string} [sourceFileName] (1.2) its source.fileName
+ * @property {'hdr' | 'ldr' | null} [flavour] (1.2) its lighting.flavour
  * @property {number} count
  * @property {Float64Array} positions [count, 3]
  * @property {Int32Array} leaf
@@ -383,6 +441,28 @@ export function decodeTrace(bytes) {
     lit: field('lit', Uint8Array, n),
     cube: field('cube', Float32Array, 18 * n),
   };
+  const identity = IDENTITY_KEYS.filter((key) => t[key] !== undefined);
+  const minor = Number(t.formatVersion.slice(2));
+  if (identity.length === 0 && minor >= 2) {
+    throw bad(`trace ${t.formatVersion} needs the sidecar's identity: lacks ${IDENTITY_KEYS.join(', ')}`);
+  }
+  if (identity.length > 0) {
+    if (identity.length !== IDENTITY_KEYS.length) {
+      throw bad(`the identity fields come all together: has ${identity.join(', ')}, lacks ` +
+        `${IDENTITY_KEYS.filter((key) => t[key] === undefined).join(', ')}`);
+    }
+    for (const key of ['bufferSha256', 'sourceSha256']) {
+      if (typeof t[key] !== 'string' || !SHA256_HEX.test(t[key])) throw bad(`${key} must be 64 lower-case hex digits`);
+    }
+    if (typeof t.sourceFileName !== 'string' || t.sourceFileName.length < 1 || t.sourceFileName.length > MAX_FILE_NAME) {
+      throw bad(`sourceFileName must be a string of 1 to ${MAX_FILE_NAME} characters`);
+    }
+    if (t.flavour !== 'hdr' && t.flavour !== 'ldr' && t.flavour !== null) throw bad("flavour must be 'hdr', 'ldr' or null");
+    trace.bufferSha256 = t.bufferSha256;
+    trace.sourceSha256 = t.sourceSha256;
+    trace.sourceFileName = t.sourceFileName;
+    trace.flavour = t.flavour;
+  }
   const present = LIGHTING_KEYS.filter((key) => t[key] !== undefined);
   if (present.length > 0) {
     if (present.length !== LIGHTING_KEYS.length) {

@@ -11,7 +11,7 @@ import {
   TRACE_FORMAT_VERSION_LIGHTING,
   decodeTrace,
 } from '../src/recorder.js';
-import { NO_AMBIENT_TREE, buildSidecar, lightTree, randomLights, sha256 } from './fixture.mjs';
+import { NO_AMBIENT_TREE, buildSidecar, clone, lightTree, randomLights, sha256 } from './fixture.mjs';
 
 const fixture = await buildSidecar();
 const sidecar = await parseSidecarAsync(fixture.manifestBytes, fixture.stored);
@@ -60,13 +60,22 @@ describe('LookupRecorder', () => {
 
     const raw = decode(bytes);
     assert.deepEqual(Object.keys(raw), [
-      'format', 'formatVersion', 'manifestSha256', 'sidecarFormatVersion', 'count', 'positions', 'leaf', 'lit', 'cube',
+      'format', 'formatVersion', 'manifestSha256', 'sidecarFormatVersion',
+      'bufferSha256', 'sourceSha256', 'sourceFileName', 'flavour',
+      'count', 'positions', 'leaf', 'lit', 'cube',
     ]);
     assert.equal(raw.format, TRACE_FORMAT_NAME);
     assert.equal(raw.format, 'leafcube.trace');
     assert.equal(raw.formatVersion, TRACE_FORMAT_VERSION);
+    assert.equal(raw.formatVersion, '1.2');
     assert.equal(raw.manifestSha256, sha256(fixture.manifestBytes));
     assert.equal(raw.sidecarFormatVersion, '1.0');
+    // The sidecar's identity, from its manifest: the uncompressed buffer, the source BSP, the flavour built.
+    assert.equal(raw.bufferSha256, fixture.manifest.buffer.sha256);
+    assert.equal(raw.bufferSha256, sha256(fixture.raw));
+    assert.equal(raw.sourceSha256, fixture.manifest.source.sha256);
+    assert.equal(raw.sourceFileName, 'fixture.bsp');
+    assert.equal(raw.flavour, 'hdr');
     assert.equal(raw.count, 100);
     assert.equal(raw.positions.byteLength, 100 * 3 * 8);
     assert.equal(raw.leaf.byteLength, 100 * 4);
@@ -83,6 +92,54 @@ describe('LookupRecorder', () => {
     assert.deepEqual(trace.lit, recorder.lit);
     assert.deepEqual(trace.cube, recorder.cube);
     assert.equal(trace.positions.byteOffset % 8, 0);
+    assert.equal(trace.bufferSha256, raw.bufferSha256);
+    assert.equal(trace.sourceSha256, raw.sourceSha256);
+    assert.equal(trace.sourceFileName, 'fixture.bsp');
+    assert.equal(trace.flavour, 'hdr');
+  });
+
+  it('records the identity from the manifest: the same for every compression, null flavour when unlit', async () => {
+    const zstd = await buildSidecar(undefined, { compression: 'zstd' });
+    const zs = await parseSidecarAsync(zstd.manifestBytes, zstd.stored);
+    const plain = new LookupRecorder(sidecar);
+    const packed = new LookupRecorder(zs);
+    assert.notEqual(plain.manifestSha256, packed.manifestSha256, 'another manifest');
+    assert.deepEqual(packed.identity, plain.identity, 'the same arrays, the same source');
+    assert.deepEqual(plain.identity, {
+      bufferSha256: fixture.manifest.buffer.sha256,
+      sourceSha256: fixture.manifest.source.sha256,
+      sourceFileName: fixture.manifest.source.fileName,
+      flavour: fixture.manifest.lighting.flavour,
+    });
+    plain.identity.flavour = 'ldr';
+    assert.equal(plain.identity.flavour, 'hdr', 'a copy');
+    assert.equal(new LookupRecorder().identity, null);
+
+    const unlit = await buildSidecar(NO_AMBIENT_TREE);
+    const us = await parseSidecarAsync(unlit.manifestBytes, unlit.stored);
+    const raw = decode(new LookupRecorder(us).toMsgpack());
+    assert.equal(raw.flavour, null);
+    assert.ok(Object.hasOwn(raw, 'flavour'), 'an explicit nil');
+    assert.equal(decodeTrace(new LookupRecorder(us).toMsgpack()).flavour, null);
+  });
+
+  it('refuses a sidecar whose manifest lacks what identifies it', async () => {
+    const cases = [
+      [(m) => { delete m.buffer.sha256; }, /buffer\.sha256/],
+      [(m) => { m.buffer.sha256 = 'AB'.repeat(32); }, /buffer\.sha256/],
+      [(m) => { delete m.source; }, /source\.sha256/],
+      [(m) => { m.source.fileName = ''; }, /source\.fileName/],
+      [(m) => { m.lighting.flavour = 'both'; }, /lighting\.flavour/],
+    ];
+    for (const [edit, re] of cases) {
+      const manifest = clone(fixture.manifest);
+      const s = parseSidecar(manifest, fixture.stored, { manifestSha256: sha256(fixture.manifestBytes) });
+      edit(s.manifest);
+      assert.throws(() => new LookupRecorder(s), new RegExp(`^Error: LookupRecorder: the sidecar's manifest has no valid ${re.source}`));
+      const recorder = new LookupRecorder();
+      assert.throws(() => recorder.record(s, 0, 0, 0), re);
+      assert.equal(recorder.count, 0);
+    }
   });
 
   it('writes an empty trace for a bound recorder', () => {
@@ -110,6 +167,25 @@ describe('LookupRecorder', () => {
     assert.throws(() => decodeTrace(encode({ format: 'leafcube.trace', formatVersion: '2.0' })), /not supported/);
     const good = decode(new LookupRecorder(sidecar).toMsgpack());
     assert.throws(() => decodeTrace(encode({ ...good, count: 1 })), /positions must be bin of 24 bytes/);
+  });
+
+  it('reads legacy traces without the identity, and refuses a 1.2 trace without it or with a bad one', async () => {
+    const { encode } = await import('@msgpack/msgpack');
+    const good = decode(new LookupRecorder(sidecar).toMsgpack());
+    const legacy = { ...good, formatVersion: '1.1' };
+    for (const key of ['bufferSha256', 'sourceSha256', 'sourceFileName', 'flavour']) delete legacy[key];
+    const trace = decodeTrace(encode(legacy));
+    assert.equal(trace.formatVersion, '1.1');
+    assert.equal(trace.bufferSha256, undefined);
+    assert.throws(() => decodeTrace(encode({ ...legacy, formatVersion: '1.2' })),
+      /decodeTrace: trace 1\.2 needs the sidecar's identity: lacks bufferSha256, sourceSha256, sourceFileName, flavour/);
+    const { sourceFileName, ...partial } = good;
+    assert.ok(sourceFileName);
+    assert.throws(() => decodeTrace(encode(partial)), /the identity fields come all together: .*lacks sourceFileName/);
+    assert.throws(() => decodeTrace(encode({ ...good, bufferSha256: 'x' })), /bufferSha256 must be 64 lower-case hex digits/);
+    assert.throws(() => decodeTrace(encode({ ...good, sourceSha256: 7 })), /sourceSha256 must be 64 lower-case hex digits/);
+    assert.throws(() => decodeTrace(encode({ ...good, sourceFileName: '' })), /sourceFileName must be a string of 1 to 1024/);
+    assert.throws(() => decodeTrace(encode({ ...good, flavour: 'HDR' })), /flavour must be 'hdr', 'ldr' or null/);
   });
 });
 
@@ -154,11 +230,14 @@ describe('LookupRecorder with lighting', () => {
     const bytes = recorder.toMsgpack();
     const raw = decode(bytes);
     assert.deepEqual(Object.keys(raw), [
-      'format', 'formatVersion', 'manifestSha256', 'sidecarFormatVersion', 'count', 'positions', 'leaf', 'lit', 'cube',
+      'format', 'formatVersion', 'manifestSha256', 'sidecarFormatVersion',
+      'bufferSha256', 'sourceSha256', 'sourceFileName', 'flavour',
+      'count', 'positions', 'leaf', 'lit', 'cube',
       'lights', 'litCube', 'styleSet', 'styleValues', 'styleSetCount',
     ]);
     assert.equal(raw.formatVersion, TRACE_FORMAT_VERSION_LIGHTING);
-    assert.equal(raw.formatVersion, '1.1');
+    assert.equal(raw.formatVersion, '1.2');
+    assert.equal(raw.bufferSha256, litFixture.manifest.buffer.sha256);
     assert.equal(raw.sidecarFormatVersion, '1.1');
     assert.equal(raw.lights.byteLength, n * 16);
     assert.equal(raw.litCube.byteLength, n * 72);
@@ -181,7 +260,7 @@ describe('LookupRecorder with lighting', () => {
     assert.deepEqual(recorder.styleValues, s.lightStyles.values);
   });
 
-  it('records a 1.0 sidecar with lighting as no lights (trace 1.1), and without it writes 1.0 as before', async () => {
+  it('records a 1.0 sidecar with lighting as no lights, and without lighting writes no lighting fields', async () => {
     const lighting = new LookupRecorder(sidecar, { lighting: true });
     const plain = new LookupRecorder(sidecar);
     for (const [x, y, z] of points(20)) {
@@ -191,9 +270,9 @@ describe('LookupRecorder with lighting', () => {
     assert.deepEqual(lighting.cube, plain.cube);
     assert.deepEqual(lighting.litCube, plain.cube);
     assert.ok(lighting.lights.every((j) => j === -1));
-    assert.equal(decode(lighting.toMsgpack()).formatVersion, '1.1');
+    assert.equal(decode(lighting.toMsgpack()).formatVersion, '1.2');
     const raw = decode(plain.toMsgpack());
-    assert.equal(raw.formatVersion, '1.0');
+    assert.equal(raw.formatVersion, '1.2');
     assert.equal(raw.lights, undefined);
     assert.equal(plain.lighting, false);
     assert.equal(plain.styleSetCount, 0);

@@ -44,6 +44,9 @@ before(async () => {
   const v2 = clone(plain.manifest);
   v2.formatVersion = '2.0';
   await writeSidecar(path.join(tmp, 'v2'), plain, JSON.stringify(v2));
+  const anonymous = clone(plain.manifest);
+  delete anonymous.source.sha256;
+  await writeSidecar(path.join(tmp, 'anonymous'), plain, JSON.stringify(anonymous));
   const corrupt = { ...plain, stored: plain.stored.slice() };
   corrupt.stored[plain.manifest.arrays.sampleColors.byteOffset] ^= 1;
   await writeSidecar(path.join(tmp, 'corrupt'), corrupt);
@@ -88,9 +91,17 @@ describe('bin/trace.mjs', () => {
       assert.match(lines[0], /^trace: 10 points \(7 lit, 3 unlit, 4 leafs\)/);
 
       const manifestBytes = await readFile(path.join(dir, 'manifest.json'));
+      const manifest = JSON.parse(new TextDecoder().decode(manifestBytes));
       const trace = decodeTrace(await readFile(out));
+      assert.equal(trace.formatVersion, '1.2');
       assert.equal(trace.manifestSha256, sha256(manifestBytes));
       assert.equal(trace.sidecarFormatVersion, '1.0');
+      // The identity comes from the manifest, the same whatever the compression.
+      assert.equal(trace.bufferSha256, manifest.buffer.sha256);
+      assert.equal(trace.bufferSha256, (await buildSidecar()).manifest.buffer.sha256);
+      assert.equal(trace.sourceSha256, manifest.source.sha256);
+      assert.equal(trace.sourceFileName, manifest.source.fileName);
+      assert.equal(trace.flavour, manifest.lighting.flavour);
       assert.equal(trace.count, POINTS.length);
       const sidecar = await parseSidecarAsync(manifestBytes, await readFile(path.join(dir, sidecarUri(kind))));
       const cube = new Float32Array(18);
@@ -115,6 +126,7 @@ describe('bin/trace.mjs', () => {
       [[path.join(tmp, 'plain'), path.join(tmp, 'none.f64'), '-o', out], /cannot read points .*: no such file/],
       [[path.join(tmp, 'plain'), path.join(tmp, 'odd.f64'), '-o', out], /25 bytes is not a multiple of 24/],
       [[path.join(tmp, 'v2'), points, '-o', out], /AmbientSidecar: sidecar format version 2\.0 is not supported/],
+      [[path.join(tmp, 'anonymous'), points, '-o', out], /anonymous: LookupRecorder: the sidecar's manifest has no valid source\.sha256/],
       [[path.join(tmp, 'corrupt'), points, '-o', out], /buffer\.storedSha256 mismatch/],
       [[path.join(tmp, 'short'), points, '-o', out], /expected \d+ bytes \(manifest\), found \d+/],
       [[path.join(tmp, 'dirbuffer'), points, '-o', out], /is not a regular file/],
@@ -136,14 +148,14 @@ describe('bin/trace.mjs', () => {
     assert.equal(code, 0, stderr);
     assert.match(stderr, /^trace: 8 points \(\d+ lit, \d+ unlit, \d+ leafs\) .* lighting: 14 lights, \d+ points with local lights, \d+ style settings, t = [\d.]+ s; -> /);
     const trace = decodeTrace(await readFile(out));
-    assert.equal(trace.formatVersion, '1.1');
+    assert.equal(trace.formatVersion, '1.2');
     assert.equal(trace.sidecarFormatVersion, '1.1');
     const sidecar = await parseSidecarAsync(await readFile(path.join(dir, 'manifest.json')), await readFile(path.join(dir, 'arrays.bin.zst')));
     setUp(sidecar.lightStyles);
     const recorder = new LookupRecorder(sidecar, { lighting: true });
     for (const [x, y, z] of LIT_POINTS) recorder.record(sidecar, x, y, z);
     const expected = decodeTrace(recorder.toMsgpack());
-    for (const key of ['leaf', 'lit', 'cube', 'lights', 'litCube', 'styleSet', 'styleValues']) {
+    for (const key of ['leaf', 'lit', 'cube', 'lights', 'litCube', 'styleSet', 'styleValues', 'bufferSha256', 'flavour']) {
       assert.deepEqual(trace[key], expected[key], key);
     }
     assert.equal(trace.styleSetCount, 1);

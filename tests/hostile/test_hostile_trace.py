@@ -19,12 +19,13 @@ from designed_maps import build_rooms, write_map
 from leafcube.cli import main
 from leafcube.errors import TraceError
 from leafcube.testing.trace import encode_trace
-from leafcube.verify.trace import parse_trace, read_trace
+from leafcube.verify.trace import TraceIdentity, parse_trace, read_trace
 
 N = 4
-GOOD = encode_trace(
-    "ab" * 32, np.zeros((N, 3)), np.zeros(N, np.int32), np.ones(N, bool), np.zeros((N, 6, 3), np.float32)
-)
+ARGS = ("ab" * 32, np.zeros((N, 3)), np.zeros(N, np.int32), np.ones(N, bool), np.zeros((N, 6, 3), np.float32))
+IDENTITY = TraceIdentity("cd" * 32, "ef" * 32, "map.bsp", "hdr")
+GOOD = encode_trace(*ARGS, identity=IDENTITY)  # trace 1.2
+LEGACY = encode_trace(*ARGS)  # trace 1.0
 FIELDS: dict[str, Any] = msgpack.unpackb(GOOD)
 ODD_VALUES = [
     None,
@@ -44,6 +45,8 @@ ODD_VALUES = [
 
 def test_the_good_trace_parses() -> None:
     assert parse_trace(GOOD, "t").count == N
+    assert parse_trace(GOOD, "t").identity == IDENTITY
+    assert parse_trace(LEGACY, "t").identity is None
 
 
 @pytest.mark.parametrize("key", sorted(FIELDS))
@@ -75,6 +78,20 @@ def test_every_field_with_every_odd_value(key: str, value: Any) -> None:
         (msgpack.packb({**FIELDS, "manifestSha256": "AB" * 32}), "manifestSha256"),
         (msgpack.packb({**FIELDS, "count": 2**64 - 1}), "positions: expected"),
         (msgpack.packb({**FIELDS, "count": N + 1}), f"for {N + 1} lookups"),
+        (msgpack.packb({**FIELDS, "bufferSha256": "AB" * 32}), "bufferSha256: expected a string matching"),
+        (msgpack.packb({**FIELDS, "sourceSha256": b"\0" * 32}), "sourceSha256: expected a string, found b"),
+        (msgpack.packb({**FIELDS, "sourceFileName": ""}), "sourceFileName: expected 1 to 1024 characters, found 0"),
+        (msgpack.packb({**FIELDS, "sourceFileName": "x" * 5000}), "sourceFileName: expected 1 to 1024 characters"),
+        (msgpack.packb({**FIELDS, "flavour": "HDR"}), "flavour: expected 'hdr', 'ldr' or nil"),
+        (msgpack.packb({**FIELDS, "flavour": True}), "flavour: expected 'hdr', 'ldr' or nil"),
+        (msgpack.packb({**FIELDS, "flavour": [1]}), "flavour: expected 'hdr', 'ldr' or nil"),
+        (msgpack.packb({k: v for k, v in FIELDS.items() if k != "flavour"}), "come together: missing flavour"),
+        (
+            msgpack.packb({k: v for k, v in FIELDS.items() if k not in ("bufferSha256", "sourceSha256")}),
+            "missing bufferSha256, sourceSha256",
+        ),
+        (msgpack.packb(msgpack.unpackb(LEGACY) | {"formatVersion": "1.2"}), "formatVersion 1.2 needs the sidecar's"),
+        (msgpack.packb(msgpack.unpackb(LEGACY) | {"formatVersion": "1.17"}), "missing bufferSha256, sourceSha256"),
     ],
 )
 def test_malformed_traces(data: bytes, words: str) -> None:

@@ -1,4 +1,7 @@
-"""The verifier can fail: traces from deliberately wrong clients are each caught, stage named."""
+"""The verifier can fail: traces from deliberately wrong clients are each caught, stage named.
+
+The traces are 1.2 (the sidecar named by content) unless a test says legacy.
+"""
 
 from __future__ import annotations
 
@@ -11,21 +14,20 @@ import pytest
 from leafcube.build import build
 from leafcube.cli import main
 from leafcube.reference.lookup import find_leaves, lookup
-from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.testing.sample import sample_map_bytes
-from leafcube.testing.trace import encode_trace
+from leafcube.testing.trace import encode_trace, identity_of
 from leafcube.verify.replay import replay
 from leafcube.verify.trace import parse_trace, read_trace
 
 
 @pytest.fixture(scope="module")
-def sample(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, SidecarArrays, str]:
+def sample(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, SidecarArrays, bytes]:
     root = tmp_path_factory.mktemp("replay")
     bsp = root / "leafcube_sample.bsp"
     bsp.write_bytes(sample_map_bytes())
     result = build(bsp, root / "sidecar")
-    sha = hashlib.sha256((root / "sidecar" / "manifest.json").read_bytes()).hexdigest()
-    return bsp, root, result.arrays, sha
+    return bsp, root, result.arrays, (root / "sidecar" / "manifest.json").read_bytes()
 
 
 def _points(arrays: SidecarArrays, n: int = 4000) -> np.ndarray:
@@ -45,8 +47,12 @@ def _points(arrays: SidecarArrays, n: int = 4000) -> np.ndarray:
     return np.concatenate([random, *on_plane])
 
 
-def _trace(sha: str, points: np.ndarray, leaf: np.ndarray, lit: np.ndarray, cube: np.ndarray) -> bytes:
-    return encode_trace(sha, points, leaf, lit, cube)
+def _trace(
+    manifest: bytes, points: np.ndarray, leaf: np.ndarray, lit: np.ndarray, cube: np.ndarray, legacy: bool = False
+) -> bytes:
+    """A trace against the sidecar with this manifest.json (1.2; ``legacy``: 1.0, named by the manifest sha256)."""
+    sha = hashlib.sha256(manifest).hexdigest()
+    return encode_trace(sha, points, leaf, lit, cube, "1.1", identity=None if legacy else identity_of(manifest))
 
 
 def _nearest_sample_cubes(arrays: SidecarArrays, points: np.ndarray, leaves: np.ndarray) -> np.ndarray:
@@ -81,11 +87,11 @@ def _ties_to_back(arrays: SidecarArrays, points: np.ndarray) -> np.ndarray:
 
 
 def test_a_correct_trace_replays_clean(sample, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
-    bsp, _, arrays, sha = sample
+    bsp, _, arrays, manifest = sample
     points = _points(arrays)
     r = lookup(arrays, points)
     path = tmp_path / "trace.msgpack"
-    path.write_bytes(_trace(sha, points, r.leaf, r.lit, r.cube))
+    path.write_bytes(_trace(manifest, points, r.leaf, r.lit, r.cube))
     report = replay(bsp, read_trace(path))
     assert report.ok and report.lookups == len(points)
     assert report.sidecar["matches"] and report.sidecar["builtFlavour"] == "hdr"
@@ -95,7 +101,7 @@ def test_a_correct_trace_replays_clean(sample, tmp_path: Path, capsys: pytest.Ca
 
 @pytest.mark.parametrize("wrong", ["nearest sample", "swapped faces", "ties to children[1]", "lit flag"])
 def test_wrong_clients_are_caught_and_the_stage_named(sample, tmp_path: Path, wrong: str) -> None:  # type: ignore[no-untyped-def]
-    bsp, _, arrays, sha = sample
+    bsp, _, arrays, manifest = sample
     points = _points(arrays)
     r = lookup(arrays, points)
     leaf, lit, cube = r.leaf.copy(), r.lit.copy(), r.cube.copy()
@@ -112,42 +118,45 @@ def test_wrong_clients_are_caught_and_the_stage_named(sample, tmp_path: Path, wr
     else:
         lit[: len(lit) // 2] = ~lit[: len(lit) // 2]
         stages = {"lit"}
-    report = replay(bsp, parse_trace(_trace(sha, points, leaf, lit, cube), "wrong"))
+    report = replay(bsp, parse_trace(_trace(manifest, points, leaf, lit, cube), "wrong"))
     assert not report.ok
     assert report.sidecar["matches"]
     caught = {stage for stage, n in report.counts.items() if n}
     assert caught and caught <= stages, report.counts
     assert report.mismatches and report.mismatches[0].stage in stages
     json_out = tmp_path / "trace.msgpack"
-    json_out.write_bytes(_trace(sha, points, leaf, lit, cube))
+    json_out.write_bytes(_trace(manifest, points, leaf, lit, cube))
     assert main(["replay", str(bsp), str(json_out), "--json"]) == 1
 
 
 def test_borrowed_leaf_mismatches_are_named(sample) -> None:  # type: ignore[no-untyped-def]
-    bsp, _, arrays, sha = sample
+    bsp, _, arrays, manifest = sample
     points = _points(arrays)
     r = lookup(arrays, points)
     borrowing = arrays.leafAmbient[r.leaf, 0] != r.leaf
     assert borrowing.any() and (r.lit & borrowing).any()
     cube = r.cube.copy()
     cube[borrowing & r.lit] *= 2
-    report = replay(bsp, parse_trace(_trace(sha, points, r.leaf, r.lit, cube), "t"))
+    report = replay(bsp, parse_trace(_trace(manifest, points, r.leaf, r.lit, cube), "t"))
     assert report.counts["borrowed leaf"] == int(
         (borrowing & r.lit & (r.cube.reshape(len(points), -1) != 0).any(1)).sum()
     )
     assert report.counts["cube"] == 0
 
 
-def test_a_trace_from_another_sidecar_is_reported_stale(sample, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    bsp, root, arrays, _ = sample
-    other_bsp = root / "other.bsp"
+@pytest.mark.parametrize("legacy", [False, True], ids=["1.2", "legacy"])
+def test_a_trace_from_another_revision_is_reported_stale(sample, tmp_path: Path, legacy: bool) -> None:  # type: ignore[no-untyped-def]
+    bsp, _, arrays, _ = sample
+    other_bsp = tmp_path / "then" / bsp.name
+    other_bsp.parent.mkdir()
     other_bsp.write_bytes(sample_map_bytes()[:-4] + b"\x01\x02\x03\x04")  # same tree, other bytes: other sha256
     other = build(other_bsp, tmp_path / "other")
-    other_sha = hashlib.sha256((tmp_path / "other" / "manifest.json").read_bytes()).hexdigest()
     points = _points(arrays, 500)
     r = lookup(other.arrays, points)
-    report = replay(bsp, parse_trace(_trace(other_sha, points, r.leaf, r.lit, r.cube), "t"))
+    manifest = (tmp_path / "other" / "manifest.json").read_bytes()
+    report = replay(bsp, parse_trace(_trace(manifest, points, r.leaf, r.lit, r.cube, legacy), "t"))
     assert not report.sidecar["matches"] and "stale" in report.sidecar["reason"]
+    assert report.sidecar["status"] == ("stale or foreign" if legacy else "stale")
     assert not report.ok
 
 
@@ -158,19 +167,20 @@ def test_a_trace_from_another_map_is_caught(tmp_path: Path, sample) -> None:  # 
     bsp, _, arrays, _ = sample
     real = real_map_paths()[0]
     other = build(real, tmp_path / "real")
-    sha = hashlib.sha256((tmp_path / "real" / "manifest.json").read_bytes()).hexdigest()
+    manifest = (tmp_path / "real" / "manifest.json").read_bytes()
     points = _points(arrays, 2000)
     leaves = find_leaves(other.arrays, points)
     r = lookup(other.arrays, points)
-    report = replay(bsp, parse_trace(_trace(sha, points, leaves, r.lit, r.cube), "t"))
+    report = replay(bsp, parse_trace(_trace(manifest, points, leaves, r.lit, r.cube), "t"))
     assert not report.ok and not report.sidecar["matches"]
+    assert report.sidecar["status"] == "foreign" and real.name in report.sidecar["reason"]
     assert report.counts["leaf"] > 0
 
 
 def test_a_million_lookup_trace_round_trips(sample) -> None:  # type: ignore[no-untyped-def]
-    _, _, arrays, sha = sample
+    _, _, arrays, manifest = sample
     points = np.random.default_rng(0).uniform(-64, 1600, (1_000_000, 3))
     r = lookup(arrays, points)
-    trace = parse_trace(_trace(sha, points, r.leaf, r.lit, r.cube), "t")
+    trace = parse_trace(_trace(manifest, points, r.leaf, r.lit, r.cube), "t")
     assert trace.count == 1_000_000
     np.testing.assert_array_equal(trace.cube, r.cube)

@@ -6,7 +6,6 @@ altering its answers; the replay must name the "lights" or "folded cube" stage.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 from pathlib import Path
 
@@ -18,10 +17,10 @@ from leafcube.build import build
 from leafcube.cli import main
 from leafcube.errors import TraceError
 from leafcube.reference.lighting import compute_lighting, style_values
-from leafcube.sidecar.flatten import SidecarArrays
+from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.sidecar.read import read_sidecar
 from leafcube.testing.sample import sample_map_bytes
-from leafcube.testing.trace import encode_trace
+from leafcube.testing.trace import encode_trace, identity_of
 from leafcube.verify.replay import replay
 from leafcube.verify.trace import TraceLighting, parse_trace
 
@@ -33,8 +32,8 @@ def sample(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, SidecarArray
     bsp.write_bytes(sample_map_bytes())
     build(bsp, root / "sidecar")
     sidecar = read_sidecar(root / "sidecar")
-    sha = hashlib.sha256((root / "sidecar" / "manifest.json").read_bytes()).hexdigest()
-    return bsp, sidecar.arrays, sha, style_values(sidecar.manifest.light_styles)
+    manifest = (root / "sidecar" / "manifest.json").read_bytes()
+    return bsp, sidecar.arrays, manifest, style_values(sidecar.manifest.light_styles)
 
 
 def _points(n: int = 3000) -> np.ndarray:
@@ -42,23 +41,27 @@ def _points(n: int = 3000) -> np.ndarray:
     return rng.uniform((-64, -64, -64), (1600, 1152, 320), (n, 3))
 
 
-def _encode(sha: str, points: np.ndarray, arrays: SidecarArrays, values: np.ndarray, **changes: np.ndarray) -> bytes:
-    """A trace of the reference's answers on ``arrays``, with fields replaced by ``changes``."""
+def _encode(
+    manifest: bytes, points: np.ndarray, arrays: SidecarArrays, values: np.ndarray, **changes: np.ndarray
+) -> bytes:
+    """A trace 1.2 of the reference's answers on ``arrays`` against the sidecar with this manifest.json,
+    with fields replaced by ``changes``."""
     r = compute_lighting(arrays, points, values)
     fields = dict(
         lights=r.lights, lit_cube=r.cube, style_set=np.zeros(len(points), np.int32), style_values=values[None]
     )
     fields.update(changes)
     lighting = TraceLighting(**fields)
-    return encode_trace(sha, points, r.leaf, r.lit, r.ambient_cube, "1.1", lighting=lighting)
+    sha, identity = hashlib.sha256(manifest).hexdigest(), identity_of(manifest)
+    return encode_trace(sha, points, r.leaf, r.lit, r.ambient_cube, "1.1", lighting=lighting, identity=identity)
 
 
 def test_a_correct_lighting_trace_replays_clean(sample, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    bsp, arrays, sha, values = sample
+    bsp, arrays, manifest, values = sample
     points = _points()
-    data = _encode(sha, points, arrays, values)
+    data = _encode(manifest, points, arrays, values)
     trace = parse_trace(data, "t")
-    assert trace.format_version == "1.1" and trace.lighting is not None
+    assert trace.format_version == "1.2" and trace.lighting is not None and trace.identity is not None
     report = replay(bsp, trace)
     assert report.ok, report.counts
     lit = compute_lighting(arrays, points, values)
@@ -71,21 +74,21 @@ def test_a_correct_lighting_trace_replays_clean(sample, tmp_path: Path) -> None:
 def _without_pvs(arrays: SidecarArrays) -> SidecarArrays:
     assert arrays.clusterLights is not None
     everything = np.tile(arrays.clusterLights[0], (len(arrays.clusterLights), 1))
-    return dataclasses.replace(arrays, clusterLights=everything)
+    return arrays.replace(clusterLights=everything)
 
 
 def _sky_everywhere(arrays: SidecarArrays) -> SidecarArrays:
     assert arrays.leafVis is not None
     vis = arrays.leafVis.copy()
     vis[:, 1] |= LEAF_FLAGS_SKY
-    return dataclasses.replace(arrays, leafVis=vis)
+    return arrays.replace(leafVis=vis)
 
 
 def _in_ambient_cube_ignored(arrays: SidecarArrays) -> SidecarArrays:
     assert arrays.lightInfo is not None
     info = arrays.lightInfo.copy()
     info[:, 2] = 0
-    return dataclasses.replace(arrays, lightInfo=info)
+    return arrays.replace(lightInfo=info)
 
 
 @pytest.mark.parametrize(
@@ -101,28 +104,28 @@ def _in_ambient_cube_ignored(arrays: SidecarArrays) -> SidecarArrays:
     ],
 )
 def test_wrong_lighting_clients_are_caught(sample, wrong: str, stage: str) -> None:  # type: ignore[no-untyped-def]
-    bsp, arrays, sha, values = sample
+    bsp, arrays, manifest, values = sample
     points = _points()
     right = compute_lighting(arrays, points, values)
     if wrong in ("no PVS", "sun everywhere", "in-ambient-cube lights added again"):
         alter = {"no PVS": _without_pvs, "sun everywhere": _sky_everywhere}.get(wrong, _in_ambient_cube_ignored)
         answer = compute_lighting(alter(arrays), points, values)  # the wrong client's answers...
-        data = _encode(sha, points, arrays, values, lights=answer.lights, lit_cube=answer.cube)  # ...recorded
+        data = _encode(manifest, points, arrays, values, lights=answer.lights, lit_cube=answer.cube)  # ...recorded
     elif wrong == "styles ignored":
         off = values.copy()
         off[32] = 0.0  # the desk lamp switched off: the trace says so, the client lit it anyway
         r = compute_lighting(arrays, points, values)
-        data = _encode(sha, points, arrays, off, lights=r.lights, lit_cube=r.cube)
+        data = _encode(manifest, points, arrays, off, lights=r.lights, lit_cube=r.cube)
     elif wrong == "lowest first":
         reversed_lights = right.lights.copy()
         full = (right.lights >= 0).all(axis=1)
         reversed_lights[full] = right.lights[full][:, ::-1]
-        data = _encode(sha, points, arrays, values, lights=reversed_lights)
+        data = _encode(manifest, points, arrays, values, lights=reversed_lights)
     elif wrong == "nothing folded":
-        data = _encode(sha, points, arrays, values, lit_cube=right.ambient_cube)
+        data = _encode(manifest, points, arrays, values, lit_cube=right.ambient_cube)
     else:
         twice = right.ambient_cube + 2 * (right.cube - right.ambient_cube)
-        data = _encode(sha, points, arrays, values, lit_cube=twice.astype(np.float32))
+        data = _encode(manifest, points, arrays, values, lit_cube=twice.astype(np.float32))
     report = replay(bsp, parse_trace(data, "wrong"))
     assert not report.ok and report.sidecar["matches"]
     caught = {name for name, n in report.counts.items() if n}
@@ -149,34 +152,34 @@ def test_equal_scores_may_trade_places(tmp_path: Path) -> None:
     bsp.write_bytes(build_map(tree, ((-256, -256, 0), (256, 256, 256)), hdr="none", lights=lamps).data)
     build(bsp, tmp_path / "sidecar")
     sidecar = read_sidecar(tmp_path / "sidecar")
-    sha = hashlib.sha256((tmp_path / "sidecar" / "manifest.json").read_bytes()).hexdigest()
+    manifest = (tmp_path / "sidecar" / "manifest.json").read_bytes()
     points = np.random.default_rng(3).uniform((-250, -250, 1), (250, 250, 190), (200, 3))
     values = style_values(())
     right = compute_lighting(sidecar.arrays, points, values)
     assert np.all(right.lights[:, :2] == [0, 1]) and np.all(right.scores[:, 0] == right.scores[:, 1])
     swapped = right.lights.copy()
     swapped[:, :2] = [1, 0]
-    assert replay(bsp, parse_trace(_encode(sha, points, sidecar.arrays, values, lights=swapped), "t")).ok
+    assert replay(bsp, parse_trace(_encode(manifest, points, sidecar.arrays, values, lights=swapped), "t")).ok
     duplicated = right.lights.copy()
     duplicated[:, :2] = [0, 0]  # the same light twice is never another client's rounding
-    report = replay(bsp, parse_trace(_encode(sha, points, sidecar.arrays, values, lights=duplicated), "t"))
+    report = replay(bsp, parse_trace(_encode(manifest, points, sidecar.arrays, values, lights=duplicated), "t"))
     assert report.counts["lights"] == len(points)
 
 
 def test_swapped_lights_with_different_scores_are_not_accepted(sample) -> None:  # type: ignore[no-untyped-def]
-    bsp, arrays, sha, values = sample
+    bsp, arrays, manifest, values = sample
     points = _points(500)
     right = compute_lighting(arrays, points, values)
     rows = np.flatnonzero((right.lights[:, 1] >= 0) & (right.scores[:, 0] > right.scores[:, 1] * (1 + 1e-6)))
     assert rows.size
     swapped = right.lights.copy()
     swapped[rows, 0], swapped[rows, 1] = right.lights[rows, 1], right.lights[rows, 0]
-    report = replay(bsp, parse_trace(_encode(sha, points, arrays, values, lights=swapped), "t"))
+    report = replay(bsp, parse_trace(_encode(manifest, points, arrays, values, lights=swapped), "t"))
     assert report.counts["lights"] == rows.size
 
 
 def test_style_snapshots_are_replayed_per_lookup(sample) -> None:  # type: ignore[no-untyped-def]
-    bsp, arrays, sha, values = sample
+    bsp, arrays, manifest, values = sample
     points = _points(1000)
     off = values.copy()
     off[32] = 0.0
@@ -190,7 +193,8 @@ def test_style_snapshots_are_replayed_per_lookup(sample) -> None:  # type: ignor
         style_values=np.stack([values, off]),
     )
     r = compute_lighting(arrays, points, values)
-    trace = parse_trace(encode_trace(sha, points, r.leaf, r.lit, r.ambient_cube, "1.1", lighting=lighting), "t")
+    sha, identity = hashlib.sha256(manifest).hexdigest(), identity_of(manifest)
+    trace = parse_trace(encode_trace(sha, points, r.leaf, r.lit, r.ambient_cube, "1.1", lighting, identity), "t")
     assert replay(bsp, trace).ok
     assert not np.array_equal(b.lights, compute_lighting(arrays, points[half:], values).lights)  # the snapshot mattered
 
@@ -199,15 +203,15 @@ def test_style_snapshots_are_replayed_per_lookup(sample) -> None:  # type: ignor
 def test_lighting_fields_come_together(sample, drop: str) -> None:  # type: ignore[no-untyped-def]
     import msgpack
 
-    _, arrays, sha, values = sample
-    obj = msgpack.unpackb(_encode(sha, _points(10), arrays, values))
+    _, arrays, manifest, values = sample
+    obj = msgpack.unpackb(_encode(manifest, _points(10), arrays, values))
     del obj[drop]
     with pytest.raises(TraceError, match=f"missing {drop}"):
         parse_trace(msgpack.packb(obj, use_bin_type=True), "t")
 
 
 def test_a_style_set_out_of_range_is_refused(sample) -> None:  # type: ignore[no-untyped-def]
-    _, arrays, sha, values = sample
-    data = _encode(sha, _points(10), arrays, values, style_set=np.full(10, 3, np.int32))
+    _, arrays, manifest, values = sample
+    data = _encode(manifest, _points(10), arrays, values, style_set=np.full(10, 3, np.int32))
     with pytest.raises(TraceError, match="styleSet"):
         parse_trace(data, "t")

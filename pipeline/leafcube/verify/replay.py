@@ -8,24 +8,31 @@ A trace with world lighting (trace 1.1) is also checked for the local lights, wh
 same lights in the same order (two lights may trade places only when their scores agree to
 ``SCORE_RTOL``: the spec's one inexact operation, a spot's ``t ** exponent``, may round either way
 in another client), and for the folded cube, to float32 precision (``CUBE_RTOL``).
+
+Which sidecar the lookups used: a trace 1.2 carries what the sidecar holds (its uncompressed
+buffer's sha256, its source BSP's sha256 and file name, its flavour); replay rebuilds that flavour
+once, in memory, and the same arrays both identify the sidecar and answer the lookups. Compression
+and zstd level never matter. A legacy trace (1.0, 1.1) names the sidecar only by its manifest's
+sha256, which replay looks for among the builds at the default options.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from leafcube.bsp.world import FlavourChoice, read_world
+from leafcube.bsp.world import FlavourChoice
+from leafcube.build import build_in_memory
 from leafcube.errors import FlavourError
 from leafcube.reference.lighting import SCORE_RTOL, compute_lighting, light_scores
 from leafcube.reference.lookup import LookupResult, lookup
-from leafcube.sidecar.flatten import SidecarArrays, flatten
-from leafcube.sidecar.write import DEFAULT_ZSTD_LEVEL, encode_sidecar
-from leafcube.verify.trace import Trace
+from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.verify.trace import Trace, TraceIdentity
 
 STAGES = ("leaf", "lit", "borrowed leaf", "cube", "lights", "folded cube")
 CUBE_RTOL = 2.5e-7  # two float32 ulps: the folded cube may differ by the rounding of one pow
@@ -89,36 +96,186 @@ class ReplayReport:
         }
 
 
-def identify_sidecar(bsp_path: str | os.PathLike[str], manifest_sha256: str) -> dict[str, Any]:
-    """Which build of this BSP (flavour, compression) has this manifest sha256, if any.
+@dataclass(frozen=True)
+class _Build:
+    """One in-memory build of the BSP: its arrays, its parsed manifest and the manifest's sha256."""
 
-    Rebuilds the manifest in memory for every flavour the map has and both compressions (zstd
-    at the default level); a trace whose sha256 matches none came from a stale or foreign sidecar.
+    arrays: SidecarArrays
+    manifest: dict[str, Any]
+    sha256: str
+
+    @property
+    def flavour(self) -> str | None:
+        flavour: str | None = self.manifest["lighting"]["flavour"]
+        return flavour
+
+
+def _build(bsp_path: str | os.PathLike[str], flavour: FlavourChoice, compression: str = "none") -> _Build:
+    """Read and flatten the BSP (one read) and encode it as ``build`` would, in memory."""
+    result = build_in_memory(bsp_path, flavour=flavour, compression=compression)
+    data = result.files.manifest_bytes
+    return _Build(result.arrays, json.loads(data), hashlib.sha256(data).hexdigest())
+
+
+_Identified = tuple[dict[str, Any], SidecarArrays, FlavourChoice]  # the report's sidecar, the arrays, their choice
+
+
+def identify_sidecar(
+    bsp_path: str | os.PathLike[str], trace: Trace, *, flavour: FlavourChoice | None = None
+) -> _Identified:
+    """Whether the trace's sidecar was built from this BSP; the arrays to replay against and their flavour choice.
+
+    A trace 1.2 names its sidecar by content (:func:`_identify_by_content`); a legacy trace only by
+    its manifest sha256 (:func:`_identify_by_manifest`). ``flavour`` forces the replay's flavour
+    (default: the sidecar's own). The returned dict is the report's ``sidecar``.
     """
-    candidates: list[dict[str, Any]] = []
-    for choice in ("auto", "hdr", "ldr"):
+    if trace.identity is not None:
+        return _identify_by_content(bsp_path, trace.identity, trace.manifest_sha256, flavour)
+    return _identify_by_manifest(bsp_path, trace, flavour)
+
+
+def _identify_by_content(
+    bsp_path: str | os.PathLike[str], ident: TraceIdentity, manifest_sha256: str, forced: FlavourChoice | None
+) -> _Identified:
+    """Rebuild the sidecar's own flavour once and compare what it holds: the uncompressed buffer's
+    sha256 (the arrays: compression and zstd level never change it) and the source BSP's sha256.
+
+    The sidecar's flavour is rebuilt as an explicit choice, which gives the same arrays as the
+    auto build that picked it and also reproduces a placeholder side built on request; an unlit
+    sidecar (flavour None) is what auto builds. One read of the BSP, unless the trace names a
+    flavour this BSP lacks (then auto, for the report) or ``forced`` asks for another flavour
+    than the sidecar's (then the sidecar's too, to identify it).
+    """
+    own: FlavourChoice = ident.flavour or "auto"  # type: ignore[assignment]  # "hdr" | "ldr" | None
+    choice: FlavourChoice = forced or own
+    lacks = False  # the BSP has no side of the sidecar's flavour
+    try:
+        replayed = _build(bsp_path, choice)
+    except FlavourError:
+        if forced is not None:
+            raise
+        lacks, choice = True, "auto"
+        replayed = _build(bsp_path, choice)
+    reference = None if lacks else replayed  # this BSP built in the sidecar's flavour
+    if not lacks and choice != own and replayed.flavour != ident.flavour:  # forced to another flavour
         try:
-            world = read_world(bsp_path, choice)
-        except FlavourError:  # a flavour the map lacks is simply not a candidate
-            continue
-        arrays, _ = flatten(world)
-        for compression in ("none", "zstd"):
-            files = encode_sidecar(world, arrays, compression=compression, zstd_level=DEFAULT_ZSTD_LEVEL)
-            sha = hashlib.sha256(files.manifest_bytes).hexdigest()
-            candidates.append({"flavour": choice, "compression": compression, "sha256": sha})
-            if sha == manifest_sha256:
-                return {
-                    "matches": True,
-                    "flavour": choice,
-                    "builtFlavour": world.flavour,
-                    "compression": compression,
-                    "manifestSha256": manifest_sha256,
-                }
-    return {
-        "matches": False,
+            reference = _build(bsp_path, own)
+        except FlavourError:
+            lacks, reference = True, None
+    source = replayed.manifest["source"]
+    rebuilt_buffer = reference.manifest["buffer"]["sha256"] if reference is not None else None
+    built = ident.flavour or "unlit"
+    if ident.source_sha256 == source["sha256"]:
+        if rebuilt_buffer == ident.buffer_sha256:
+            status, reason = "this BSP", None
+        elif lacks:
+            status = "stale"
+            reason = f"stale sidecar: built from this BSP as {built}, a flavour this leafcube does not find in it"
+        else:
+            status = "stale"
+            reason = (
+                f"stale sidecar: built from this BSP, but its arrays (buffer {ident.buffer_sha256[:12]}...) differ "
+                f"from a fresh {built} build's ({str(rebuilt_buffer)[:12]}...): another leafcube version built it"
+            )
+    elif ident.source_file_name == source["fileName"]:
+        status = "stale"
+        reason = (
+            f"stale sidecar: built from another revision of {_name(source['fileName'])} "
+            f"(source sha256 {ident.source_sha256[:12]}..., this BSP {source['sha256'][:12]}...)"
+        )
+    else:
+        status = "foreign"
+        reason = (
+            f"foreign sidecar: built from {_name(ident.source_file_name)} (source sha256 "
+            f"{ident.source_sha256[:12]}...), not from {_name(source['fileName'])}"
+        )
+    sidecar: dict[str, Any] = {
+        "matches": status == "this BSP",
+        "status": status,
+        "identifiedBy": "content",
+        "flavour": choice,
+        "builtFlavour": ident.flavour,
+        "replayedFlavour": replayed.flavour,
         "manifestSha256": manifest_sha256,
-        "reason": "stale or foreign sidecar: no build of this BSP has this manifest",
+        "bufferSha256": ident.buffer_sha256,
+        "sourceSha256": ident.source_sha256,
+        "sourceFileName": ident.source_file_name,
+        "rebuilt": {  # this BSP, built in the sidecar's flavour
+            "bufferSha256": rebuilt_buffer,
+            "sourceSha256": source["sha256"],
+            "sourceFileName": source["fileName"],
+        },
     }
+    if reason is not None:
+        sidecar["reason"] = reason
+    return sidecar, replayed.arrays, choice
+
+
+def _identify_by_manifest(bsp_path: str | os.PathLike[str], trace: Trace, forced: FlavourChoice | None) -> _Identified:
+    """A legacy trace (1.0, 1.1) names its sidecar by the manifest sha256 alone: rebuild the
+    manifest of every flavour the map has, uncompressed and zstd at the default level, until one
+    has that sha256. The manifest holds the stored (compressed) buffer's size and sha256, so a
+    sidecar built at another zstd level is not recognised (record the trace again: 1.2 identifies it).
+
+    Each candidate is one read of the BSP; the first (``forced`` or auto, uncompressed) is also
+    the one replayed unless another flavour matches, so the common case, an auto build, takes one
+    read (uncompressed) or two (zstd); a stale or foreign sidecar, two per flavour.
+    """
+    target = trace.manifest_sha256
+    first_choice: FlavourChoice = forced or "auto"
+    first = _build(bsp_path, first_choice)
+    present = first.manifest["lighting"]["flavoursPresent"]
+    version = first.manifest["formatVersion"]
+
+    def found(build: _Build, choice: FlavourChoice, compression: str) -> _Identified:
+        replayed = build if forced is None else first
+        sidecar = {
+            "matches": True,
+            "status": "this BSP",
+            "identifiedBy": "manifest",
+            "flavour": forced or choice,
+            "builtFlavour": build.flavour,
+            "replayedFlavour": replayed.flavour,
+            "compression": compression,
+            "manifestSha256": target,
+        }
+        return sidecar, replayed.arrays, forced or choice
+
+    tried: set[str | None] = set()  # the flavours built (None: unlit)
+    candidates: tuple[FlavourChoice, ...] = (first_choice, "auto", "hdr", "ldr")
+    for choice in dict.fromkeys(candidates):
+        if choice != "auto" and (choice not in present or choice in tried):
+            continue
+        build = first if choice == first_choice else _build(bsp_path, choice)
+        if build.flavour in tried:  # auto builds what an explicit choice already built
+            continue
+        tried.add(build.flavour)
+        if build.sha256 == target:
+            return found(build, choice, "none")
+        if _build(bsp_path, choice, "zstd").sha256 == target:
+            return found(build, choice, "zstd")
+    reason = (
+        "stale or foreign sidecar: no build of this BSP at the default options has this manifest (a legacy "
+        "trace cannot name a sidecar built with another --zstd-level: record it again with a current client)"
+    )
+    if trace.sidecar_format_version != version:
+        reason += f"; the trace says sidecar format {trace.sidecar_format_version}, this leafcube builds {version}"
+    sidecar = {
+        "matches": False,
+        "status": "stale or foreign",
+        "identifiedBy": "manifest",
+        "flavour": first_choice,
+        "replayedFlavour": first.flavour,
+        "manifestSha256": target,
+        "reason": reason,
+    }
+    return sidecar, first.arrays, first_choice
+
+
+def _name(file_name: str) -> str:
+    """A file name for a message: a hostile trace's name may be long or hold control characters."""
+    text = file_name if len(file_name) <= 80 else file_name[:77] + "..."
+    return repr(text) if not text.isprintable() else text
 
 
 def compare(arrays: SidecarArrays, trace: Trace, limit: int = 5) -> tuple[dict[str, int], list[Mismatch]]:
@@ -216,13 +373,11 @@ def replay(
 ) -> ReplayReport:
     """Recompute every lookup of ``trace`` from the BSP and compare.
 
-    The flavour is the one of the sidecar the trace names; with a stale or foreign sidecar it is
-    ``flavour`` (default auto), and the report fails whatever the lookups say.
+    The flavour is the one of the sidecar the trace names (``flavour`` forces another); the arrays
+    that identify the sidecar are the ones the lookups are compared against (a trace 1.2 reads the
+    BSP once). With a stale or foreign sidecar the report fails whatever the lookups say.
     """
-    sidecar = identify_sidecar(bsp_path, trace.manifest_sha256)
-    choice: FlavourChoice = flavour or (sidecar["flavour"] if sidecar["matches"] else "auto")
-    world = read_world(bsp_path, choice)
-    arrays, _ = flatten(world)
+    sidecar, arrays, _ = identify_sidecar(bsp_path, trace, flavour=flavour)
     counts, shown = compare(arrays, trace, limit)
     return ReplayReport(str(bsp_path), trace.count, sidecar, counts, shown)
 
@@ -231,13 +386,19 @@ def format_report(report: ReplayReport) -> str:
     """The human-readable report."""
     lines = [f"replay {report.bsp}: {report.lookups:,} lookups checked"]
     s = report.sidecar
-    if s["matches"]:
-        lines.append(
-            f"  sidecar: built from this BSP ({s['flavour']} -> {s['builtFlavour'] or 'unlit'}, "
-            f"{s['compression']}), manifest {s['manifestSha256'][:12]}..."
-        )
+    replayed = s["replayedFlavour"] or "unlit"
+    replayed = replayed if s["flavour"] == replayed else f"{s['flavour']} -> {replayed}"
+    if s["identifiedBy"] == "content":
+        how = f"by content: buffer {s['bufferSha256'][:12]}..., source {s['sourceSha256'][:12]}..."
     else:
-        lines.append(f"  sidecar: {s['reason']} (manifest {s['manifestSha256'][:12]}...)")
+        how = f"legacy trace, by manifest {s['manifestSha256'][:12]}..."
+    if s["matches"]:
+        built = s["builtFlavour"] or "unlit"
+        if s["identifiedBy"] == "manifest":
+            built += f", {s['compression']}"
+        lines.append(f"  sidecar: built from this BSP ({built}; {how}; replayed as {replayed})")
+    else:
+        lines.append(f"  sidecar: {s['reason']} ({how}; replayed as {replayed})")
     total = sum(report.counts.values())
     lines.append(f"  mismatches: {total:,}" + "".join(f", {k} {v:,}" for k, v in report.counts.items()))
     for m in report.mismatches:

@@ -1,6 +1,7 @@
 """Lookup traces recorded by the JavaScript client (``schemas/trace.schema.json``).
 
-A trace is one msgpack map: ``format`` "leafcube.trace", ``formatVersion`` "1.0",
+A trace is one msgpack map: ``format`` "leafcube.trace", ``formatVersion`` "1.x" (this reader
+reads every 1.x and ignores keys it does not know),
 ``manifestSha256`` (hex sha256 of the sidecar's manifest.json bytes), ``sidecarFormatVersion``,
 ``count`` N, and the arrays as bin fields, little-endian: ``positions`` float64 N*3 (Source units),
 ``leaf`` int32 N, ``lit`` uint8 N, ``cube`` float32 N*18 (Source face order, linear RGB).
@@ -10,6 +11,12 @@ Version 1.1 adds, optionally and all together (a client recording world lights, 
 float32 N*18 (the folded cube), ``styleSet`` int32 N (the row of ``styleValues`` in force) and
 ``styleValues`` float64 Q*64 with ``styleSetCount`` Q (the distinct style-value snapshots). ``cube``
 stays the 1.0 ambient cube. A trace without these fields is cube-only.
+
+Version 1.2 adds what identifies the sidecar by its content, all together and required from 1.2
+on (:class:`TraceIdentity`): ``bufferSha256`` (the manifest's buffer.sha256: the uncompressed
+arrays), ``sourceSha256`` and ``sourceFileName`` (the manifest's source.sha256 and source.fileName:
+the BSP it was built from) and ``flavour`` (the manifest's lighting.flavour: "hdr", "ldr" or nil
+for an unlit sidecar). A 1.2 trace may be cube-only or carry the lighting fields.
 """
 
 from __future__ import annotations
@@ -31,6 +38,10 @@ TRACE_MAJOR: Final = 1
 # (dtype, values per lookup)
 TRACE_ARRAYS: Final = {"positions": ("<f8", 3), "leaf": ("<i4", 1), "lit": ("u1", 1), "cube": ("<f4", 18)}
 LIGHTING_ARRAYS: Final = {"lights": ("<i4", 4), "litCube": ("<f4", 18), "styleSet": ("<i4", 1)}
+IDENTITY_FIELDS: Final = ("bufferSha256", "sourceSha256", "sourceFileName", "flavour")
+IDENTITY_MINOR: Final = 2  # the first 1.x that requires the identity fields
+FLAVOURS: Final = ("hdr", "ldr", None)
+MAX_FILE_NAME: Final = 1024  # characters of sourceFileName
 STYLE_COUNT: Final = 64
 # 115 bytes a lookup: 1 GiB is over nine million lookups (a verify run records a hundred thousand).
 MAX_TRACE_BYTES: Final = 1 << 30
@@ -38,6 +49,8 @@ _PATTERNS: Final = {  # as in schemas/trace.schema.json
     "formatVersion": re.compile(r"1\.[0-9]+"),
     "manifestSha256": re.compile(r"[0-9a-f]{64}"),
     "sidecarFormatVersion": re.compile(r"[0-9]+\.[0-9]+"),
+    "bufferSha256": re.compile(r"[0-9a-f]{64}"),
+    "sourceSha256": re.compile(r"[0-9a-f]{64}"),
 }
 
 
@@ -53,10 +66,33 @@ class Trace:
     lit: np.ndarray
     cube: np.ndarray
     lighting: TraceLighting | None = None
+    identity: TraceIdentity | None = None  # trace 1.2; None in a legacy (1.0, 1.1) trace
 
     @property
     def count(self) -> int:
         return len(self.leaf)
+
+
+@dataclass(frozen=True)
+class TraceIdentity:
+    """What the sidecar a trace was recorded against holds (trace 1.2), copied from its manifest:
+    ``buffer_sha256`` (buffer.sha256, the uncompressed arrays: compression and zstd level never
+    change it), ``source_sha256`` and ``source_file_name`` (source.sha256 and source.fileName) and
+    ``flavour`` (lighting.flavour: "hdr", "ldr", or None for an unlit sidecar)."""
+
+    buffer_sha256: str
+    source_sha256: str
+    source_file_name: str
+    flavour: str | None
+
+    def to_fields(self) -> dict[str, Any]:
+        """The trace's msgpack fields."""
+        return {
+            "bufferSha256": self.buffer_sha256,
+            "sourceSha256": self.source_sha256,
+            "sourceFileName": self.source_file_name,
+            "flavour": self.flavour,
+        }
 
 
 @dataclass(frozen=True)
@@ -106,6 +142,7 @@ def parse_trace(data: bytes, where: str) -> Trace:
     arrays = {key: _bin_array(obj, key, dtype, width, count, where) for key, (dtype, width) in TRACE_ARRAYS.items()}
     return Trace(
         lighting=_parse_lighting(obj, count, where),
+        identity=_parse_identity(obj, version, where),
         format_version=version,
         manifest_sha256=_str_field(obj, "manifestSha256", where),
         sidecar_format_version=_str_field(obj, "sidecarFormatVersion", where),
@@ -153,6 +190,30 @@ def _parse_lighting(obj: dict[str, Any], count: int, where: str) -> TraceLightin
         lit_cube=arrays["litCube"].reshape(count, 6, 3),
         style_set=style_set,
         style_values=style_values,
+    )
+
+
+def _parse_identity(obj: dict[str, Any], version: str, where: str) -> TraceIdentity | None:
+    """The 1.2 identity fields: all or none, and all from 1.2 on."""
+    present = [key for key in IDENTITY_FIELDS if key in obj]
+    missing = ", ".join(key for key in IDENTITY_FIELDS if key not in obj)
+    if not present:
+        if int(version.split(".")[1]) >= IDENTITY_MINOR:
+            raise TraceError(f"{where}: formatVersion {version} needs the sidecar's identity: missing {missing}")
+        return None
+    if missing:
+        raise TraceError(f"{where}: identity fields come together: missing {missing}")
+    name = _str_field(obj, "sourceFileName", where)
+    if not 1 <= len(name) <= MAX_FILE_NAME:
+        raise TraceError(f"{where}: sourceFileName: expected 1 to {MAX_FILE_NAME} characters, found {len(name)}")
+    flavour = obj["flavour"]
+    if flavour not in FLAVOURS:
+        raise TraceError(f"{where}: flavour: expected 'hdr', 'ldr' or nil (unlit), found {_short(flavour)}")
+    return TraceIdentity(
+        buffer_sha256=_str_field(obj, "bufferSha256", where),
+        source_sha256=_str_field(obj, "sourceSha256", where),
+        source_file_name=name,
+        flavour=flavour,
     )
 
 
