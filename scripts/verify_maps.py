@@ -84,7 +84,8 @@ def main() -> int:
     if args.map:
         maps = [m for m in maps if m.name in args.map or m.stem in args.map]
     if not maps:
-        print(f"verify: no maps in {args.maps}" + (f" named {', '.join(args.map)}" if args.map else ""), file=sys.stderr)
+        named = f" named {', '.join(args.map)}" if args.map else ""
+        print(f"verify: no maps in {args.maps}{named}", file=sys.stderr)
         return 1
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []
