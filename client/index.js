@@ -5,7 +5,7 @@
  * LightingResult and LightStyles), `leafcube-client/lighting` (those and the evaluation itself),
  * `leafcube-client/space` (Source <-> three.js conversions), `leafcube-client/recorder` (lookup traces). This
  * entry adds the three.js loader and `leafcube-client/three` (materials lit by ambient cubes, entities, instanced
- * crowds) and re-exports all of them.
+ * crowds) and re-exports all of them. Every sidecar refused is a `SidecarError` (with a `code`).
  *
  * @module leafcube-client
  */

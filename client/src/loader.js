@@ -5,19 +5,28 @@
  */
 
 import { FileLoader, Loader, LoaderUtils } from 'three';
-import { parseManifest, parseSidecarAsync } from './core.js';
+import { checkZstdDecoder } from './buffer.js';
+import { parseSidecarAsync } from './core.js';
+import { SidecarError, withUrl } from './errors.js';
+import { isPlainFileName, parseLayout } from './manifest.js';
 
 const PREFIX = 'AmbientSidecarLoader: ';
 const MANIFEST_NAME = 'manifest.json';
-/** A buffer uri must be a plain file name beside the manifest (no directories, no scheme, no ".."). */
-const PLAIN_FILE_NAME = /^[A-Za-z0-9_][A-Za-z0-9._-]*$/;
 
 /**
+ * The error to report: a {@link SidecarError} as it is, with the URL of the file it is about (not for an option
+ * or platform error, which is about no file); anything else (a network error, a bug) wrapped once in an Error
+ * "AmbientSidecarLoader: [context: ]message" whose cause is the original.
  * @param {unknown} error
+ * @param {string | null} url
  * @param {string} [context]
  * @returns {Error}
  */
-function loaderError(error, context) {
+function loaderError(error, url, context) {
+  if (error instanceof SidecarError) {
+    return url === null || error.code === 'option' || error.code === 'platform' ? error : withUrl(error, url);
+  }
+  if (error instanceof Error && error.message.startsWith(PREFIX)) return error;
   const message = error instanceof Error ? error.message : String(error);
   const full = PREFIX + (context ? `${context}: ` : '') + message;
   return error instanceof Error ? new Error(full, { cause: error }) : new Error(full);
@@ -29,10 +38,15 @@ function loaderError(error, context) {
  *
  * Both files are fetched with {@link FileLoader} as ArrayBuffers (the manifest too, so that
  * `sidecar.manifestSha256` hashes its exact bytes). The manifest is checked (format and version first) before
- * the buffer is fetched; `onProgress` reports the buffer's download. The loading manager sees one item (the
+ * the buffer is fetched, once: the buffer is then parsed from the checked layout (parseLayout) without checking
+ * the manifest again; `onProgress` reports the buffer's download. The loading manager sees one item (the
  * manifest URL) for the whole sidecar, plus FileLoader's own items for the two files, as three's loaders do.
  * The manager's URL modifier applies to both files; the buffer is looked for beside the manifest, or in
  * `resourcePath` when set.
+ *
+ * A sidecar refused is reported as the {@link SidecarError} the core threw, with the URL of the file it is about
+ * (`error.url`; the message reads "AmbientSidecar: URL: reason", one prefix); a file that could not be fetched
+ * (or any other failure) as an Error "AmbientSidecarLoader: ..." whose cause is the original error.
  *
  * @example
  * import { AmbientSidecarLoader } from 'leafcube-client';
@@ -50,6 +64,11 @@ export class AmbientSidecarLoader extends Loader {
     super(manager);
     /** Verify every sha256 in the manifest (needs WebCrypto: https or localhost in browsers). */
     this.verifySha256 = false;
+    /**
+     * The zstd decoder of `.zst` buffers, or null for the default (fzstd, shared by every loader).
+     * @type {import('./buffer.js').ZstdDecoder | null}
+     */
+    this.zstdDecoder = null;
   }
 
   /**
@@ -62,12 +81,30 @@ export class AmbientSidecarLoader extends Loader {
   }
 
   /**
+   * Sets the zstd decoder, as three's KTX2Loader takes its transcoder: a function `(stored, byteLength) =>
+   * Uint8Array | Promise<Uint8Array>`, e.g. {@link createDecompressionStreamZstdDecoder}() where
+   * {@link isDecompressionStreamZstdSupported}() says the browser decodes zstd natively; null for the default
+   * (fzstd). The frame header is checked before the decoder runs, and its output must be exactly the declared
+   * byteLength.
+   * @param {import('./buffer.js').ZstdDecoder | null} decoder
+   * @returns {this}
+   * @throws {SidecarError} 'option' when `decoder` is neither a function nor null
+   */
+  setZstdDecoder(decoder) {
+    checkZstdDecoder(decoder);
+    this.zstdDecoder = decoder ?? null;
+    return this;
+  }
+
+  /**
    * Loads a sidecar.
    * @param {string} url the sidecar directory's URL (with or without a trailing slash) or its manifest.json URL
    *   (anything whose path ends in ".json"); prefixed with `this.path`
    * @param {(sidecar: import('./core.js').AmbientSidecar) => void} [onLoad]
    * @param {(event: ProgressEvent) => void} [onProgress] progress of the buffer download
-   * @param {(error: Error) => void} [onError] receives an Error whose message starts with "AmbientSidecarLoader: "
+   * @param {(error: Error) => void} [onError] receives a {@link SidecarError} ("AmbientSidecar: URL: ...", with
+   *   `code` and `url`) for a sidecar refused, or an Error "AmbientSidecarLoader: ..." when a file could not be
+   *   fetched
    */
   load(url, onLoad, onProgress, onError) {
     const full = (this.path ?? '') + (url ?? '');
@@ -106,14 +143,15 @@ export class AmbientSidecarLoader extends Loader {
       manifestUrl,
       (manifestData) => {
         const manifestBytes = /** @type {ArrayBuffer} */ (manifestData);
+        /** @type {import('./manifest.js').SidecarLayout} */
+        let layout;
         let bufferUrl;
         try {
-          const manifest = parseManifest(manifestBytes);
-          const uri = manifest.buffer.uri;
-          if (!PLAIN_FILE_NAME.test(uri)) {
-            throw new Error(`buffer.uri ${JSON.stringify(uri)} is not a plain file name beside the manifest`);
-          }
-          bufferUrl = base + uri;
+          // Checked once, here: parse() takes the layout and checks nothing of it again.
+          layout = parseLayout(manifestBytes);
+          // parseLayout refused any other uri; the URL is made of it here, so say the rule where it is used.
+          if (!isPlainFileName(layout.uri)) throw new SidecarError('manifest', `buffer.uri ${JSON.stringify(layout.uri)} is not a plain file name`);
+          bufferUrl = base + layout.uri;
         } catch (e) {
           fail(loaderError(e, manifestUrl));
           return;
@@ -121,7 +159,7 @@ export class AmbientSidecarLoader extends Loader {
         files.load(
           bufferUrl,
           (bufferData) => {
-            this.parse(manifestBytes, /** @type {ArrayBuffer} */ (bufferData)).then(
+            this.parse(layout, /** @type {ArrayBuffer} */ (bufferData)).then(
               (sidecar) => {
                 if (settled) return;
                 settled = true;
@@ -131,30 +169,31 @@ export class AmbientSidecarLoader extends Loader {
                   manager.itemEnd(manifestUrl);
                 }
               },
-              (e) => fail(/** @type {Error} */ (e)),
+              (e) => fail(loaderError(e, bufferUrl)),
             );
           },
           onProgress,
-          (e) => fail(loaderError(e, 'could not load the buffer')),
+          (e) => fail(loaderError(e, null, 'could not load the buffer')),
         );
       },
       undefined,
-      (e) => fail(loaderError(e, 'could not load the manifest')),
+      (e) => fail(loaderError(e, null, 'could not load the manifest')),
     );
   }
 
   /**
-   * Parses an already-fetched sidecar.
+   * Parses an already-fetched sidecar, with this loader's verifySha256 and zstdDecoder.
    * @param {string | ArrayBuffer | ArrayBufferView | object} manifest manifest.json as text, bytes (best: gives
-   *   an exact manifestSha256) or a parsed object
+   *   an exact manifestSha256) or a parsed object, or the SidecarLayout parseLayout made of it
    * @param {ArrayBuffer | ArrayBufferView} buffer the arrays file as stored (arrays.bin or arrays.bin.zst)
-   * @returns {Promise<import('./core.js').AmbientSidecar>} rejects with an "AmbientSidecarLoader: ..." Error
+   * @returns {Promise<import('./core.js').AmbientSidecar>} rejects with the {@link SidecarError} of a sidecar
+   *   refused (anything else in an "AmbientSidecarLoader: ..." Error)
    */
   async parse(manifest, buffer) {
     try {
-      return await parseSidecarAsync(manifest, buffer, { verifySha256: this.verifySha256 });
+      return await parseSidecarAsync(manifest, buffer, { verifySha256: this.verifySha256, zstdDecoder: this.zstdDecoder });
     } catch (e) {
-      throw loaderError(e);
+      throw loaderError(e, null);
     }
   }
 }

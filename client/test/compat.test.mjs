@@ -9,6 +9,7 @@ import assert from 'node:assert/strict';
 import { describe, it } from 'node:test';
 
 import * as current from '../src/core.js';
+import { FORMAT } from '../src/format.js';
 import * as frozen from './compat/core-1.0.js';
 import { buildSidecar, lightTree, randomLights, randomTree, withLights } from './fixture.mjs';
 
@@ -76,5 +77,28 @@ describe('the format 1.0 reader on 1.1 sidecars', async () => {
     const b = built['LIGHT_TREE'];
     const m = { ...b.manifest, formatVersion: '2.0' };
     assert.throws(() => frozen.parseSidecar(m, b.stored), /AmbientSidecar: sidecar format version 2\.0 is not supported/);
+  });
+
+  it('reads a later minor version (an unknown array laid out first) as the current reader does', async () => {
+    const extended = {
+      ...FORMAT,
+      version: '1.2',
+      arrays: [{ name: 'later', dtype: 'uint8', shape: ['L', 5], since: '1.2', description: 'a dummy array' }, ...FORMAT.arrays],
+    };
+    const tree = lightTree(randomLights(23, 10));
+    const later = tree.leafBounds.map((_, i) => [i, i + 1, i + 2, i + 3, i + 4]);
+    const b = await buildSidecar({ ...tree, later }, { format: extended, formatVersion: '1.2', compression: 'zstd' });
+    const old = await frozen.parseSidecarAsync(b.manifestBytes, b.stored, { verifySha256: true });
+    const now = await current.parseSidecarAsync(b.manifestBytes, b.stored, { verifySha256: true });
+    assert.equal(old.formatVersion, '1.2');
+    assert.equal(now.arrays.later, undefined);
+    const a = new Float32Array(18);
+    const c = new Float32Array(18);
+    for (let i = 0; i < 500; i++) {
+      const [x, y, z] = [(i % 23) * 6 - 66, (i % 17) * 8 - 64, (i % 13) * 10 - 60];
+      assert.equal(now.findLeaf(x, y, z), old.findLeaf(x, y, z));
+      assert.equal(now.sampleAmbientCube(x, y, z, c), old.sampleAmbientCube(x, y, z, a));
+      assert.deepEqual(bits(c), bits(a));
+    }
   });
 });

@@ -1,9 +1,20 @@
 import assert from 'node:assert/strict';
 import { describe, it } from 'node:test';
 
+import { decompress } from 'fzstd';
+
 import {
   AmbientSidecar,
+  FORMAT,
   FORMAT_VERSION,
+  LightingResult,
+  SIDECAR_ERROR_CODES,
+  SidecarError,
+  createDecompressionStreamZstdDecoder,
+  fzstdDecoder,
+  isDecompressionStreamZstdSupported,
+  isSidecarLayout,
+  parseLayout,
   parseManifest,
   parseSidecar,
   parseSidecarAsync,
@@ -15,6 +26,8 @@ import {
   TREE,
   buildSidecar,
   clone,
+  lightTree,
+  randomLights,
   randomTree,
   rawZstdFrame,
   referenceLookup,
@@ -39,7 +52,9 @@ async function withTree(edit) {
   return () => parseSidecar(s.manifest, s.stored);
 }
 
-const ERR = (re) => (e) => e instanceof Error && e.message.startsWith('AmbientSidecar: ') && re.test(e.message);
+/** A SidecarError (of `code`, when given) whose message matches. */
+const ERR = (re, code) => (e) => e instanceof SidecarError && e.message.startsWith('AmbientSidecar: ') && re.test(e.message) &&
+  (code === undefined || e.code === code);
 
 /** Bits of a float32, to compare results exactly (distinguishes -0 and every NaN payload). */
 function bits(cube) {
@@ -472,5 +487,403 @@ describe('a map without ambient light', () => {
     for (const p of [[10, 20, 0], [10, 0, 0], [-10, 0, 0], [-10, 0, -20]]) {
       assert.equal(s.sampleAmbientCube(p[0], p[1], p[2], out), false);
     }
+  });
+});
+
+describe('SidecarError', () => {
+  it('is an Error with a code, a reason and, from a loader, a url', () => {
+    const e = new SidecarError('zstd', 'the frame is short');
+    assert.ok(e instanceof Error);
+    assert.equal(e.name, 'SidecarError');
+    assert.equal(e.message, 'AmbientSidecar: the frame is short');
+    assert.equal(e.code, 'zstd');
+    assert.equal(e.reason, 'the frame is short');
+    assert.equal(e.url, null);
+    const cause = new Error('inner');
+    const f = new SidecarError('layout', 'bad', { url: 'http://h/m.json', cause });
+    assert.equal(f.message, 'AmbientSidecar: http://h/m.json: bad');
+    assert.equal(f.cause, cause);
+    assert.throws(() => new SidecarError('nope', 'x'), TypeError);
+    assert.deepEqual(SIDECAR_ERROR_CODES,
+      ['format', 'version', 'manifest', 'layout', 'buffer', 'zstd', 'sha256', 'index', 'platform', 'option']);
+  });
+
+  it('carries the code of the layer that refused', async () => {
+    const zstdFrame = (frame) => {
+      const m = clone(good.manifest);
+      Object.assign(m.buffer, { compression: 'zstd', uri: 'arrays.bin.zst', storedByteLength: frame.length });
+      return () => parseSidecar(m, frame);
+    };
+    const cases = [
+      ['format', () => parseManifest({ format: 'gltf' }), /format is "gltf", expected "leafcube\.sidecar"/],
+      ['version', () => parseManifest({ format: 'leafcube.sidecar', formatVersion: '2.0' }), /2\.0 is not supported/],
+      ['version', withManifest((m) => (m.formatVersion = '1')), /formatVersion "1" is not "MAJOR\.MINOR"/],
+      ['manifest', () => parseSidecar('{', good.stored), /not valid JSON/],
+      ['manifest', withManifest((m) => (m.byteOrder = 'big')), /byteOrder is "big", expected "little"/],
+      ['manifest', withManifest((m) => (m.counts.planes = NaN)), /counts\.planes must be a non-negative integer, got NaN/],
+      ['manifest', withManifest((m) => (m.buffer = 'x')), /manifest buffer must be an object, got "x"/],
+      ['layout', withManifest((m) => (m.arrays.nodes.byteOffset += 4)), /not a multiple of 16/],
+      ['layout', withManifest((m) => (m.buffer.byteLength = m.buffer.storedByteLength = 2 ** 40)), /over the \d+-byte limit/],
+      ['buffer', () => parseSidecar(good.manifest, good.stored.subarray(1)), /stored buffer is \d+ bytes/],
+      ['buffer', () => parseSidecar(good.manifest, [1, 2]), /buffer must be an ArrayBuffer or a typed array .*, got \[1,2\]/],
+      ['zstd', zstdFrame(good.stored), /does not start with a zstd frame \(magic 0x[0-9a-f]+, expected 0xfd2fb528\)/],
+      ['index', await withTree((t) => (t.nodes[0][2] = 3)), /node 0 child 1 is node 3/],
+      ['option', () => parseSidecar(good.manifest, good.stored, { maxByteLength: -1 }), /options\.maxByteLength .* got -1/],
+      ['option', () => parseSidecar(good.manifest, good.stored, { verifySha256: true }), /use parseSidecarAsync/],
+      ['option', () => parseSidecar(good.manifest, good.stored, { manifestSha256: 'x' }), /manifestSha256 .* got "x"/],
+    ];
+    for (const [code, parse, re] of cases) assert.throws(parse, ERR(re, code), `${code} ${re}`);
+    const corrupt = good.stored.slice();
+    corrupt[0] ^= 1;
+    await assert.rejects(parseSidecarAsync(good.manifest, corrupt, { verifySha256: true }), ERR(/mismatch/, 'sha256'));
+    const lit = await buildSidecar(lightTree(randomLights(3, 4)));
+    const m = clone(lit.manifest);
+    const bytes = lit.stored.slice();
+    new Int32Array(bytes.buffer, m.arrays.lightInfo.byteOffset, 3)[0] = 9;
+    assert.throws(() => parseSidecar(m, bytes), ERR(/light 0 has type 9/, 'index'), 'WorldLights refusals are index errors');
+  });
+});
+
+describe('parse once: the checked layout', () => {
+  it('parseLayout returns a frozen layout that parsing takes as it is', () => {
+    const layout = parseLayout(good.manifestBytes);
+    assert.ok(isSidecarLayout(layout));
+    for (const part of [layout, layout.counts, layout.arrays, ...layout.arrays, layout.arrays[0].shape]) assert.ok(Object.isFrozen(part));
+    assert.equal(layout.version, '1.0');
+    assert.equal(layout.uri, 'arrays.bin');
+    assert.equal(layout.byteLength, good.raw.length);
+    assert.equal(layout.declaration, FORMAT);
+    assert.deepEqual(layout.arrays.map((a) => a.name), Object.keys(good.manifest.arrays));
+    assert.deepEqual(layout.arrays.find((a) => a.name === 'sampleColors').shape, [3, 6, 3]);
+    assert.equal(parseLayout(layout), layout);
+    assert.equal(parseManifest(good.manifest), good.manifest);
+    const s = parseSidecar(layout, good.stored);
+    assert.equal(s.layout, layout);
+    assert.equal(s.manifest, layout.manifest);
+    assert.equal(s.findLeaf(10, 20, 0), 1);
+  });
+
+  it('reads the manifest once on every path', async () => {
+    let reads = 0;
+    const counting = () => new Proxy(clone(good.manifest), {
+      get(target, key, receiver) {
+        if (key === 'arrays') reads++;
+        return Reflect.get(target, key, receiver);
+      },
+    });
+    const paths = {
+      parseSidecar: () => parseSidecar(counting(), good.stored),
+      parseSidecarAsync: () => parseSidecarAsync(counting(), good.stored),
+      constructor: () => new AmbientSidecar(counting(), good.raw),
+      'parseLayout, then parseSidecar': () => parseSidecar(parseLayout(counting()), good.stored),
+      'parseLayout, then parseSidecarAsync': () => parseSidecarAsync(parseLayout(counting()), good.stored),
+    };
+    for (const [name, parse] of Object.entries(paths)) {
+      reads = 0;
+      const s = await parse();
+      assert.equal(s.findLeaf(-10, 0, 0), 3);
+      assert.equal(reads, 1, `${name} checks the layout once`);
+    }
+  });
+
+  it('takes a layout with its manifest bytes, for manifestSha256', async () => {
+    const s = await parseSidecarAsync(parseLayout(good.manifestBytes), good.stored, { verifySha256: true });
+    assert.equal(s.manifestSha256, sha256(good.manifestBytes));
+    assert.equal((await parseSidecarAsync(parseLayout(good.manifest), good.stored)).manifestSha256, null);
+  });
+
+  it('the constructor still checks a raw manifest in full, and the buffer', () => {
+    assert.throws(() => new AmbientSidecar({ ...clone(good.manifest), formatVersion: '2.0' }, good.raw), ERR(/version 2\.0/, 'version'));
+    const m = clone(good.manifest);
+    m.arrays.nodes.byteOffset += 4;
+    assert.throws(() => new AmbientSidecar(m, good.raw), ERR(/not a multiple of 16/, 'layout'));
+    assert.throws(() => new AmbientSidecar(good.manifest, good.raw, { maxByteLength: 10 }), ERR(/over the 10-byte limit/, 'layout'));
+    assert.ok(new AmbientSidecar(good.manifest, good.raw));
+    const layout = parseLayout(good.manifest);
+    assert.throws(() => new AmbientSidecar(layout, good.raw.subarray(16)), ERR(/uncompressed buffer is \d+ bytes/, 'buffer'));
+    const shifted = new Uint8Array(good.raw.length + 8).subarray(8);
+    shifted.set(good.raw);
+    assert.throws(() => new AmbientSidecar(layout, shifted), ERR(/byteOffset 8 is not a multiple of 16/, 'buffer'));
+    assert.throws(() => new AmbientSidecar(layout, Array.from(good.raw)), ERR(/must be a Uint8Array/, 'buffer'));
+  });
+
+  it('checks a look-alike of a layout as the manifest it is', () => {
+    const fake = { ...parseLayout(good.manifest) };
+    assert.equal(isSidecarLayout(fake), false);
+    assert.throws(() => parseSidecar(fake, good.stored), ERR(/manifest format is undefined, expected "leafcube\.sidecar"/, 'format'));
+    assert.throws(() => new AmbientSidecar(Object.freeze(fake), good.raw), ERR(/manifest format is undefined/, 'format'));
+  });
+
+  it('refuses options that contradict the layout', () => {
+    const layout = parseLayout(good.manifest);
+    assert.throws(() => parseSidecar(layout, good.stored, { maxByteLength: 100 }), ERR(/over the 100-byte limit/, 'layout'));
+    assert.throws(() => parseSidecar(layout, good.stored, { maxByteLength: 'x' }), ERR(/maxByteLength/, 'option'));
+    assert.throws(() => parseSidecar(layout, good.stored, { format: { ...FORMAT } }), ERR(/options\.format is not the declaration/, 'option'));
+    assert.ok(parseSidecar(layout, good.stored, { format: FORMAT, maxByteLength: layout.byteLength }));
+  });
+});
+
+describe('zstd decoders', () => {
+  /** A zstd sidecar whose stored file is `frame`. */
+  function zstdManifest(frame) {
+    const m = clone(good.manifest);
+    Object.assign(m.buffer, { compression: 'zstd', uri: 'arrays.bin.zst', storedByteLength: frame.length });
+    return m;
+  }
+  /** A decoder wrapping fzstd that records its calls. */
+  function recording(calls, { async = false } = {}) {
+    return (stored, byteLength) => {
+      calls.push([stored.length, byteLength]);
+      const out = fzstdDecoder(stored, byteLength);
+      return async ? Promise.resolve(out) : out;
+    };
+  }
+
+  it('decodes with a custom decoder: synchronous in parseSidecar, either in parseSidecarAsync', async () => {
+    for (const async of [false, true]) {
+      const calls = [];
+      const zstdDecoder = recording(calls, { async });
+      const s = await parseSidecarAsync(goodZstd.manifestBytes, goodZstd.stored, { zstdDecoder, verifySha256: true });
+      assert.deepEqual(s.bytes, good.raw);
+      assert.deepEqual(calls, [[goodZstd.stored.length, good.raw.length]]);
+      if (!async) assert.deepEqual(parseSidecar(goodZstd.manifest, goodZstd.stored, { zstdDecoder }).bytes, good.raw);
+    }
+    // Uncompressed buffers never reach the decoder.
+    const calls = [];
+    assert.ok(parseSidecar(good.manifest, good.stored, { zstdDecoder: recording(calls) }));
+    assert.deepEqual(calls, []);
+  });
+
+  it('checks the frame header before calling the decoder', () => {
+    const frame = rawZstdFrame(good.raw, good.raw.length);
+    const headers = [
+      [good.stored, /does not start with a zstd frame/],
+      [rawZstdFrame(good.raw, good.raw.length + 16), /frame holds \d+ bytes, the manifest declares buffer\.byteLength \d+/],
+      [new Uint8Array([...frame.subarray(0, 4), frame[4] | 1, ...frame.subarray(5)]), /needs a dictionary/],
+      [new Uint8Array([...frame.subarray(0, 4), 0x00, 0x50, ...frame.subarray(9)]), /does not record the content size/],
+      [new Uint8Array([...frame.subarray(0, 4), 0x80, 0xf8, ...frame.subarray(5)]), /window/],
+    ];
+    for (const [stored, re] of headers) {
+      const calls = [];
+      assert.throws(() => parseSidecar(zstdManifest(stored), stored, { zstdDecoder: recording(calls) }), ERR(re, 'zstd'));
+      assert.deepEqual(calls, [], `${re}: the decoder was not called`);
+    }
+  });
+
+  it('refuses a decoder that gives other than exactly byteLength bytes', async () => {
+    const m = goodZstd.manifest;
+    const n = good.raw.length;
+    const liars = [
+      [() => new Uint8Array(n + 1), new RegExp(`inflated to ${n + 1} bytes, beyond the declared buffer\\.byteLength ${n}`)],
+      [() => new Uint8Array(n - 16), new RegExp(`inflated to ${n - 16} bytes, short of the declared buffer\\.byteLength ${n}`)],
+      [() => new Uint8Array(0), /inflated to 0 bytes, short of/],
+      [() => 'bytes', /returned "bytes", not a Uint8Array/],
+      [() => null, /returned null, not a Uint8Array/],
+      [() => Array.from(good.raw), /returned .*, not a Uint8Array/],
+      [() => {
+        throw new Error('boom');
+      }, /zstd decoding failed: boom/],
+    ];
+    for (const [decoder, re] of liars) {
+      assert.throws(() => parseSidecar(m, goodZstd.stored, { zstdDecoder: decoder }), ERR(re, 'zstd'), String(re));
+      await assert.rejects(parseSidecarAsync(m, goodZstd.stored, { zstdDecoder: async (...a) => decoder(...a) }), ERR(re, 'zstd'), String(re));
+    }
+    const thrown = new SidecarError('zstd', 'my own refusal');
+    await assert.rejects(parseSidecarAsync(m, goodZstd.stored, { zstdDecoder: () => Promise.reject(thrown) }), (e) => e === thrown);
+    await assert.rejects(parseSidecarAsync(m, goodZstd.stored, { zstdDecoder: () => Promise.reject(new Error('nope')) }),
+      (e) => ERR(/zstd decoding failed: nope/, 'zstd')(e) && e.cause.message === 'nope');
+  });
+
+  it('accepts an ArrayBuffer or any view, and copies an unaligned one', () => {
+    const s = parseSidecar(goodZstd.manifest, goodZstd.stored, { zstdDecoder: (stored, n) => fzstdDecoder(stored, n).buffer });
+    assert.deepEqual(s.bytes, good.raw);
+    const unaligned = (stored, n) => {
+      const out = new Uint8Array(n + 3).subarray(3);
+      out.set(fzstdDecoder(stored, n));
+      return out;
+    };
+    const t = parseSidecar(goodZstd.manifest, goodZstd.stored, { zstdDecoder: unaligned });
+    assert.equal(t.bytes.byteOffset % 16, 0);
+    assert.deepEqual(t.bytes, good.raw);
+  });
+
+  it('refuses an asynchronous decoder in parseSidecar, and a decoder that is not a function', () => {
+    assert.throws(() => parseSidecar(goodZstd.manifest, goodZstd.stored, { zstdDecoder: async (s, n) => fzstdDecoder(s, n) }),
+      ERR(/returned a Promise, and parseSidecar is synchronous: use parseSidecarAsync/, 'option'));
+    for (const bad of ['fzstd', 1, {}, true]) {
+      assert.throws(() => parseSidecar(good.manifest, good.stored, { zstdDecoder: bad }), ERR(/zstdDecoder must be a function/, 'option'));
+    }
+    assert.ok(parseSidecar(goodZstd.manifest, goodZstd.stored, { zstdDecoder: null }), 'null: the default');
+  });
+
+  it("refuses the DecompressionStream decoder clearly where 'zstd' is not supported", (t) => {
+    if (isDecompressionStreamZstdSupported()) {
+      t.skip('this platform decodes zstd natively');
+      return;
+    }
+    assert.throws(() => createDecompressionStreamZstdDecoder(), ERR(/does not support 'zstd'|has no DecompressionStream/, 'platform'));
+  });
+
+  it('streams DecompressionStream output into exactly byteLength bytes (with a stand-in stream)', async () => {
+    const native = Object.getOwnPropertyDescriptor(globalThis, 'DecompressionStream');
+    // A stand-in for a browser's DecompressionStream('zstd'): fzstd behind a TransformStream, in 1000-byte chunks,
+    // with `extra` bytes after the content (a lying frame).
+    let extra = 0;
+    class StandIn {
+      constructor(format) {
+        if (format !== 'zstd') throw new TypeError(`unsupported format ${format}`);
+        const chunks = [];
+        const stream = new TransformStream({
+          transform(chunk) {
+            chunks.push(chunk);
+          },
+          flush(controller) {
+            const all = new Uint8Array(chunks.reduce((n, c) => n + c.length, 0));
+            let at = 0;
+            for (const c of chunks) all.set(c, (at += c.length) - c.length);
+            const out = decompress(all);
+            for (let i = 0; i < out.length; i += 1000) controller.enqueue(out.slice(i, i + 1000));
+            if (extra) controller.enqueue(new Uint8Array(extra));
+          },
+        });
+        this.readable = stream.readable;
+        this.writable = stream.writable;
+      }
+    }
+    Object.defineProperty(globalThis, 'DecompressionStream', { value: StandIn, configurable: true, writable: true });
+    try {
+      assert.equal(isDecompressionStreamZstdSupported(), true);
+      const zstdDecoder = createDecompressionStreamZstdDecoder();
+      const s = await parseSidecarAsync(goodZstd.manifestBytes, goodZstd.stored, { zstdDecoder, verifySha256: true });
+      assert.deepEqual(s.bytes, good.raw);
+      extra = 1;
+      await assert.rejects(parseSidecarAsync(goodZstd.manifest, goodZstd.stored, { zstdDecoder }), ERR(/inflates beyond the declared buffer\.byteLength/, 'zstd'));
+      extra = 0;
+      const truncated = goodZstd.stored.subarray(0, goodZstd.stored.length - 3);
+      await assert.rejects(parseSidecarAsync(zstdManifest(truncated), truncated, { zstdDecoder }), ERR(/zstd decoding failed/, 'zstd'));
+    } finally {
+      if (native) Object.defineProperty(globalThis, 'DecompressionStream', native);
+      else delete globalThis.DecompressionStream;
+    }
+  });
+});
+
+describe('the format declaration', async () => {
+  // A format 1.2 that adds one array, laid out first (as 1.1 laid its light arrays out before 1.0's).
+  const DUMMY = { name: 'dummyRows', dtype: 'int16', shape: ['C+1', 3], since: '1.2', description: 'a dummy array of a later minor version' };
+  const EXTENDED = { ...FORMAT, version: '1.2', arrays: [DUMMY, ...FORMAT.arrays] };
+  const tree = lightTree(randomLights(8, 12), { lightStyles: [{ style: 32, pattern: 'az', startsOn: true, targetnames: ['lamp'] }] });
+  const rows = tree.clusterLights.length;
+  const dummyRows = Array.from({ length: rows }, (_, i) => [i, 7 * i - 3, 1000 + i]);
+  const future = await buildSidecar({ ...tree, dummyRows }, { format: EXTENDED, formatVersion: '1.2' });
+  const futureZstd = await buildSidecar({ ...tree, dummyRows }, { format: EXTENDED, formatVersion: '1.2', compression: 'zstd' });
+  const present = await buildSidecar(tree);
+
+  it('is the generated one: the reader takes its arrays and counts from it', () => {
+    assert.equal(FORMAT.version, FORMAT_VERSION);
+    assert.ok(Object.isFrozen(FORMAT) && Object.isFrozen(FORMAT.arrays[0].shape));
+    assert.deepEqual(parseLayout(present.manifest).arrays.map((a) => a.name), FORMAT.arrays.map((a) => a.name));
+    assert.deepEqual(Object.keys(present.manifest.arrays), FORMAT.arrays.map((a) => a.name), 'the fixture writes it too');
+    // The counts' limits come from the declaration.
+    const fewer = { ...FORMAT, counts: FORMAT.counts.map((c) => (c.key === 'lights' ? { ...c, maximum: 10 } : c)) };
+    assert.throws(() => parseSidecar(present.manifest, present.stored, { format: fewer }), ERR(/counts\.lights 12 is over 10/, 'manifest'));
+    const more = { ...FORMAT, counts: FORMAT.counts.map((c) => (c.key === 'samples' ? { ...c, minimum: 4 } : c)) };
+    assert.throws(() => parseSidecar(present.manifest, present.stored, { format: more }), ERR(/counts\.samples is 3, under the format's minimum of 4/, 'manifest'));
+  });
+
+  it('lays the dummy array out first', () => {
+    assert.equal(future.manifest.formatVersion, '1.2');
+    assert.equal(future.manifest.arrays.dummyRows.byteOffset, 0);
+    assert.deepEqual(future.manifest.arrays.dummyRows.shape, [rows, 3]);
+    assert.ok(future.manifest.arrays.leafVis.byteOffset > 0);
+  });
+
+  it('(a) the default reader reads a 1.2 sidecar, ignoring the array it does not know', async () => {
+    const ref = parseSidecar(present.manifest, present.stored);
+    const sidecars = [
+      parseSidecar(future.manifest, future.stored),
+      await parseSidecarAsync(future.manifestBytes, future.stored, { verifySha256: true }),
+      await parseSidecarAsync(futureZstd.manifestBytes, futureZstd.stored, { verifySha256: true }),
+    ];
+    for (const s of sidecars) {
+      assert.equal(s.formatVersion, '1.2');
+      assert.equal(s.arrays.dummyRows, undefined);
+      assert.deepEqual(Object.keys(s.arrays), Object.keys(ref.arrays));
+      assert.deepEqual({ ...s.counts }, { ...ref.counts });
+      for (const name of Object.keys(ref.arrays)) assert.deepEqual(s.arrays[name], ref.arrays[name], name);
+      assert.deepEqual(s.lightStyles.styles, ref.lightStyles.styles);
+      assert.equal(s.lightCount, 12);
+      let seed = 17;
+      const random = () => ((seed = (Math.imul(seed, 1103515245) + 12345) >>> 0) / 2 ** 32);
+      const [a, b] = [new Float32Array(18), new Float32Array(18)];
+      const [la, lb] = [new LightingResult(), new LightingResult()];
+      for (let i = 0; i < 2000; i++) {
+        const [x, y, z] = [0, 1, 2].map(() => (random() - 0.5) * 200);
+        assert.equal(s.findLeaf(x, y, z), ref.findLeaf(x, y, z));
+        assert.equal(s.sampleAmbientCube(x, y, z, a), ref.sampleAmbientCube(x, y, z, b));
+        assert.deepEqual(bits(a), bits(b));
+        s.computeLighting(x, y, z, la);
+        ref.computeLighting(x, y, z, lb);
+        assert.deepEqual(bits(la.cube), bits(lb.cube));
+        assert.deepEqual([la.count, la.folded, ...la.index], [lb.count, lb.folded, ...lb.index]);
+      }
+    }
+  });
+
+  it('(b) a reader given the extended declaration exposes the dummy array', async () => {
+    for (const s of [
+      parseSidecar(future.manifest, future.stored, { format: EXTENDED }),
+      await parseSidecarAsync(futureZstd.manifestBytes, futureZstd.stored, { format: EXTENDED, verifySha256: true }),
+      new AmbientSidecar(future.manifest, future.raw, { format: EXTENDED }),
+    ]) {
+      assert.ok(s.arrays.dummyRows instanceof Int16Array);
+      assert.deepEqual(Array.from(s.arrays.dummyRows), dummyRows.flat());
+      assert.deepEqual(s.layout.arrays.find((a) => a.name === 'dummyRows').shape, [rows, 3]);
+      assert.equal(s.layout.declaration, EXTENDED);
+      assert.deepEqual(Object.keys(s.arrays), ['dummyRows', ...FORMAT.arrays.map((a) => a.name)]);
+      assert.equal(s.findLeaf(10, 20, 0), 1);
+    }
+    assert.equal(parseSidecar(future.manifest, future.stored, { format: EXTENDED }).arrays.dummyRows.buffer, future.stored.buffer, 'zero-copy');
+    assert.deepEqual(parseLayout(future.manifestText, { format: EXTENDED }).arrays[0].name, 'dummyRows');
+  });
+
+  it('(b) requires and checks the dummy array in a 1.2 sidecar, and not in a 1.1 one', async () => {
+    const m = clone(future.manifest);
+    delete m.arrays.dummyRows;
+    assert.throws(() => parseSidecar(m, future.stored, { format: EXTENDED }), ERR(/arrays\.dummyRows is missing/, 'layout'));
+    assert.ok(parseSidecar(m, future.stored), 'the default reader does not need it');
+    const wrong = clone(future.manifest);
+    wrong.arrays.dummyRows.shape = [rows - 1, 3];
+    assert.throws(() => parseSidecar(wrong, future.stored, { format: EXTENDED }),
+      ERR(new RegExp(`dummyRows\\.shape is \\[${rows - 1},3\\], the counts give \\[${rows},3\\]`), 'layout'));
+    const s = parseSidecar(present.manifest, present.stored, { format: EXTENDED });
+    assert.equal(s.arrays.dummyRows, undefined);
+    // Its sum is verified like any other.
+    const corrupt = future.stored.slice();
+    corrupt[0] ^= 1;
+    const c = clone(future.manifest);
+    c.buffer.sha256 = c.buffer.storedSha256 = sha256(corrupt);
+    assert.ok(await parseSidecarAsync(c, corrupt, { verifySha256: true }), 'the default reader does not hash it');
+    await assert.rejects(parseSidecarAsync(c, corrupt, { format: EXTENDED, verifySha256: true }), ERR(/arrays\.dummyRows\.sha256 mismatch/, 'sha256'));
+  });
+
+  it('refuses a declaration it cannot read with', () => {
+    const bad = [
+      [42, /must be a format declaration/],
+      [{ ...FORMAT, version: 'one' }, /version must be "MAJOR\.MINOR"/],
+      [{ ...FORMAT, alignment: 3 }, /alignment must be a power of two/],
+      [{ ...FORMAT, arrays: [{ ...DUMMY, dtype: 'float64' }, ...FORMAT.arrays] }, /dtype "float64" is not one of/],
+      [{ ...FORMAT, arrays: [{ ...DUMMY, shape: ['Q', 1] }, ...FORMAT.arrays] }, /shape term "Q" is not/],
+      [{ ...FORMAT, arrays: [{ ...DUMMY, shape: ['K', 1], since: '1.0' }, ...FORMAT.arrays] }, /uses count K, which is newer/],
+      [{ ...FORMAT, arrays: [{ ...DUMMY, name: 'planes' }, ...FORMAT.arrays] }, /name planes is declared twice/],
+      [{ ...FORMAT, counts: [...FORMAT.counts, { ...FORMAT.counts[0], key: 'other' }] }, /symbol P is declared twice/],
+    ];
+    for (const [format, re] of bad) {
+      assert.throws(() => parseSidecar(good.manifest, good.stored, { format }), ERR(re, 'option'), String(re));
+    }
+    const noPlanes = { ...FORMAT, arrays: FORMAT.arrays.filter((a) => a.name !== 'planes') };
+    const m = clone(good.manifest);
+    delete m.arrays.planes;
+    assert.throws(() => parseSidecar(m, good.stored, { format: noPlanes }), ERR(/no planes array, which lookups need/, 'option'));
   });
 });

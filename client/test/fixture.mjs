@@ -19,6 +19,8 @@
 import { createHash } from 'node:crypto';
 import zstdCodec from 'zstd-codec';
 
+import { FORMAT } from '../src/format.js';
+
 /** @typedef {{ planes: number[][], nodes: number[][], leafBounds: number[][], leafAmbient: number[][],
  *   samplePositions: number[][], sampleColors: number[][][], sampleExponents: number[][] }} Tree */
 
@@ -82,24 +84,22 @@ export const NO_AMBIENT_TREE = {
   sampleExponents: [],
 };
 
-/** The format 1.1 light arrays, first in the buffer (the spec's order). */
-const LIGHT_SPECS = [
-  ['leafVis', 'int16', Int16Array],
-  ['lightParams', 'float32', Float32Array],
-  ['lightInfo', 'int32', Int32Array],
-  ['clusterLights', 'int32', Int32Array],
-  ['visibleLights', 'uint16', Uint16Array],
-];
+/** The typed array of each dtype the format declares. */
+const TYPED = { float32: Float32Array, int32: Int32Array, int16: Int16Array, uint16: Uint16Array, uint8: Uint8Array, int8: Int8Array };
 
-const SPECS = [
-  ['planes', 'float32', Float32Array, 4],
-  ['nodes', 'int32', Int32Array, 3],
-  ['leafBounds', 'int16', Int16Array, 6],
-  ['leafAmbient', 'int32', Int32Array, 3],
-  ['samplePositions', 'uint8', Uint8Array, 3],
-  ['sampleColors', 'uint8', Uint8Array, 18],
-  ['sampleExponents', 'int8', Int8Array, 6],
-];
+/** "MAJOR.MINOR" as [major, minor]. */
+const versionOf = (v) => v.split('.').map(Number);
+/** Whether version a <= version b. */
+const atMost = (a, b) => {
+  const [x, y] = [versionOf(a), versionOf(b)];
+  return x[0] < y[0] || (x[0] === y[0] && x[1] <= y[1]);
+};
+/** A shape term of the declaration ("L", "C+1" or a whole number) as { symbol, add }. */
+function shapeTerm(term) {
+  if (typeof term === 'number') return { symbol: null, add: term };
+  const [symbol, add = '0'] = term.split('+').map((x) => x.trim());
+  return { symbol, add: Number(add) };
+}
 
 /** @param {Uint8Array} bytes */
 export function sha256(bytes) {
@@ -138,65 +138,62 @@ export function rawZstdFrame(content, declaredSize, { checksum = false } = {}) {
 /**
  * Builds a sidecar per the spec: arrays back to back at 16-byte offsets with zero gaps, a manifest with every
  * sha256. Returns the manifest (object, text, bytes), the uncompressed buffer and the stored file.
- * A tree with `leafVis` (see {@link withLights}) gives a format 1.1 sidecar: the five light arrays first, the
- * counts lights, clusters, visibleLights, and the manifest's worldLights and lightStyles.
+ * The arrays, their dtypes and shapes and the buffer order come from the format's declaration (src/format.js,
+ * generated from pipeline/leafcube/sidecar/format.py), or `options.format`: every array of the version (its
+ * `since` at most the version), in order; the counts are the rows of the arrays they size. A tree with `leafVis`
+ * (see {@link withLights}) gives a format 1.1 sidecar: the five light arrays first, the counts lights, clusters,
+ * visibleLights, and the manifest's worldLights and lightStyles. `options.formatVersion` writes another version
+ * (the tree must then hold every array of it).
  * @param {Tree} [tree]
- * @param {{ compression?: 'none' | 'zstd', formatVersion?: string, hasAmbient?: boolean }} [options]
+ * @param {{ compression?: 'none' | 'zstd', formatVersion?: string, hasAmbient?: boolean,
+ *   format?: import('../src/format.js').FormatDeclaration }} [options]
  */
 export async function buildSidecar(tree = TREE, options = {}) {
   const compression = options.compression ?? 'none';
+  const format = options.format ?? FORMAT;
   const lit = tree.leafVis !== undefined;
-  const counts = {
-    planes: tree.planes.length,
-    nodes: tree.nodes.length,
-    leafs: tree.leafBounds.length,
-    samples: tree.samplePositions.length,
-  };
-  const shapes = {
-    planes: [counts.planes, 4],
-    nodes: [counts.nodes, 3],
-    leafBounds: [counts.leafs, 6],
-    leafAmbient: [counts.leafs, 3],
-    samplePositions: [counts.samples, 3],
-    sampleColors: [counts.samples, 6, 3],
-    sampleExponents: [counts.samples, 6],
-  };
-  const specs = [...SPECS];
-  if (lit) {
-    Object.assign(counts, {
-      lights: tree.lightParams.length,
-      clusters: tree.clusterLights.length - 1,
-      visibleLights: tree.visibleLights.length,
-    });
-    Object.assign(shapes, {
-      leafVis: [counts.leafs, 2],
-      lightParams: [counts.lights, 16],
-      lightInfo: [counts.lights, 3],
-      clusterLights: [counts.clusters + 1, 2],
-      visibleLights: [counts.visibleLights],
-    });
-    specs.unshift(...LIGHT_SPECS);
+  const formatVersion = options.formatVersion ?? (lit ? '1.1' : '1.0');
+  // The arrays of the version, in the declaration's (buffer) order; the counts are the rows of the arrays whose
+  // first dimension is a count ("C+1": the rows minus one).
+  const specs = format.arrays.filter((a) => atMost(a.since, formatVersion));
+  const bySymbol = {};
+  for (const spec of specs) {
+    const { symbol, add } = shapeTerm(spec.shape[0]);
+    const rows = tree[spec.name].length - add;
+    if (symbol === null) continue;
+    if (bySymbol[symbol] !== undefined && bySymbol[symbol] !== rows) {
+      throw new Error(`fixture: ${spec.name} has ${rows} rows for ${symbol}, another array ${bySymbol[symbol]}`);
+    }
+    bySymbol[symbol] = rows;
+  }
+  const counts = {};
+  for (const c of format.counts) {
+    if (atMost(c.since, formatVersion)) counts[c.key] = bySymbol[c.symbol] ?? 0;
   }
   const typed = {};
   let offset = 0;
   const arrays = {};
-  for (const [name, dtype, Type] of specs) {
-    const flat = tree[name].flat(2);
-    const values = new Type(flat);
-    typed[name] = values;
-    offset = Math.ceil(offset / 16) * 16;
-    arrays[name] = {
-      dtype,
-      shape: shapes[name],
+  for (const spec of specs) {
+    const flat = tree[spec.name].flat(2);
+    const values = new TYPED[spec.dtype](flat);
+    typed[spec.name] = values;
+    offset = Math.ceil(offset / format.alignment) * format.alignment;
+    const shape = spec.shape.map((t) => {
+      const { symbol, add } = shapeTerm(t);
+      return (symbol === null ? 0 : bySymbol[symbol]) + add;
+    });
+    arrays[spec.name] = {
+      dtype: spec.dtype,
+      shape,
       count: flat.length,
       byteOffset: offset,
       byteLength: values.byteLength,
     };
     offset += values.byteLength;
   }
-  const byteLength = Math.ceil(offset / 16) * 16;
+  const byteLength = Math.ceil(offset / format.alignment) * format.alignment;
   const raw = new Uint8Array(byteLength);
-  for (const [name] of specs) {
+  for (const { name } of specs) {
     const a = arrays[name];
     raw.set(new Uint8Array(typed[name].buffer), a.byteOffset);
     a.sha256 = sha256(raw.subarray(a.byteOffset, a.byteOffset + a.byteLength));
@@ -204,8 +201,8 @@ export async function buildSidecar(tree = TREE, options = {}) {
   const stored = compression === 'zstd' ? await zstdCompress(raw) : raw.slice();
   const hasAmbient = options.hasAmbient ?? counts.samples > 0;
   const manifest = {
-    format: 'leafcube.sidecar',
-    formatVersion: options.formatVersion ?? (lit ? '1.1' : '1.0'),
+    format: format.name,
+    formatVersion,
     byteOrder: 'little',
     generator: 'leafcube-client test fixture',
     source: {
@@ -232,7 +229,7 @@ export async function buildSidecar(tree = TREE, options = {}) {
       colour: 'linear',
     },
     counts,
-    ...(lit
+    ...(atMost(format.keys.find((k) => k.name === 'worldLights').since, formatVersion)
       ? {
           worldLights: { flavour: 'hdr', lumpVersion: 0, visibility: counts.clusters > 0, dropped: 0 },
           lightStyles: tree.lightStyles ?? [],

@@ -1,5 +1,5 @@
 /**
- * Hostile sidecars for the client core: each is rejected at load with an "AmbientSidecar: ..." Error before any
+ * Hostile sidecars for the client core: each is rejected at load with a SidecarError ("AmbientSidecar: ...") before any
  * large allocation, and lookups (and, format 1.1, computeLighting) never throw or loop, whatever the position.
  * Ends with a seeded mutation fuzz of manifests and buffers of 1.0 and 1.1 sidecars (a fixed number of cases,
  * counted) and bin/trace.mjs on hostile sidecar folders.
@@ -17,10 +17,13 @@ import {
   LightingResult,
   MAX_BUFFER_BYTES,
   MAX_MANIFEST_BYTES,
+  SidecarError,
+  isPlainFileName,
   parseManifest,
   parseSidecar,
   parseSidecarAsync,
 } from '../src/core.js';
+import { FORMAT } from '../src/format.js';
 import { TREE, buildSidecar, clone, lightTree, randomLights, randomTree, rawZstdFrame, withLights } from './fixture.mjs';
 
 const good = await buildSidecar();
@@ -28,7 +31,9 @@ const goodZstd = await buildSidecar(TREE, { compression: 'zstd' });
 const goodLit = await buildSidecar(lightTree(randomLights(51, 24), {
   lightStyles: [{ style: 32, pattern: 'mza', startsOn: true, targetnames: ['lamp'] }],
 }));
-const ERR = (re) => (e) => e instanceof Error && e.message.startsWith('AmbientSidecar: ') && re.test(e.message);
+/** A SidecarError (of `code`, when given) whose message matches. */
+const ERR = (re, code) => (e) => e instanceof SidecarError && e.message.startsWith('AmbientSidecar: ') && re.test(e.message) &&
+  (code === undefined || e.code === code);
 
 /** The good fixture's manifest, edited. */
 function edited(edit, source = good) {
@@ -37,23 +42,19 @@ function edited(edit, source = good) {
   return m;
 }
 
-/** Sets counts[key] = rows and lays every array out again to agree with it (byteLength included). */
+/**
+ * Sets counts[key] = rows and lays every array out again to agree with it (byteLength included), with the shapes
+ * of the format's declaration.
+ */
 function claimCounts(m, key, rows) {
   m.counts[key] = rows;
-  const size = { float32: 4, int32: 4, int16: 2, uint8: 1, int8: 1 };
-  size.uint16 = 2;
-  const rowsOf = {
-    planes: 'planes', nodes: 'nodes', leafBounds: 'leafs', leafAmbient: 'leafs',
-    samplePositions: 'samples', sampleColors: 'samples', sampleExponents: 'samples',
-    leafVis: 'leafs', lightParams: 'lights', lightInfo: 'lights', visibleLights: 'visibleLights',
-  };
-  const tail = {
-    planes: [4], nodes: [3], leafBounds: [6], leafAmbient: [3], samplePositions: [3], sampleColors: [6, 3], sampleExponents: [6],
-    leafVis: [2], lightParams: [16], lightInfo: [3], clusterLights: [2], visibleLights: [],
-  };
+  const size = { float32: 4, int32: 4, int16: 2, uint16: 2, uint8: 1, int8: 1 };
+  const bySymbol = Object.fromEntries(FORMAT.counts.map((c) => [c.symbol, m.counts[c.key]]));
+  const declared = Object.fromEntries(FORMAT.arrays.map((a) => [a.name, a]));
+  const term = (t) => (typeof t === 'number' ? t : t.split('+').reduce((sum, x, i) => sum + (i === 0 ? bySymbol[x] : Number(x)), 0));
   let offset = 0;
   for (const [name, a] of Object.entries(m.arrays)) {
-    a.shape = [name === 'clusterLights' ? m.counts.clusters + 1 : m.counts[rowsOf[name]], ...tail[name]];
+    a.shape = declared[name].shape.map(term);
     a.count = a.shape.reduce((x, y) => x * y, 1);
     a.byteLength = a.count * size[a.dtype];
     offset = Math.ceil(offset / 16) * 16;
@@ -72,12 +73,15 @@ describe('hostile manifests', () => {
   for (const uri of uris) {
     it(`refuses buffer.uri ${JSON.stringify(uri)}`, () => {
       const m = edited((x) => (x.buffer.uri = uri));
-      assert.throws(() => parseManifest(m), ERR(/buffer\.uri .* is not a plain file name|buffer\.uri must be/));
+      assert.equal(isPlainFileName(uri), false);
+      assert.throws(() => parseManifest(m), ERR(/buffer\.uri .* is not a plain file name|buffer\.uri must be/, 'manifest'));
       assert.throws(() => parseSidecar(m, good.stored), ERR(/buffer\.uri/));
     });
   }
 
   it('accepts the names leafcube writes', () => {
+    for (const name of ['arrays.bin', 'arrays.bin.zst', '_x', 'A-1.b']) assert.equal(isPlainFileName(name), true, name);
+    for (const name of [undefined, null, 7, '', '-x', ['arrays.bin']]) assert.equal(isPlainFileName(name), false, String(name));
     assert.ok(parseManifest(good.manifest));
     assert.ok(parseManifest(goodZstd.manifest));
   });
@@ -86,7 +90,7 @@ describe('hostile manifests', () => {
     it(`refuses counts.${key} = ${rows} (laid out consistently) before allocating`, () => {
       const before = process.memoryUsage().arrayBuffers;
       const m = claimCounts(edited(() => {}), key, rows);
-      assert.throws(() => parseSidecar(m, good.stored), ERR(/buffer\.byteLength \d+ is over the \d+-byte limit/));
+      assert.throws(() => parseSidecar(m, good.stored), ERR(/buffer\.byteLength \d+ is over the \d+-byte limit/, 'layout'));
       const z = claimCounts(edited(() => {}, goodZstd), key, rows);
       assert.throws(() => parseSidecar(z, goodZstd.stored), ERR(/over the \d+-byte limit/));
       assert.ok(process.memoryUsage().arrayBuffers - before < 64 << 20);
@@ -273,6 +277,7 @@ describe('seeded mutation fuzz', () => {
       goodLit, await buildSidecar(randomLitTree(9)), await buildSidecar(randomLitTree(10), { compression: 'zstd' }),
     ];
     const counts = { parsed: 0, refused: 0, lit: 0 };
+    const codes = {};
     const out = new Float32Array(18);
     const lighting = new LightingResult();
     for (let n = 0; n < CASES; n++) {
@@ -301,7 +306,8 @@ describe('seeded mutation fuzz', () => {
       try {
         s = r.next() < 0.5 ? parseSidecar(m, stored) : await parseSidecarAsync(JSON.stringify(m), stored);
       } catch (e) {
-        assert.ok(e instanceof Error && e.message.startsWith('AmbientSidecar: '), `case ${n}: ${e?.stack ?? e}`);
+        assert.ok(e instanceof SidecarError && e.message.startsWith('AmbientSidecar: '), `case ${n}: ${e?.stack ?? e}`);
+        codes[e.code] = (codes[e.code] ?? 0) + 1;
         counts.refused++;
         continue;
       }
@@ -318,8 +324,9 @@ describe('seeded mutation fuzz', () => {
     }
     assert.equal(counts.parsed + counts.refused, CASES);
     assert.ok(counts.parsed > 100 && counts.refused > 1000 && counts.lit > 50, JSON.stringify(counts));
+    for (const code of ['version', 'manifest', 'layout', 'buffer', 'zstd', 'index']) assert.ok(codes[code] > 0, `${code}: ${JSON.stringify(codes)}`);
     console.log(`# hostile fuzz: ${CASES} cases, ${counts.parsed} parsed and looked up (${counts.lit} with lights), ` +
-      `${counts.refused} refused`);
+      `${counts.refused} refused (${Object.entries(codes).sort().map(([k, v]) => `${k} ${v}`).join(', ')})`);
   });
 });
 

@@ -4,7 +4,7 @@ import { after, before, describe, it } from 'node:test';
 
 import { Loader, LoadingManager } from 'three';
 
-import { AmbientSidecar } from '../src/core.js';
+import { AmbientSidecar, SidecarError, fzstdDecoder, isSidecarLayout } from '../src/core.js';
 import { AmbientSidecarLoader } from '../src/loader.js';
 import * as all from '../index.js';
 import { TREE, buildSidecar, clone, sha256 } from './fixture.mjs';
@@ -15,6 +15,11 @@ const v2 = clone(plain.manifest);
 v2.formatVersion = '2.0';
 const evil = clone(plain.manifest);
 evil.buffer.uri = '../plain/arrays.bin';
+const corrupt = plain.stored.slice();
+corrupt[plain.manifest.arrays.sampleColors.byteOffset] ^= 1;
+const badTree = clone(TREE);
+badTree.nodes[0][2] = 7;
+const badIndex = await buildSidecar(badTree);
 
 // three's FileLoader reports progress with the browser's ProgressEvent, which Node lacks: a minimal stand-in.
 globalThis.ProgressEvent ??= class ProgressEvent extends Event {
@@ -36,6 +41,12 @@ const FILES = {
   '/v2/arrays.bin': plain.stored,
   '/evil/manifest.json': JSON.stringify(evil),
   '/nobuffer/manifest.json': plain.manifestBytes,
+  '/corrupt/manifest.json': plain.manifestBytes,
+  '/corrupt/arrays.bin': corrupt,
+  '/short/manifest.json': zstd.manifestBytes,
+  '/short/arrays.bin.zst': zstd.stored.subarray(0, zstd.stored.length - 1),
+  '/badindex/manifest.json': badIndex.manifestBytes,
+  '/badindex/arrays.bin': badIndex.stored,
 };
 
 let server;
@@ -90,9 +101,50 @@ describe('AmbientSidecarLoader', () => {
     assert.equal(z.counts.samples, 3);
   });
 
-  it('rejects with an AmbientSidecarLoader error from parse', async () => {
+  it('rejects with the SidecarError from parse, its message prefixed once', async () => {
     await assert.rejects(new AmbientSidecarLoader().parse(JSON.stringify(v2), plain.stored),
-      /^Error: AmbientSidecarLoader: AmbientSidecar: sidecar format version 2\.0 is not supported/);
+      (e) => e instanceof SidecarError && e.code === 'version' && e.url === null &&
+        /^AmbientSidecar: sidecar format version 2\.0 is not supported/.test(e.message));
+    await assert.rejects(new AmbientSidecarLoader().parse(plain.manifestText, 'bytes'),
+      (e) => e instanceof SidecarError && e.code === 'buffer');
+  });
+
+  it('takes a zstd decoder, as KTX2Loader takes its transcoder', async () => {
+    const calls = [];
+    const decoder = async (stored, byteLength) => {
+      calls.push(byteLength);
+      return fzstdDecoder(stored, byteLength);
+    };
+    const loader = new AmbientSidecarLoader().setZstdDecoder(decoder).setVerifySha256(true);
+    assert.equal(loader.zstdDecoder, decoder);
+    const s = await loader.loadAsync(`${base}/zstd/`);
+    assert.deepEqual(calls, [zstd.raw.length]);
+    assert.deepEqual(s.bytes, zstd.raw);
+    // A decoder that lies about the output is refused, with the buffer's URL.
+    loader.setZstdDecoder((stored, byteLength) => new Uint8Array(byteLength + 16));
+    await assert.rejects(loader.loadAsync(`${base}/zstd/`),
+      (e) => e instanceof SidecarError && e.code === 'zstd' && e.url === `${base}/zstd/arrays.bin.zst` &&
+        /^AmbientSidecar: http:.*\/zstd\/arrays\.bin\.zst: the zstd frame inflated to \d+ bytes, beyond/.test(e.message));
+    assert.equal(loader.setZstdDecoder(null).zstdDecoder, null, 'null: back to the default');
+    assert.ok(await loader.loadAsync(`${base}/zstd/`));
+    for (const bad of ['fzstd', 42, {}]) {
+      assert.throws(() => loader.setZstdDecoder(bad), (e) => e instanceof SidecarError && e.code === 'option');
+    }
+  });
+
+  it('checks the manifest once: the buffer is parsed from the checked layout', async () => {
+    const seen = [];
+    class Recording extends AmbientSidecarLoader {
+      parse(manifest, buffer) {
+        seen.push(manifest);
+        return super.parse(manifest, buffer);
+      }
+    }
+    const s = await new Recording().loadAsync(`${base}/plain/`);
+    assert.equal(seen.length, 1);
+    assert.ok(isSidecarLayout(seen[0]), 'parse() got the layout parseLayout made, not the manifest bytes');
+    assert.equal(s.layout, seen[0]);
+    assert.equal(s.manifestSha256, sha256(plain.manifestBytes), 'still hashed from the exact bytes');
   });
 
   it('loads a sidecar directory over http, with and without a trailing slash', async () => {
@@ -115,20 +167,34 @@ describe('AmbientSidecarLoader', () => {
     assert.ok(progress.length >= 1);
   });
 
-  it('reports a missing file, a bad version and a bad uri through onError and the manager', async () => {
+  it('reports a missing file, a bad version, a bad uri and a bad buffer through onError and the manager', async () => {
+    // [url, message, code (null: not a SidecarError), the file the error names]
     const cases = [
-      [`${base}/missing/`, /^AmbientSidecarLoader: could not load the manifest: .*\/missing\/manifest\.json.*404/],
-      [`${base}/nobuffer/manifest.json`, /^AmbientSidecarLoader: could not load the buffer: .*\/nobuffer\/arrays\.bin.*404/],
-      [`${base}/v2/`, /^AmbientSidecarLoader: .*manifest\.json: AmbientSidecar: sidecar format version 2\.0/],
-      [`${base}/evil/`, /^AmbientSidecarLoader: .*buffer\.uri "\.\.\/plain\/arrays\.bin" is not a plain file name/],
+      [`${base}/missing/`, /^AmbientSidecarLoader: could not load the manifest: .*\/missing\/manifest\.json.*404/, null],
+      [`${base}/nobuffer/manifest.json`, /^AmbientSidecarLoader: could not load the buffer: .*\/nobuffer\/arrays\.bin.*404/, null],
+      [`${base}/v2/`, /^AmbientSidecar: http:.*\/v2\/manifest\.json: sidecar format version 2\.0 is not supported/, 'version', '/v2/manifest.json'],
+      [`${base}/evil/`, /^AmbientSidecar: http:.*\/evil\/manifest\.json: buffer\.uri "\.\.\/plain\/arrays\.bin" is not a plain file name/, 'manifest', '/evil/manifest.json'],
+      [`${base}/corrupt/`, /^AmbientSidecar: http:.*\/corrupt\/arrays\.bin: buffer\.storedSha256 mismatch/, 'sha256', '/corrupt/arrays.bin'],
+      [`${base}/short/`, /^AmbientSidecar: http:.*\/short\/arrays\.bin\.zst: the stored buffer is \d+ bytes, the manifest declares storedByteLength/, 'buffer', '/short/arrays.bin.zst'],
+      [`${base}/badindex/`, /^AmbientSidecar: http:.*\/badindex\/arrays\.bin: node 0 child 1 is node 7, outside \[0, 3\)/, 'index', '/badindex/arrays.bin'],
     ];
-    for (const [url, re] of cases) {
+    for (const [url, re, code, file] of cases) {
       const { manager, events } = trackingManager();
       const error = await new Promise((resolve) => {
-        new AmbientSidecarLoader(manager).load(url, () => resolve(null), undefined, resolve);
+        new AmbientSidecarLoader(manager).setVerifySha256(true).load(url, () => resolve(null), undefined, resolve);
       });
       assert.ok(error instanceof Error, url);
       assert.match(error.message, re);
+      assert.ok(!/AmbientSidecar(Loader)?: .*AmbientSidecar/.test(error.message), `one prefix: ${error.message}`);
+      if (code === null) {
+        assert.ok(!(error instanceof SidecarError), url);
+        assert.ok(error.cause instanceof Error, 'the network error is the cause');
+      } else {
+        assert.ok(error instanceof SidecarError, url);
+        assert.equal(error.code, code);
+        assert.equal(error.url, base + file);
+        assert.ok(error.cause instanceof SidecarError && error.cause.url === null, 'the original error is the cause');
+      }
       await new Promise((resolve) => setTimeout(resolve, 10));
       assert.ok(events.some((e) => e.startsWith('error ')), `${url}: manager.itemError was called`);
       assert.equal(events.at(-1), 'load', `${url}: the manager still finishes`);
