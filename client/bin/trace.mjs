@@ -18,7 +18,7 @@ import { readFile, stat, writeFile } from 'node:fs/promises';
 import path from 'node:path';
 import process from 'node:process';
 
-import { parseManifest, parseSidecarAsync } from '../src/core.js';
+import { parseLayout, parseSidecarAsync } from '../src/core.js';
 import { LookupRecorder } from '../src/recorder.js';
 
 const USAGE = `usage: trace.mjs SIDECAR_DIR POINTS.f64 -o TRACE.msgpack [--no-verify]
@@ -196,23 +196,21 @@ async function main() {
 
   const manifestPath = path.join(args.sidecarDir, 'manifest.json');
   const manifestBytes = await readInput(manifestPath, 'manifest', { maxBytes: 1 << 20 });
-  let manifest;
+  // The manifest is checked once (format first, the buffer-uri rule, the whole layout); the buffer
+  // is read only then, and parsing takes the checked layout.
+  let layout;
   try {
-    manifest = parseManifest(manifestBytes);
+    layout = parseLayout(manifestBytes);
   } catch (e) {
     throw new InputError(`${manifestPath}: ${/** @type {Error} */ (e).message}`);
   }
-  const uri = manifest.buffer.uri;
-  if (path.basename(uri) !== uri || uri.startsWith('.')) {
-    throw new InputError(`${manifestPath}: buffer.uri ${JSON.stringify(uri)} is not a plain file name`);
-  }
-  const bufferBytes = await readInput(path.join(args.sidecarDir, uri), 'buffer', {
-    exactBytes: manifest.buffer.storedByteLength,
+  const bufferBytes = await readInput(path.join(args.sidecarDir, layout.uri), 'buffer', {
+    exactBytes: layout.storedByteLength,
   });
 
   let sidecar;
   try {
-    sidecar = await parseSidecarAsync(manifestBytes, bufferBytes, { verifySha256: args.verify });
+    sidecar = await parseSidecarAsync(layout, bufferBytes, { verifySha256: args.verify });
   } catch (e) {
     throw new InputError(`${args.sidecarDir}: ${/** @type {Error} */ (e).message}`);
   }
