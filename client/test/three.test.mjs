@@ -315,7 +315,7 @@ describe('updateInstanceCubes', () => {
 // --- local lights (format 1.1) ---------------------------------------------------------------------------------
 
 /**
- * A hand-made LightingResult-shaped object (plain typed arrays, as js-api.md lists them).
+ * A hand-made LightingResult-shaped object (plain typed arrays, as LightingResult holds them).
  * @param {Array<{ type: number, position?: number[], direction?: number[], color: number[],
  *   attenuation?: number[], cone?: number[], index?: number, score?: number }>} lights
  */
@@ -478,7 +478,7 @@ describe('local lights: packing and the CPU reference', () => {
     }
   });
 
-  it('follows js-api.md term by term: N.D, inverse square, cone, radius, sun, surface emitter cosine', () => {
+  it('follows the spec term by term: N.D, inverse square, cone, radius, sun, surface emitter cosine', () => {
     const out = [0, 0, 0];
     // point 10 units up, quadratic: 1/100; facing it fully, sideways nothing.
     const point = handResult([{ type: 1, position: [0, 0, 10], color: [100, 50, 0] }]);

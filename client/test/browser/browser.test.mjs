@@ -17,8 +17,8 @@
  * Local lights (format 1.1): rows of spheres lit by a cube and hand-made LightingResults in a scene in metres
  * (point, spot in and out of its cone, sun, surface, four mixed with a radius cut-off), on one shared material, a
  * material clone, two InstancedMeshes with per-instance lights sharing one material (drawn one after the other),
- * and Phong, Toon, Standard and Physical; each sphere against the CPU reference of js-api.md's per-pixel terms
- * (Lambert, Phong, Toon within 3/255, Standard, Physical within 8/255), lit sides brighter than the cube alone,
+ * and Phong, Toon, Standard and Physical; each sphere against the CPU reference of the spec's per-pixel terms
+ * ("Lighting at a point") (Lambert, Phong, Toon within 3/255, Standard, Physical within 8/255), lit sides brighter than the cube alone,
  * each of two entities on one material with its own lights, and 0 lights / a spot that misses drawing exactly the
  * cube-only pixels. A switchable light of the sample map (its desk lamp) is switched off and on (refresh). Timings
  * of drawing with 0 and 4 lights are reported, not checked.

@@ -182,7 +182,7 @@ export const THREE_AXES = [
 ];
 
 /**
- * The local-light term of js-api.md, written independently of the client, all in Source space:
+ * The local-light term of the spec ("Lighting at a point"), written independently of the client, all in Source space:
  * color * dist * cone * max(0, N.D) per light. Returns null when P lies within `band` Source units of a light's
  * radius cut-off (the one discontinuity: a rasterised pixel there may fall on either side).
  * @param {{ count: number, type: number[], position: number[], direction: number[], color: number[],
