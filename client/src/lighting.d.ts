@@ -8,6 +8,9 @@
  * @module leafcube-client/lighting
  */
 
+// The light types, flags and style constants below are the format's (FORMAT.constants of ./format.js, generated from
+// pipeline/leafcube/sidecar/format.py); the literal types are their values in format 1.1.
+
 /** World light type 0: a surface light (emitter cosine, 1 / max(1, d^2)). */
 export declare const LIGHT_SURFACE: 0;
 /** World light type 1: a point light, 1 / (c + l d + q d^2). */

@@ -19,49 +19,50 @@
  * @module leafcube-client/lighting
  */
 
+import { FORMAT } from './format.js';
+
+// The format's shared constants (pipeline/leafcube/sidecar/format.py, generated into ./format.js): one declaration
+// for the Python reference, the schema and this client.
+const CONSTANTS = FORMAT.constants;
+
 /** World light type 0: a surface (emissive face) light; a spot with the emitter cosine and 1 / max(1, d^2). */
-export const LIGHT_SURFACE = 0;
+export const LIGHT_SURFACE = CONSTANTS.lightTypes.surface;
 /** World light type 1: a point light, 1 / (c + l d + q d^2). */
-export const LIGHT_POINT = 1;
+export const LIGHT_POINT = CONSTANTS.lightTypes.point;
 /** World light type 2: a spotlight (a point light times the cone term). */
-export const LIGHT_SPOT = 2;
+export const LIGHT_SPOT = CONSTANTS.lightTypes.spot;
 /** World light type 3: a skylight (the sun), directional, only in leafs that see the sky. */
-export const LIGHT_SKY = 3;
+export const LIGHT_SKY = CONSTANTS.lightTypes.sky;
 /** The most local lights a point gets (the engine shades up to four per model). */
 export const MAX_LOCAL_LIGHTS = 4;
 /** The number of light styles (0..63). */
-export const LIGHT_STYLE_COUNT = 64;
+export const LIGHT_STYLE_COUNT = CONSTANTS.lightStyleCount;
 /** Light style patterns play at this many characters a second ([inferred]). */
-export const LIGHT_STYLE_RATE = 10;
+export const LIGHT_STYLE_RATE = CONSTANTS.lightStyleRate;
 /** lightInfo flag 0x1 DWL_FLAGS_INAMBIENTCUBE: the light is already in the leaf cube where the leaf is lit. */
-export const LIGHT_FLAG_IN_AMBIENT_CUBE = 0x1;
+export const LIGHT_FLAG_IN_AMBIENT_CUBE = CONSTANTS.lightFlags.inAmbientCube;
 /** leafVis flags: LEAF_FLAGS_SKY (0x1) and LEAF_FLAGS_SKY2D (0x4); the sun reaches a leaf with either. */
-export const LEAF_FLAGS_SKY = 0x1;
+export const LEAF_FLAGS_SKY = CONSTANTS.leafFlags.sky;
 /** leafVis flag LEAF_FLAGS_RADIAL (0x2). */
-export const LEAF_FLAGS_RADIAL = 0x2;
+export const LEAF_FLAGS_RADIAL = CONSTANTS.leafFlags.radial;
 /** leafVis flag LEAF_FLAGS_SKY2D (0x4). */
-export const LEAF_FLAGS_SKY2D = 0x4;
+export const LEAF_FLAGS_SKY2D = CONSTANTS.leafFlags.sky2d;
+/** The light types are 0..LIGHT_TYPE_MAX. */
+const LIGHT_TYPE_MAX = Math.max(...Object.values(CONSTANTS.lightTypes));
+/** The testing style (63): always 'a' (off) unless set. */
+const TESTING_STYLE = CONSTANTS.testingStyle;
 
 /**
  * The engine's built-in style patterns (Source SDK 2013 `world.cpp`, `CWorld::Precache`): style 0 "m" (constant),
- * 1..12 animated, 63 "a" (off). Any other style defaults to "m".
+ * 1..12 animated, 63 "a" (off, the testing style). Any other style defaults to "m". From the format's
+ * `builtinPatterns`: 1 flicker (first variety), 2 slow strong pulse, 3 candle (first variety), 4 fast strobe,
+ * 5 gentle pulse 1, 6 flicker (second variety), 7 candle (second variety), 8 candle (third variety), 9 slow strobe
+ * (fourth variety), 10 fluorescent flicker, 11 slow pulse not fade to black, 12 underwater light mutation.
  * @type {Readonly<Record<number, string>>}
  */
 export const BUILTIN_LIGHT_STYLES = Object.freeze({
-  0: 'm',
-  1: 'mmnmmommommnonmmonqnmmo', // flicker (first variety)
-  2: 'abcdefghijklmnopqrstuvwxyzyxwvutsrqponmlkjihgfedcba', // slow strong pulse
-  3: 'mmmmmaaaaammmmmaaaaaabcdefgabcdefg', // candle (first variety)
-  4: 'mamamamamama', // fast strobe
-  5: 'jklmnopqrstuvwxyzyxwvutsrqponmlkj', // gentle pulse 1
-  6: 'nmonqnmomnmomomno', // flicker (second variety)
-  7: 'mmmaaaabcdefgmmmmaaaammmaamm', // candle (second variety)
-  8: 'mmmaaammmaaammmabcdefaaaammmmabcdefmmmaaaa', // candle (third variety)
-  9: 'aaaaaaaazzzzzzzz', // slow strobe (fourth variety)
-  10: 'mmamammmmammamamaaamammma', // fluorescent flicker
-  11: 'abcdefghijklmnopqrrqponmlkjihgfedcba', // slow pulse not fade to black
-  12: 'mmnnmmnnnmmnn', // underwater light mutation
-  63: 'a', // testing
+  ...Object.fromEntries(CONSTANTS.builtinPatterns.map((pattern, style) => [style, pattern])),
+  [TESTING_STYLE]: 'a',
 });
 
 const PATTERN = /^[a-z]+$/;
@@ -88,7 +89,7 @@ export function lightStyleValue(char) {
  * @property {number} style 1..63
  * @property {string} pattern the default pattern, 'a'..'z'
  * @property {boolean} startsOn false: the style starts off ('a') until switched on
- * @property {string[]} targetnames the light entities with this style
+ * @property {readonly string[]} targetnames the light entities with this style
  */
 
 /**
@@ -104,8 +105,8 @@ export function lightStylesProblem(entries) {
     const e = entries[i];
     const where = `lightStyles[${i}]`;
     if (typeof e !== 'object' || e === null || Array.isArray(e)) return `${where} must be an object`;
-    if (!(Number.isInteger(e.style) && e.style >= 1 && e.style <= 63)) {
-      return `${where}.style must be an integer in 1..63, got ${JSON.stringify(e.style)}`;
+    if (!(Number.isInteger(e.style) && e.style >= 1 && e.style < LIGHT_STYLE_COUNT)) {
+      return `${where}.style must be an integer in 1..${LIGHT_STYLE_COUNT - 1}, got ${JSON.stringify(e.style)}`;
     }
     if (e.style <= previous) return `${where}.style ${e.style} does not ascend (after ${previous})`;
     previous = e.style;
@@ -113,7 +114,7 @@ export function lightStylesProblem(entries) {
       return `${where}.pattern must be a non-empty string of 'a'..'z', got ${JSON.stringify(e.pattern)}`;
     }
     if (typeof e.startsOn !== 'boolean') return `${where}.startsOn must be a boolean`;
-    if (!Array.isArray(e.targetnames) || !e.targetnames.every((t) => typeof t === 'string')) {
+    if (!Array.isArray(e.targetnames) || !e.targetnames.every((/** @type {unknown} */ t) => typeof t === 'string')) {
       return `${where}.targetnames must be an array of strings`;
     }
   }
@@ -177,7 +178,7 @@ export class LightStyles {
   #byName = new Map();
 
   /**
-   * @param {LightStyleEntry[]} [styles=[]] the manifest's `lightStyles` (absent in format 1.0: none)
+   * @param {readonly LightStyleEntry[]} [styles=[]] the manifest's `lightStyles` (absent in format 1.0: none)
    * @throws {Error} "LightStyles: ..." when the entries are invalid
    */
   constructor(styles = []) {
@@ -352,10 +353,11 @@ export class LightStyles {
  * @returns {number}
  */
 function checkStyle(style) {
-  if (!(Number.isInteger(style) && /** @type {number} */ (style) >= 0 && /** @type {number} */ (style) < 64)) {
-    throw new RangeError(`LightStyles: a style is an integer in 0..63, got ${style}`);
+  const s = /** @type {number} */ (style);
+  if (!(Number.isInteger(style) && s >= 0 && s < LIGHT_STYLE_COUNT)) {
+    throw new RangeError(`LightStyles: a style is an integer in 0..${LIGHT_STYLE_COUNT - 1}, got ${style}`);
   }
-  return /** @type {number} */ (style);
+  return s;
 }
 
 /**
@@ -462,8 +464,12 @@ export class WorldLights {
   #candScore;
   /** @type {Uint8Array} 1 for the candidates that are local lights (cleared after each evaluation) */
   #candLocal;
+  /** @type {Int32Array} the candidates that are local lights, best first */
   #top = new Int32Array(MAX_LOCAL_LIGHTS);
+  /** @type {Float64Array} the folded cube before it is stored as float32 */
   #acc = new Float64Array(18);
+  /** @type {Float64Array} x, y, z of the point being evaluated */
+  #point = new Float64Array(3);
 
   /**
    * @param {WorldLightArrays} arrays
@@ -480,8 +486,10 @@ export class WorldLights {
     for (let j = 0; j < K; j++) {
       const type = lightInfo[3 * j];
       const style = lightInfo[3 * j + 1];
-      if (!(type >= 0 && type <= 3)) fail(`light ${j} has type ${type}, outside 0..3`);
-      if (!(style >= 0 && style <= 63)) fail(`light ${j} has style ${style}, outside 0..63`);
+      if (!(type >= 0 && type <= LIGHT_TYPE_MAX)) fail(`light ${j} has type ${type}, outside 0..${LIGHT_TYPE_MAX}`);
+      if (!(style >= 0 && style < LIGHT_STYLE_COUNT)) {
+        fail(`light ${j} has style ${style}, outside 0..${LIGHT_STYLE_COUNT - 1}`);
+      }
     }
     for (let i = 0; i < lightParams.length; i++) {
       if (!Number.isFinite(lightParams[i])) {
@@ -547,6 +555,39 @@ export class WorldLights {
    * @param {LightingResult} out
    */
   evaluate(leaf, leafLit, x, y, z, sv, out) {
+    // The point goes through a scratch array: a double passed to or returned from a call that is not inlined is
+    // boxed (an allocation), so the parts below take and return only integers, booleans and arrays.
+    const point = this.#point;
+    point[0] = x;
+    point[1] = y;
+    point[2] = z;
+    const n = this.#gatherAndRank(leaf, leafLit, sv, out.styleMask);
+    // Every candidate is ranked while fewer than four are: the best min(n, 4) are the local lights.
+    const ranked = n < MAX_LOCAL_LIGHTS ? n : MAX_LOCAL_LIGHTS;
+    this.#fold(n, ranked, out.ambientCube, out.cube);
+    this.#writeLocalLights(ranked, sv, out);
+    out.count = ranked;
+    out.folded = n - ranked;
+    out.candidates = n;
+  }
+
+  /**
+   * Spec steps 1 (the list), 2 and 3 at `#point`: walks the leaf's light list in order, gates each light (the sun
+   * only where the leaf sees the sky, INAMBIENTCUBE lights skipped where the leaf is lit), records its style in
+   * `styleMask`, computes its direction D from the point (the sun: -normal), its colour `intensity * style *
+   * distance term * cone or emitter term` and its score (the colour's luminance), and keeps every light with a
+   * score > 0 as a candidate (light, D, colour and score in the scratch arrays, in list order), ranking the best
+   * four into `#top` as it goes. Not a candidate: a light at the point itself, beyond its radius, facing away
+   * (surface), with a distance denominator <= 0, or outside its cone (spot). One loop with no call per light: V8
+   * does not inline a function the size of the light term, and a call per light made the evaluation about 12%
+   * slower.
+   * @param {number} leaf
+   * @param {boolean} leafLit
+   * @param {Float64Array} sv
+   * @param {Uint32Array} styleMask written: the non-zero styles of every light that passed the gates
+   * @returns {number} the number of candidates
+   */
+  #gatherAndRank(leaf, leafLit, sv, styleMask) {
     const P = this.#params;
     const info = this.#info;
     const visible = this.#visible;
@@ -555,8 +596,11 @@ export class WorldLights {
     const candC = this.#candC;
     const candScore = this.#candScore;
     const top = this.#top;
-
-    const leafFlags = this.#leafVis[2 * leaf + 1];
+    const point = this.#point;
+    const x = point[0];
+    const y = point[1];
+    const z = point[2];
+    const sunVisible = (this.#leafVis[2 * leaf + 1] & (LEAF_FLAGS_SKY | LEAF_FLAGS_SKY2D)) !== 0;
     const row = this.listRow(leaf);
     const first = this.#clusterLights[2 * row];
     const end = first + this.#clusterLights[2 * row + 1];
@@ -564,13 +608,12 @@ export class WorldLights {
     let mask0 = 0;
     let mask1 = 0;
     let n = 0; // candidates
-    let ranked = 0; // entries of top
     for (let v = first; v < end; v++) {
       const j = visible[v];
       const ji = 3 * j;
       const type = info[ji];
       const style = info[ji + 1];
-      if (type === LIGHT_SKY && (leafFlags & (LEAF_FLAGS_SKY | LEAF_FLAGS_SKY2D)) === 0) continue;
+      if (type === LIGHT_SKY && !sunVisible) continue;
       if ((info[ji + 2] & LIGHT_FLAG_IN_AMBIENT_CUBE) !== 0 && leafLit) continue;
       if (style !== 0) {
         if (style < 32) mask0 |= 1 << style;
@@ -643,27 +686,29 @@ export class WorldLights {
       candC[c3] = cr;
       candC[c3 + 1] = cg;
       candC[c3 + 2] = cb;
-      // Insert into the ranking (score descending, ties by lower light index), keeping the best four.
-      let at = ranked;
-      while (at > 0) {
-        const other = top[at - 1];
-        const os = candScore[other];
-        if (score > os || (score === os && j < candLight[other])) at--;
-        else break;
-      }
-      if (at < MAX_LOCAL_LIGHTS) {
-        for (let r = ranked < MAX_LOCAL_LIGHTS ? ranked : MAX_LOCAL_LIGHTS - 1; r > at; r--) top[r] = top[r - 1];
-        top[at] = n;
-        if (ranked < MAX_LOCAL_LIGHTS) ranked++;
-      }
+      rankCandidate(top, n < MAX_LOCAL_LIGHTS ? n : MAX_LOCAL_LIGHTS, n, candLight, candScore);
       n++;
     }
+    styleMask[0] = mask0;
+    styleMask[1] = mask1;
+    return n;
+  }
 
-    // Step 4: fold every candidate that is not a local light into the cube, in list order.
+  /**
+   * Spec step 4: `cube` = `ambient` plus every candidate that is not a local light, in list order, each on the
+   * faces its direction D faces: `cube[face] += colour * max(0, D . axis)` (in float64, then stored as float32).
+   * @param {number} n candidates
+   * @param {number} ranked local lights (`#top[0..ranked)`)
+   * @param {Float32Array} ambient the 1.0 cube
+   * @param {Float32Array} cube written
+   */
+  #fold(n, ranked, ambient, cube) {
     const acc = this.#acc;
-    const ambient = out.ambientCube;
-    for (let i = 0; i < 18; i++) acc[i] = ambient[i];
+    const candU = this.#candU;
+    const candC = this.#candC;
     const local = this.#candLocal;
+    const top = this.#top;
+    for (let i = 0; i < 18; i++) acc[i] = ambient[i];
     for (let r = 0; r < ranked; r++) local[top[r]] = 1;
     for (let c = 0; c < n; c++) {
       if (local[c] !== 0) continue;
@@ -689,84 +734,129 @@ export class WorldLights {
       }
     }
     for (let r = 0; r < ranked; r++) local[top[r]] = 0;
-    const cube = out.cube;
     for (let i = 0; i < 18; i++) cube[i] = acc[i];
-
-    // The local lights, in rank order.
-    const { index, type: types, position, direction, color, attenuation, cone, score } = out;
-    for (let r = 0; r < MAX_LOCAL_LIGHTS; r++) {
-      const r3 = 3 * r;
-      const r4 = 4 * r;
-      if (r >= ranked) {
-        index[r] = -1;
-        types[r] = -1;
-        for (let i = 0; i < 3; i++) {
-          position[r3 + i] = 0;
-          direction[r3 + i] = 0;
-          color[r3 + i] = 0;
-          cone[r3 + i] = 0;
-        }
-        for (let i = 0; i < 4; i++) attenuation[r4 + i] = 0;
-        score[r] = 0;
-        continue;
-      }
-      const c = top[r];
-      const j = candLight[c];
-      const p = 16 * j;
-      const t = info[3 * j];
-      const s = sv[info[3 * j + 1]];
-      index[r] = j;
-      types[r] = t;
-      score[r] = candScore[c];
-      direction[r3] = P[p + 6];
-      direction[r3 + 1] = P[p + 7];
-      direction[r3 + 2] = P[p + 8];
-      color[r3] = P[p + 3] * s;
-      color[r3 + 1] = P[p + 4] * s;
-      color[r3 + 2] = P[p + 5] * s;
-      if (t === LIGHT_SKY) {
-        position[r3] = 0;
-        position[r3 + 1] = 0;
-        position[r3 + 2] = 0;
-        attenuation[r4] = 1;
-        attenuation[r4 + 1] = 0;
-        attenuation[r4 + 2] = 0;
-        attenuation[r4 + 3] = 0;
-      } else {
-        position[r3] = P[p];
-        position[r3 + 1] = P[p + 1];
-        position[r3 + 2] = P[p + 2];
-        if (t === LIGHT_SURFACE) {
-          attenuation[r4] = 0;
-          attenuation[r4 + 1] = 0;
-          attenuation[r4 + 2] = 1;
-        } else {
-          attenuation[r4] = P[p + 13];
-          attenuation[r4 + 1] = P[p + 14];
-          attenuation[r4 + 2] = P[p + 15];
-        }
-        attenuation[r4 + 3] = P[p + 12];
-      }
-      if (t === LIGHT_SPOT) {
-        cone[r3] = P[p + 9];
-        cone[r3 + 1] = P[p + 10];
-        cone[r3 + 2] = P[p + 11];
-      } else if (t === LIGHT_SURFACE) {
-        cone[r3] = 1;
-        cone[r3 + 1] = 0;
-        cone[r3 + 2] = 1;
-      } else {
-        cone[r3] = -1;
-        cone[r3 + 1] = -2;
-        cone[r3 + 2] = 1;
-      }
-    }
-    out.count = ranked;
-    out.folded = n - ranked;
-    out.candidates = n;
-    out.styleMask[0] = mask0;
-    out.styleMask[1] = mask1;
   }
+
+  /**
+   * The local lights into `out` in rank order; slots `ranked..3` unused (index -1, type -1, zeros).
+   * @param {number} ranked
+   * @param {Float64Array} sv
+   * @param {LightingResult} out
+   */
+  #writeLocalLights(ranked, sv, out) {
+    for (let r = 0; r < MAX_LOCAL_LIGHTS; r++) {
+      if (r < ranked) this.#writeLocalLight(r, this.#top[r], sv, out);
+      else clearLocalLight(out, r);
+    }
+  }
+
+  /**
+   * Candidate `c` as local light `r` of `out`: what the shader needs (LightingResult's per-light fields).
+   * @param {number} r 0..3
+   * @param {number} c
+   * @param {Float64Array} sv
+   * @param {LightingResult} out
+   */
+  #writeLocalLight(r, c, sv, out) {
+    const P = this.#params;
+    const j = this.#candLight[c];
+    const p = 16 * j;
+    const t = this.#info[3 * j];
+    const s = sv[this.#info[3 * j + 1]];
+    const { position, direction, color, attenuation, cone } = out;
+    const r3 = 3 * r;
+    const r4 = 4 * r;
+    out.index[r] = j;
+    out.type[r] = t;
+    out.score[r] = this.#candScore[c];
+    direction[r3] = P[p + 6];
+    direction[r3 + 1] = P[p + 7];
+    direction[r3 + 2] = P[p + 8];
+    color[r3] = P[p + 3] * s;
+    color[r3 + 1] = P[p + 4] * s;
+    color[r3 + 2] = P[p + 5] * s;
+    if (t === LIGHT_SKY) {
+      position[r3] = 0;
+      position[r3 + 1] = 0;
+      position[r3 + 2] = 0;
+      attenuation[r4] = 1;
+      attenuation[r4 + 1] = 0;
+      attenuation[r4 + 2] = 0;
+      attenuation[r4 + 3] = 0;
+    } else {
+      position[r3] = P[p];
+      position[r3 + 1] = P[p + 1];
+      position[r3 + 2] = P[p + 2];
+      if (t === LIGHT_SURFACE) {
+        attenuation[r4] = 0;
+        attenuation[r4 + 1] = 0;
+        attenuation[r4 + 2] = 1;
+      } else {
+        attenuation[r4] = P[p + 13];
+        attenuation[r4 + 1] = P[p + 14];
+        attenuation[r4 + 2] = P[p + 15];
+      }
+      attenuation[r4 + 3] = P[p + 12];
+    }
+    if (t === LIGHT_SPOT) {
+      cone[r3] = P[p + 9];
+      cone[r3 + 1] = P[p + 10];
+      cone[r3 + 2] = P[p + 11];
+    } else if (t === LIGHT_SURFACE) {
+      cone[r3] = 1;
+      cone[r3 + 1] = 0;
+      cone[r3 + 2] = 1;
+    } else {
+      cone[r3] = -1;
+      cone[r3 + 1] = -2;
+      cone[r3 + 2] = 1;
+    }
+  }
+}
+
+/**
+ * Inserts candidate `c` into the ranking `top[0..ranked)` (score descending, ties by the lower light index),
+ * keeping the best four.
+ * @param {Int32Array} top candidate numbers, best first
+ * @param {number} ranked entries of `top` before the insertion (min(c, 4))
+ * @param {number} c
+ * @param {Int32Array} candLight
+ * @param {Float64Array} candScore
+ */
+function rankCandidate(top, ranked, c, candLight, candScore) {
+  const score = candScore[c];
+  const j = candLight[c];
+  let at = ranked;
+  while (at > 0) {
+    const other = top[at - 1];
+    const os = candScore[other];
+    if (score > os || (score === os && j < candLight[other])) at--;
+    else break;
+  }
+  if (at < MAX_LOCAL_LIGHTS) {
+    for (let r = ranked < MAX_LOCAL_LIGHTS ? ranked : MAX_LOCAL_LIGHTS - 1; r > at; r--) top[r] = top[r - 1];
+    top[at] = c;
+  }
+}
+
+/**
+ * Slot `r` of `out` unused: index -1, type -1, zeros.
+ * @param {LightingResult} out
+ * @param {number} r
+ */
+function clearLocalLight(out, r) {
+  const r3 = 3 * r;
+  const r4 = 4 * r;
+  out.index[r] = -1;
+  out.type[r] = -1;
+  for (let i = 0; i < 3; i++) {
+    out.position[r3 + i] = 0;
+    out.direction[r3 + i] = 0;
+    out.color[r3 + i] = 0;
+    out.cone[r3 + i] = 0;
+  }
+  for (let i = 0; i < 4; i++) out.attenuation[r4 + i] = 0;
+  out.score[r] = 0;
 }
 
 /**

@@ -10,6 +10,8 @@ import {
   parseSidecar,
   parseSidecarAsync,
 } from '../src/core.js';
+import { FORMAT } from '../src/format.js';
+import * as lighting from '../src/lighting.js';
 import { BUILTIN_LIGHT_STYLES, WorldLights, lightStyleValue } from '../src/lighting.js';
 import {
   LIGHT_LEAF_VIS,
@@ -623,6 +625,55 @@ async function countGarbageCollections(f) {
   observer.disconnect();
   return count;
 }
+
+describe('the lighting constants', () => {
+  it('keep their values, taken from the format declaration (FORMAT.constants in format.js)', () => {
+    const literal = {
+      LIGHT_SURFACE: 0,
+      LIGHT_POINT: 1,
+      LIGHT_SPOT: 2,
+      LIGHT_SKY: 3,
+      MAX_LOCAL_LIGHTS: 4,
+      LIGHT_STYLE_COUNT: 64,
+      LIGHT_STYLE_RATE: 10,
+      LIGHT_FLAG_IN_AMBIENT_CUBE: 0x1,
+      LEAF_FLAGS_SKY: 0x1,
+      LEAF_FLAGS_RADIAL: 0x2,
+      LEAF_FLAGS_SKY2D: 0x4,
+    };
+    for (const [name, value] of Object.entries(literal)) assert.equal(lighting[name], value, name);
+    // Source SDK 2013 world.cpp, CWorld::Precache; 63 is the testing style ('a').
+    assert.deepEqual(BUILTIN_LIGHT_STYLES, {
+      0: 'm',
+      1: 'mmnmmommommnonmmonqnmmo',
+      2: 'abcdefghijklmnopqrstuvwxyzyxwvutsrqponmlkjihgfedcba',
+      3: 'mmmmmaaaaammmmmaaaaaabcdefgabcdefg',
+      4: 'mamamamamama',
+      5: 'jklmnopqrstuvwxyzyxwvutsrqponmlkj',
+      6: 'nmonqnmomnmomomno',
+      7: 'mmmaaaabcdefgmmmmaaaammmaamm',
+      8: 'mmmaaammmaaammmabcdefaaaammmmabcdefmmmaaaa',
+      9: 'aaaaaaaazzzzzzzz',
+      10: 'mmamammmmammamamaaamammma',
+      11: 'abcdefghijklmnopqrrqponmlkjihgfedcba',
+      12: 'mmnnmmnnnmmnn',
+      63: 'a',
+    });
+    assert.ok(Object.isFrozen(BUILTIN_LIGHT_STYLES));
+    const c = FORMAT.constants;
+    assert.deepEqual(
+      [lighting.LIGHT_SURFACE, lighting.LIGHT_POINT, lighting.LIGHT_SPOT, lighting.LIGHT_SKY],
+      [c.lightTypes.surface, c.lightTypes.point, c.lightTypes.spot, c.lightTypes.sky],
+    );
+    assert.deepEqual([lighting.LEAF_FLAGS_SKY, lighting.LEAF_FLAGS_RADIAL, lighting.LEAF_FLAGS_SKY2D],
+      [c.leafFlags.sky, c.leafFlags.radial, c.leafFlags.sky2d]);
+    assert.equal(lighting.LIGHT_FLAG_IN_AMBIENT_CUBE, c.lightFlags.inAmbientCube);
+    assert.equal(lighting.LIGHT_STYLE_COUNT, c.lightStyleCount);
+    assert.equal(lighting.LIGHT_STYLE_RATE, c.lightStyleRate);
+    assert.deepEqual(c.builtinPatterns.map((_, s) => BUILTIN_LIGHT_STYLES[s]), c.builtinPatterns);
+    assert.equal(BUILTIN_LIGHT_STYLES[c.testingStyle], 'a');
+  });
+});
 
 describe('LightStyles', () => {
   const MANIFEST_STYLES = [

@@ -9,6 +9,10 @@
  *
  * URL parameters: `sidecar` (the sidecar folder URL, default /sidecar/), `exposure` (default 1: no tone mapping, the
  * exact linear -> sRGB values), `animate=0` to start with the light styles still.
+ *
+ * `main` puts the parts together in this order: the view (renderer, scene, camera), the samples, the probe, the
+ * lights display, the start position (and the orbit controls), the probe's moves, the HUD, the key and pointer
+ * bindings, and the frame loop. `window.leafcubeViewer` (`state`) is what the browser test reads.
  */
 
 import * as THREE from 'three';
@@ -25,6 +29,8 @@ import {
   sourceToThreePosition,
 } from 'leafcube-client';
 
+/** @typedef {import('leafcube-client').AmbientSidecar} AmbientSidecar */
+
 const SCALE = SOURCE_UNITS_PER_METRE; // Source units per scene unit (metres)
 const FACE_NAMES = ['+X', '-X', '+Y', '-Y', '+Z', '-Z'];
 const params = new URLSearchParams(location.search);
@@ -32,8 +38,11 @@ const hud = /** @type {HTMLElement} */ (document.getElementById('hud'));
 
 const state = {
   ready: false,
+  /** @type {string | null} */
   error: null,
+  /** @type {AmbientSidecar | null} */
   sidecar: null,
+  /** @type {AmbientCubeEntity | null} */
   entity: null,
   sampleCount: 0,
   moves: 0,
@@ -45,7 +54,7 @@ const state = {
   /** @type {(x: number, y: number, z: number) => void} */
   moveToSource: () => {},
 };
-window.leafcubeViewer = state;
+/** @type {any} */ (window).leafcubeViewer = state;
 
 try {
   await main();
@@ -60,31 +69,83 @@ async function main() {
   const sidecar = await new AmbientSidecarLoader().loadAsync(url);
   state.sidecar = sidecar;
 
+  const view = setUpView();
+  const samples = addSamples(view.scene, sidecar);
+  state.sampleCount = samples.count;
+  const probe = addProbe(view.scene);
+  state.entity = probe.entity;
+  const lights = addLightsDisplay(view.scene, sidecar);
+  const controls = placeAtStart(view, probe, samples);
+  /** The UI's state: the style K switches. */
+  const ui = { selectedStyle: 0 };
+  const showHud = () => renderHud(sidecar, url, view, samples, probe, lights, ui);
+  const showLights = () => lights.show(probe.entity);
+  const moves = setUpMoves(sidecar, view, controls, probe, () => {
+    showLights();
+    showHud();
+  });
+  /** Re-lights the test object when a style its lighting touched changed (cheap otherwise). */
+  const relightForStyles = () => {
+    if (probe.entity.refresh(sidecar)) {
+      state.styleRelights++;
+      showLights();
+      showHud();
+    }
+  };
+  const keys = bindKeys(sidecar, view, probe, lights, ui, showHud, relightForStyles);
+  bindPointer(view, samples);
+  bindResize(view);
+  startFrameLoop(sidecar, view, controls, lights, keys, moves, relightForStyles);
+
+  moves.moved();
+  state.ready = true;
+}
+
+// --- set-up: renderer, scene, camera --------------------------------------------------------------------------------
+
+/**
+ * The renderer (its canvas added to the page), the scene, the camera, and the exposure (`?exposure=`; 1: no tone
+ * mapping).
+ */
+function setUpView() {
   const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
   renderer.setPixelRatio(Math.min(window.devicePixelRatio, 2));
   renderer.setSize(window.innerWidth, window.innerHeight);
   renderer.outputColorSpace = THREE.SRGBColorSpace;
-  let exposure = Number(params.get('exposure') ?? 1) || 1;
-  const applyExposure = () => {
-    renderer.toneMapping = exposure === 1 ? THREE.NoToneMapping : THREE.LinearToneMapping;
-    renderer.toneMappingExposure = exposure;
+  const view = {
+    renderer,
+    scene: new THREE.Scene(),
+    camera: new THREE.PerspectiveCamera(60, window.innerWidth / window.innerHeight, 0.01, 2000),
+    exposure: Number(params.get('exposure') ?? 1) || 1,
+    /** Applies `exposure`: linear tone mapping times it, or none at 1 (exact). */
+    applyExposure() {
+      renderer.toneMapping = view.exposure === 1 ? THREE.NoToneMapping : THREE.LinearToneMapping;
+      renderer.toneMappingExposure = view.exposure;
+    },
   };
-  applyExposure();
+  view.applyExposure();
   document.body.appendChild(renderer.domElement);
+  view.scene.background = new THREE.Color(0x161616);
+  return view;
+}
 
-  const scene = new THREE.Scene();
-  scene.background = new THREE.Color(0x161616);
-  const camera = new THREE.PerspectiveCamera(60, window.innerWidth / window.innerHeight, 0.01, 2000);
+/** @typedef {ReturnType<typeof setUpView>} View */
 
-  // --- the samples: one sphere per ambient sample, its own decoded cube -----------------------------------------
+// --- the samples: one sphere per ambient sample, its own decoded cube -------------------------------------------------
+
+/**
+ * One InstancedMesh sphere per ambient sample, at its Source position, lit by its own cube.
+ * @param {THREE.Scene} scene
+ * @param {AmbientSidecar} sidecar
+ */
+function addSamples(scene, sidecar) {
   const { leafAmbient, leafBounds, samplePositions, sampleColors, sampleExponents } = sidecar.arrays;
   const S = sidecar.counts.samples;
-  state.sampleCount = S;
-  const sampleSource = new Float64Array(3 * S); // Source positions
-  const sampleMaterial = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }));
-  const samples = new THREE.InstancedMesh(new THREE.SphereGeometry(3 / SCALE, 16, 10), sampleMaterial, Math.max(S, 1));
-  samples.count = S;
-  setupInstanceCubes(samples);
+  const source = new Float64Array(3 * S); // Source positions
+  const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }));
+  const mesh = new THREE.InstancedMesh(new THREE.SphereGeometry(3 / SCALE, 16, 10), material, Math.max(S, 1));
+  mesh.count = S;
+  setupInstanceCubes(mesh);
   const cube = new Float32Array(18);
   const m = new THREE.Matrix4();
   const v = new THREE.Vector3();
@@ -97,40 +158,81 @@ async function main() {
     for (let s = first; s < first + count; s++) {
       for (let a = 0; a < 3; a++) {
         const lo = leafBounds[b + a];
-        sampleSource[3 * s + a] = lo + (samplePositions[3 * s + a] / 255) * (leafBounds[b + 3 + a] - lo);
+        source[3 * s + a] = lo + (samplePositions[3 * s + a] / 255) * (leafBounds[b + 3 + a] - lo);
       }
       for (let j = 0; j < 18; j++) cube[j] = sampleColors[18 * s + j] * 2 ** sampleExponents[6 * s + ((j / 3) | 0)];
-      setInstanceCube(samples, s, cube);
-      sourceToThreePosition(sampleSource[3 * s], sampleSource[3 * s + 1], sampleSource[3 * s + 2], v, SCALE);
-      samples.setMatrixAt(s, m.makeTranslation(v.x, v.y, v.z));
+      setInstanceCube(mesh, s, cube);
+      sourceToThreePosition(source[3 * s], source[3 * s + 1], source[3 * s + 2], v, SCALE);
+      mesh.setMatrixAt(s, m.makeTranslation(v.x, v.y, v.z));
     }
   }
-  samples.instanceMatrix.needsUpdate = true;
-  samples.computeBoundingSphere();
-  scene.add(samples);
+  mesh.instanceMatrix.needsUpdate = true;
+  mesh.computeBoundingSphere();
+  scene.add(mesh);
+  return { mesh, source, count: S };
+}
 
-  // --- the test object: a sphere and a box beside it, one entity, lit at the sphere's centre ---------------------
+/** @typedef {ReturnType<typeof addSamples>} Samples */
+
+// --- the probe: a sphere and a box beside it, one entity, lit at the sphere's centre ----------------------------------
+
+/**
+ * The test object (its two materials, Lambert and Standard, switched by M), its entity, and the box showing its leaf.
+ * @param {THREE.Scene} scene
+ */
+function addProbe(scene) {
   const lambert = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }));
   const standard = patchAmbientCubeMaterial(new THREE.MeshStandardMaterial({ color: 0xffffff, roughness: 1, metalness: 0 }));
-  const probe = new THREE.Group();
+  const group = new THREE.Group();
+  /** @type {THREE.Mesh<THREE.BufferGeometry, THREE.Material>} */
   const ball = new THREE.Mesh(new THREE.SphereGeometry(12 / SCALE, 64, 32), lambert);
+  /** @type {THREE.Mesh<THREE.BufferGeometry, THREE.Material>} */
   const box = new THREE.Mesh(new THREE.BoxGeometry(10 / SCALE, 10 / SCALE, 10 / SCALE), lambert);
   box.position.set(20 / SCALE, 0, 0);
-  probe.add(ball, box);
-  scene.add(probe);
-  const entity = new AmbientCubeEntity(probe, { scale: SCALE });
+  group.add(ball, box);
+  scene.add(group);
+  const entity = new AmbientCubeEntity(group, { scale: SCALE });
   entity.setLightingOrigin({ x: 0, y: 0, z: 0 }, 'local'); // the sphere's centre, like an MDL illumposition
-  state.entity = entity;
 
   const leafBox = new THREE.Box3();
   const leafHelper = new THREE.Box3Helper(leafBox, 0x44aaff);
   scene.add(leafHelper);
+  return {
+    group,
+    ball,
+    box,
+    lambert,
+    standard,
+    entity,
+    leafBox,
+    leafHelper,
+    /** Whether the probe shows the Lambert material (else Standard). */
+    isLambert: () => ball.material === lambert,
+    /** Switches both meshes between Lambert and Standard. */
+    switchMaterial() {
+      const next = ball.material === lambert ? standard : lambert;
+      ball.material = next;
+      box.material = next;
+    },
+  };
+}
 
-  // --- world lights (format 1.1): every light a grey dot; the test object's local lights as markers ---------------
+/** @typedef {ReturnType<typeof addProbe>} Probe */
+
+// --- world lights (format 1.1): every light a grey dot; the test object's local lights as markers ---------------------
+
+/**
+ * The map's lights as grey dots (when it has any) and four markers for the probe's local lights.
+ * @param {THREE.Scene} scene
+ * @param {AmbientSidecar} sidecar
+ */
+function addLightsDisplay(scene, sidecar) {
   const hasLights = sidecar.hasLights === true;
   const lightCount = hasLights ? sidecar.lightCount : 0;
+  const v = new THREE.Vector3();
   if (lightCount > 0) {
-    const { lightParams, lightInfo } = sidecar.arrays;
+    const lightParams = /** @type {Float32Array} */ (sidecar.arrays.lightParams); // a 1.1 sidecar's
+    const lightInfo = /** @type {Int32Array} */ (sidecar.arrays.lightInfo);
     const dots = new Float32Array(3 * lightCount);
     for (let j = 0; j < lightCount; j++) {
       if (lightInfo[3 * j] === 3) continue; // the sun has no position (left at the origin, hidden below)
@@ -149,12 +251,14 @@ async function main() {
     scene.add(marker, line, arrow);
     return { marker, line, arrow };
   });
-  const styleEntries = sidecar.lightStyles?.styles ?? [];
-  let selectedStyle = 0;
   const lightColour = new THREE.Color();
   const sunDirection = new THREE.Vector3();
-  /** Shows the test object's local lights (markers, lines to its lighting origin, the sun's arrow). */
-  function showLights() {
+
+  /**
+   * Shows the entity's local lights (markers, lines to its lighting origin, the sun's arrow).
+   * @param {AmbientCubeEntity} entity
+   */
+  function show(entity) {
     const r = entity.lighting;
     state.localLights = r.count;
     const o = entity.worldOrigin;
@@ -187,159 +291,250 @@ async function main() {
     }
   }
 
-  // Start at the sample in the middle of the list (or the map's centre).
+  return { hasLights, lightCount, styleEntries: sidecar.lightStyles?.styles ?? [], show };
+}
+
+/** @typedef {ReturnType<typeof addLightsDisplay>} LightsDisplay */
+
+// --- the start position and the probe's moves -----------------------------------------------------------------------
+
+/**
+ * Puts the probe above the sample in the middle of the list (or at the map's origin) and the camera near it, and
+ * creates the orbit controls around it.
+ * @param {View} view
+ * @param {Probe} probe
+ * @param {Samples} samples
+ */
+function placeAtStart(view, probe, samples) {
   const start = new THREE.Vector3();
-  if (S > 0) {
-    const s = S >> 1;
-    sourceToThreePosition(sampleSource[3 * s], sampleSource[3 * s + 1], sampleSource[3 * s + 2] + 24, start, SCALE);
+  if (samples.count > 0) {
+    const s = samples.count >> 1;
+    const src = samples.source;
+    sourceToThreePosition(src[3 * s], src[3 * s + 1], src[3 * s + 2] + 24, start, SCALE);
   }
-  probe.position.copy(start);
-  camera.position.copy(start).add(new THREE.Vector3(1.2, 0.8, 1.6));
-  const controls = new OrbitControls(camera, renderer.domElement);
+  probe.group.position.copy(start);
+  view.camera.position.copy(start).add(new THREE.Vector3(1.2, 0.8, 1.6));
+  const controls = new OrbitControls(view.camera, view.renderer.domElement);
   controls.target.copy(start);
   controls.update();
+  return controls;
+}
 
+/**
+ * The probe's moves: `moved` looks it up again (and shows its leaf's box, then calls `onMoved`), `moveBy` moves it
+ * (scene metres) with the camera, and `state.moveToSource` moves it to a Source position.
+ * @param {AmbientSidecar} sidecar
+ * @param {View} view
+ * @param {OrbitControls} controls
+ * @param {Probe} probe
+ * @param {() => void} onMoved
+ */
+function setUpMoves(sidecar, view, controls, probe, onMoved) {
+  const { leafBounds } = sidecar.arrays;
+  const { entity } = probe;
   const moved = () => {
     entity.update(sidecar);
     state.moves++;
-    showLights();
     const leaf = entity.leaf;
     const b = 6 * leaf;
     const lo = sourceToThreePosition(leafBounds[b], leafBounds[b + 1], leafBounds[b + 2], new THREE.Vector3(), SCALE);
     const hi = sourceToThreePosition(leafBounds[b + 3], leafBounds[b + 4], leafBounds[b + 5], new THREE.Vector3(), SCALE);
-    leafBox.makeEmpty().expandByPoint(lo).expandByPoint(hi);
-    showHud();
+    probe.leafBox.makeEmpty().expandByPoint(lo).expandByPoint(hi);
+    onMoved();
   };
-
-  const delta = new THREE.Vector3();
-  /** Moves the probe (scene metres) and the camera with it. */
+  /** @param {THREE.Vector3} d */
   const moveBy = (d) => {
-    probe.position.add(d);
-    camera.position.add(d);
+    probe.group.position.add(d);
+    view.camera.position.add(d);
     controls.target.add(d);
     moved();
   };
+  const delta = new THREE.Vector3();
   state.moveToSource = (x, y, z) => {
-    sourceToThreePosition(x, y, z, delta, SCALE).sub(probe.position);
+    sourceToThreePosition(x, y, z, delta, SCALE).sub(probe.group.position);
     moveBy(delta);
   };
+  return { moved, moveBy };
+}
 
-  // --- HUD ------------------------------------------------------------------------------------------------------
+/** @typedef {ReturnType<typeof setUpMoves>} Moves */
+
+// --- the UI panel (HUD) ---------------------------------------------------------------------------------------------
+
+/**
+ * Writes the HUD: the map, the probe's position, leaf, lit flag, material and cube, and with lights its local
+ * lights, the styles it touched and the style K switches.
+ * @param {AmbientSidecar} sidecar
+ * @param {string} url
+ * @param {View} view
+ * @param {Samples} samples
+ * @param {Probe} probe
+ * @param {LightsDisplay} lights
+ * @param {{ selectedStyle: number }} ui
+ */
+function renderHud(sidecar, url, view, samples, probe, lights, ui) {
+  const { entity } = probe;
+  const { exposure } = view;
+  /** @param {number} x linear */
   const srgb = (x) => {
     const c = Math.min(Math.max(x * exposure, 0), 1);
     return Math.round(255 * (c <= 0.0031308 ? 12.92 * c : 1.055 * c ** (1 / 2.4) - 0.055));
   };
-  function showHud() {
-    const p = entity.sourceOrigin;
-    const lines = [
-      `map      ${sidecar.manifest?.source?.fileName ?? url}`,
-      `samples  ${S}   leafs ${sidecar.counts.leafs}   flavour ${sidecar.manifest?.lighting?.flavour ?? '-'}`,
-      `origin   Source (${p.x.toFixed(1)}, ${p.y.toFixed(1)}, ${p.z.toFixed(1)})`,
-      `leaf     ${entity.leaf}   lit ${entity.lit}`,
-      `material ${ball.material === lambert ? 'MeshLambertMaterial' : 'MeshStandardMaterial (roughness 1)'}` +
-        `   tone mapping ${exposure === 1 ? 'none (exact)' : `linear x${exposure}`}`,
-      `cube (linear, Source faces${hasLights ? ', ambient + folded lights' : ''}):`,
-    ];
-    let html = lines.map(escapeHtml).join('\n');
-    for (let f = 0; f < 6; f++) {
-      const r = entity.cube[3 * f];
-      const g = entity.cube[3 * f + 1];
-      const bl = entity.cube[3 * f + 2];
-      html += `\n  <span class="sw" style="background: rgb(${srgb(r)}, ${srgb(g)}, ${srgb(bl)})"></span>${FACE_NAMES[f]}  ` +
-        `${r.toFixed(4)} ${g.toFixed(4)} ${bl.toFixed(4)}`;
-    }
-    if (hasLights) {
-      const r = entity.lighting;
-      html += `\n${escapeHtml(`local    ${r.count} of ${r.candidates} candidates (folded ${r.folded}), ${lightCount} lights in the map`)}`;
-      for (let i = 0; i < r.count; i++) {
-        const c = r.color;
-        const peak = Math.max(c[3 * i], c[3 * i + 1], c[3 * i + 2], 1e-9);
-        html += `\n  <span class="sw" style="background: rgb(${[0, 1, 2].map((k) => Math.round(255 * c[3 * i + k] / peak)).join(', ')})"></span>` +
-          escapeHtml(describeLocalLight(r, i));
-      }
-      const styles = sidecar.lightStyles;
-      const touched = [];
-      for (let st = 1; st < 64; st++) if ((r.styleMask[st >> 5] >>> (st & 31)) & 1) touched.push(`${st}=${styles.values[st].toFixed(2)}`);
-      html += `\n${escapeHtml(`styles   ${state.animateStyles ? 'animated' : 'still'} (L)   touched ${touched.join(' ') || 'none'}   re-lit ${state.styleRelights}x`)}`;
-      if (styleEntries.length > 0) {
-        const e = styleEntries[selectedStyle];
-        html += `\n${escapeHtml(`switch   [ ] style ${e.style} "${e.pattern.slice(0, 16)}" ${e.targetnames.join(', ') || '(unnamed)'}: ` +
-          `${styles.values[e.style] > 0 ? 'on' : 'off'} (K)`)}`;
-      }
-    }
-    hud.innerHTML = html;
+  const p = entity.sourceOrigin;
+  const lines = [
+    `map      ${sidecar.manifest?.source?.fileName ?? url}`,
+    `samples  ${samples.count}   leafs ${sidecar.counts.leafs}   flavour ${sidecar.manifest?.lighting?.flavour ?? '-'}`,
+    `origin   Source (${p.x.toFixed(1)}, ${p.y.toFixed(1)}, ${p.z.toFixed(1)})`,
+    `leaf     ${entity.leaf}   lit ${entity.lit}`,
+    `material ${probe.isLambert() ? 'MeshLambertMaterial' : 'MeshStandardMaterial (roughness 1)'}` +
+      `   tone mapping ${exposure === 1 ? 'none (exact)' : `linear x${exposure}`}`,
+    `cube (linear, Source faces${lights.hasLights ? ', ambient + folded lights' : ''}):`,
+  ];
+  let html = lines.map(escapeHtml).join('\n');
+  for (let f = 0; f < 6; f++) {
+    const r = entity.cube[3 * f];
+    const g = entity.cube[3 * f + 1];
+    const bl = entity.cube[3 * f + 2];
+    html += `\n  <span class="sw" style="background: rgb(${srgb(r)}, ${srgb(g)}, ${srgb(bl)})"></span>${FACE_NAMES[f]}  ` +
+      `${r.toFixed(4)} ${g.toFixed(4)} ${bl.toFixed(4)}`;
   }
+  if (lights.hasLights) html += lightsHud(sidecar, entity, lights, ui);
+  hud.innerHTML = html;
+}
 
-  // --- input ----------------------------------------------------------------------------------------------------
+/**
+ * The HUD's lines about world lights (each starting with a newline).
+ * @param {AmbientSidecar} sidecar
+ * @param {AmbientCubeEntity} entity
+ * @param {LightsDisplay} lights
+ * @param {{ selectedStyle: number }} ui
+ */
+function lightsHud(sidecar, entity, lights, ui) {
+  const r = entity.lighting;
+  let html = `\n${escapeHtml(`local    ${r.count} of ${r.candidates} candidates (folded ${r.folded}), ${lights.lightCount} lights in the map`)}`;
+  for (let i = 0; i < r.count; i++) {
+    const c = r.color;
+    const peak = Math.max(c[3 * i], c[3 * i + 1], c[3 * i + 2], 1e-9);
+    html += `\n  <span class="sw" style="background: rgb(${[0, 1, 2].map((k) => Math.round(255 * c[3 * i + k] / peak)).join(', ')})"></span>` +
+      escapeHtml(describeLocalLight(r, i));
+  }
+  const styles = sidecar.lightStyles;
+  const touched = [];
+  for (let st = 1; st < 64; st++) if ((r.styleMask[st >> 5] >>> (st & 31)) & 1) touched.push(`${st}=${styles.values[st].toFixed(2)}`);
+  html += `\n${escapeHtml(`styles   ${state.animateStyles ? 'animated' : 'still'} (L)   touched ${touched.join(' ') || 'none'}   re-lit ${state.styleRelights}x`)}`;
+  if (lights.styleEntries.length > 0) {
+    const e = lights.styleEntries[ui.selectedStyle];
+    html += `\n${escapeHtml(`switch   [ ] style ${e.style} "${e.pattern.slice(0, 16)}" ${e.targetnames.join(', ') || '(unnamed)'}: ` +
+      `${styles.values[e.style] > 0 ? 'on' : 'off'} (K)`)}`;
+  }
+  return html;
+}
+
+// --- input: keys, the pointer, the window size ----------------------------------------------------------------------
+
+/**
+ * The key bindings (M, +/-, B, L, [ ], K); returns the set of keys held down (for WASD / R / F and shift, read by
+ * the frame loop).
+ * @param {AmbientSidecar} sidecar
+ * @param {View} view
+ * @param {Probe} probe
+ * @param {LightsDisplay} lights
+ * @param {{ selectedStyle: number }} ui
+ * @param {() => void} showHud
+ * @param {() => void} relightForStyles
+ * @returns {Set<string>}
+ */
+function bindKeys(sidecar, view, probe, lights, ui, showHud, relightForStyles) {
   const keys = new Set();
+  const { styleEntries } = lights;
   window.addEventListener('keydown', (e) => {
     keys.add(e.code);
     if (e.code === 'KeyM') {
-      const next = ball.material === lambert ? standard : lambert;
-      ball.material = next;
-      box.material = next;
+      probe.switchMaterial();
       showHud();
     } else if (e.code === 'Equal' || e.code === 'NumpadAdd') {
-      exposure *= 2;
-      applyExposure();
+      view.exposure *= 2;
+      view.applyExposure();
       showHud();
     } else if (e.code === 'Minus' || e.code === 'NumpadSubtract') {
-      exposure = Math.max(1, exposure / 2);
-      applyExposure();
+      view.exposure = Math.max(1, view.exposure / 2);
+      view.applyExposure();
       showHud();
     } else if (e.code === 'KeyB') {
-      leafHelper.visible = !leafHelper.visible;
-    } else if (e.code === 'KeyL' && hasLights) {
+      probe.leafHelper.visible = !probe.leafHelper.visible;
+    } else if (e.code === 'KeyL' && lights.hasLights) {
       state.animateStyles = !state.animateStyles;
       showHud();
     } else if ((e.code === 'BracketLeft' || e.code === 'BracketRight') && styleEntries.length > 0) {
-      selectedStyle = (selectedStyle + (e.code === 'BracketRight' ? 1 : styleEntries.length - 1)) % styleEntries.length;
+      ui.selectedStyle = (ui.selectedStyle + (e.code === 'BracketRight' ? 1 : styleEntries.length - 1)) % styleEntries.length;
       showHud();
     } else if (e.code === 'KeyK' && styleEntries.length > 0) {
-      const st = styleEntries[selectedStyle].style;
+      const st = styleEntries[ui.selectedStyle].style;
       sidecar.lightStyles.setOn(st, !(sidecar.lightStyles.values[st] > 0));
       relightForStyles();
     }
   });
   window.addEventListener('keyup', (e) => keys.delete(e.code));
   window.addEventListener('blur', () => keys.clear());
+  return keys;
+}
 
+/**
+ * A click (not a drag, which orbits) on a sample moves the probe just above it.
+ * @param {View} view
+ * @param {Samples} samples
+ */
+function bindPointer(view, samples) {
+  const { renderer, camera } = view;
   const raycaster = new THREE.Raycaster();
   const pointer = new THREE.Vector2();
+  /** @type {number[] | null} */
   let downAt = null;
   renderer.domElement.addEventListener('pointerdown', (e) => { downAt = [e.clientX, e.clientY]; });
   renderer.domElement.addEventListener('pointerup', (e) => {
     if (!downAt || Math.hypot(e.clientX - downAt[0], e.clientY - downAt[1]) > 4) return; // a drag orbits
     pointer.set((e.clientX / window.innerWidth) * 2 - 1, -(e.clientY / window.innerHeight) * 2 + 1);
     raycaster.setFromCamera(pointer, camera);
-    const hit = raycaster.intersectObject(samples, false)[0];
+    const hit = raycaster.intersectObject(samples.mesh, false)[0];
     if (hit && hit.instanceId !== undefined) {
       const s = hit.instanceId;
-      state.moveToSource(sampleSource[3 * s], sampleSource[3 * s + 1], sampleSource[3 * s + 2] + 16);
+      state.moveToSource(samples.source[3 * s], samples.source[3 * s + 1], samples.source[3 * s + 2] + 16);
     }
   });
+}
 
+/** @param {View} view */
+function bindResize(view) {
   window.addEventListener('resize', () => {
-    camera.aspect = window.innerWidth / window.innerHeight;
-    camera.updateProjectionMatrix();
-    renderer.setSize(window.innerWidth, window.innerHeight);
+    view.camera.aspect = window.innerWidth / window.innerHeight;
+    view.camera.updateProjectionMatrix();
+    view.renderer.setSize(window.innerWidth, window.innerHeight);
   });
+}
 
-  /** Re-lights the test object when a style its lighting touched changed (cheap otherwise). */
-  function relightForStyles() {
-    if (entity.refresh(sidecar)) {
-      state.styleRelights++;
-      showLights();
-      showHud();
-    }
-  }
+// --- the frame loop -------------------------------------------------------------------------------------------------
 
+/**
+ * Every frame: advances the light styles when animated (re-lighting the probe when a style it touched changed),
+ * moves the probe with the keys held (WASD in the camera's horizontal plane, R / F up and down, shift faster; a
+ * lookup only when it moves), and renders.
+ * @param {AmbientSidecar} sidecar
+ * @param {View} view
+ * @param {OrbitControls} controls
+ * @param {LightsDisplay} lights
+ * @param {Set<string>} keys
+ * @param {Moves} moves
+ * @param {() => void} relightForStyles
+ */
+function startFrameLoop(sidecar, view, controls, lights, keys, moves, relightForStyles) {
+  const { renderer, scene, camera } = view;
   const forward = new THREE.Vector3();
   const right = new THREE.Vector3();
+  const delta = new THREE.Vector3();
   let last = performance.now();
   const start0 = last;
   renderer.setAnimationLoop((now) => {
-    if (hasLights && state.animateStyles && sidecar.lightStyles.advance((now - start0) / 1000)) relightForStyles();
+    if (lights.hasLights && state.animateStyles && sidecar.lightStyles.advance((now - start0) / 1000)) relightForStyles();
     const dt = Math.min(Math.max((now - last) / 1000, 0), 0.1);
     last = now;
     const speed = (keys.has('ShiftLeft') || keys.has('ShiftRight') ? 8 : 2) * dt; // metres per second
@@ -355,16 +550,13 @@ async function main() {
     if (keys.has('KeyA')) delta.addScaledVector(right, -speed);
     if (keys.has('KeyR')) delta.y += speed;
     if (keys.has('KeyF')) delta.y -= speed;
-    if (delta.lengthSq() > 0) moveBy(delta); // the lookup runs only when the probe moves
+    if (delta.lengthSq() > 0) moves.moveBy(delta); // the lookup runs only when the probe moves
     controls.update();
     renderer.render(scene, camera);
   });
-
-  moved();
-  state.ready = true;
 }
 
 /** @param {string} s */
 function escapeHtml(s) {
-  return s.replace(/[&<>]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;' })[c]);
+  return s.replace(/[&<>]/g, (c) => /** @type {Record<string, string>} */ ({ '&': '&amp;', '<': '&lt;', '>': '&gt;' })[c]);
 }
