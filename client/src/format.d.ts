@@ -34,6 +34,8 @@ export interface FormatDeclaration {
     readonly lightTypes: { readonly surface: number; readonly point: number; readonly spot: number; readonly sky: number };
     readonly leafFlags: { readonly sky: number; readonly radial: number; readonly sky2d: number };
     readonly lightFlags: { readonly inAmbientCube: number };
+    /** Lights shaded per model; every other candidate is folded into the cube. */
+    readonly localLights: number;
     readonly lightStyleCount: number;
     readonly lightStyleRate: number;
     readonly testingStyle: number;

@@ -264,6 +264,7 @@ export const FORMAT = deepFreeze({
     "lightFlags": {
       "inAmbientCube": 1
     },
+    "localLights": 4,
     "lightStyleCount": 64,
     "lightStyleRate": 10,
     "testingStyle": 63,

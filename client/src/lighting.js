@@ -34,7 +34,7 @@ export const LIGHT_SPOT = CONSTANTS.lightTypes.spot;
 /** World light type 3: a skylight (the sun), directional, only in leafs that see the sky. */
 export const LIGHT_SKY = CONSTANTS.lightTypes.sky;
 /** The most local lights a point gets (the engine shades up to four per model). */
-export const MAX_LOCAL_LIGHTS = 4;
+export const MAX_LOCAL_LIGHTS = CONSTANTS.localLights;
 /** The number of light styles (0..63). */
 export const LIGHT_STYLE_COUNT = CONSTANTS.lightStyleCount;
 /** Light style patterns play at this many characters a second ([inferred]). */

@@ -33,11 +33,11 @@ from leafcube.sidecar.format import (
     LIGHT_STYLE_COUNT,
     LIGHT_STYLE_RATE,
     LIGHT_SURFACE,
+    LOCAL_LIGHTS,
     TESTING_STYLE,
 )
 
 STYLE_COUNT: Final = LIGHT_STYLE_COUNT
-LOCAL_LIGHTS: Final = 4
 STYLE_FRAMES_PER_SECOND: Final = LIGHT_STYLE_RATE
 LEAF_SKY_FLAGS: Final = LEAF_FLAGS_SKY | LEAF_FLAGS_SKY2D
 SCORE_RTOL: Final = 1e-9  # scores closer than this may rank either way in another client (pow)

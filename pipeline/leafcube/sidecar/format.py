@@ -224,6 +224,7 @@ LEAF_FLAGS_SKY: Final = 0x1
 LEAF_FLAGS_RADIAL: Final = 0x2
 LEAF_FLAGS_SKY2D: Final = 0x4
 LIGHT_FLAG_IN_AMBIENT_CUBE: Final = 0x1
+LOCAL_LIGHTS: Final = 4  # lights a client shades per model; every other candidate is folded into the cube
 LIGHT_STYLE_COUNT: Final = 64
 LIGHT_STYLE_RATE: Final = 10  # pattern characters a second
 TESTING_STYLE: Final = 63  # world.cpp's "testing" style: "a" unless a light entity sets it
@@ -335,6 +336,7 @@ FORMAT: Final = FormatSpec(
         "lightTypes": {"surface": LIGHT_SURFACE, "point": LIGHT_POINT, "spot": LIGHT_SPOT, "sky": LIGHT_SKY},
         "leafFlags": {"sky": LEAF_FLAGS_SKY, "radial": LEAF_FLAGS_RADIAL, "sky2d": LEAF_FLAGS_SKY2D},
         "lightFlags": {"inAmbientCube": LIGHT_FLAG_IN_AMBIENT_CUBE},
+        "localLights": LOCAL_LIGHTS,
         "lightStyleCount": LIGHT_STYLE_COUNT,
         "lightStyleRate": LIGHT_STYLE_RATE,
         "testingStyle": TESTING_STYLE,
