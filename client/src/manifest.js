@@ -39,8 +39,8 @@ export const MAX_LIGHTS = /** @type {number} */ (FORMAT.counts.find((c) => c.key
 /** The most bytes of manifest.json this reader parses (a real one is a few kilobytes). */
 export const MAX_MANIFEST_BYTES = 1024 * 1024;
 
-/** buffer.uri must be a plain file name beside the manifest (the rule of the Python reader too). */
-const PLAIN_FILE_NAME = /^[A-Za-z0-9_][A-Za-z0-9._-]*$/;
+/** buffer.uri must be a plain file name beside the manifest: the declaration's one rule (Python's too). */
+const PLAIN_FILE_NAME = new RegExp(FORMAT.constants.bufferUriPattern);
 
 /**
  * Whether `name` is a plain file name beside the manifest, the only `buffer.uri` a sidecar may have: letters,
