@@ -54,7 +54,7 @@ test-python: $(STAMP) client/node_modules/.package-lock.json
 	$(PY) -m pytest -q
 
 test-client: client/node_modules/.package-lock.json
-	cd client && npm test --silent
+	cd client && npm test --silent && npm run --silent typecheck
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check pipeline tests scripts bench fuzz
@@ -66,11 +66,36 @@ OUT ?= $(BUILD)/sidecars
 SIDECAR_MANIFESTS := $(patsubst $(MAPS)/%.bsp,$(OUT)/%/manifest.json,$(wildcard $(MAPS)/*.bsp))
 LEAFCUBE_SOURCES := $(shell find pipeline/leafcube -name '*.py')
 
+SIDECAR_OPTIONS := --flavour $(FLAVOUR) --compress $(COMPRESS)
+# The options of the last `make sidecars` into OUT, in OUT/.leafcube-options: rewritten (a new mtime, so
+# every sidecar is rebuilt) when FLAVOUR or COMPRESS change. Read here, written only by its recipe (make -n
+# writes nothing). Missing (the first make run into OUT), it is made with an old mtime, order-only: the
+# sidecars already there are taken as built with these options.
+OPTIONS_FILE := $(OUT)/.leafcube-options
+RECORDED_OPTIONS := $(strip $(shell cat '$(OPTIONS_FILE)' 2>/dev/null))
+ifeq ($(RECORDED_OPTIONS),)
+OPTIONS_PREREQ :=
+OPTIONS_ORDER := $(OPTIONS_FILE)
+$(OPTIONS_FILE):
+	@mkdir -p $(@D)
+	@printf '%s\n' '$(SIDECAR_OPTIONS)' > $@
+	@touch -t 200001010000 $@
+else
+OPTIONS_PREREQ := $(OPTIONS_FILE)
+OPTIONS_ORDER :=
+ifneq ($(RECORDED_OPTIONS),$(SIDECAR_OPTIONS))
+.PHONY: $(OPTIONS_FILE)
+$(OPTIONS_FILE):
+	@echo "sidecars: options changed ($(RECORDED_OPTIONS) -> $(SIDECAR_OPTIONS)): rebuilding every map in $(OUT)"
+	@printf '%s\n' '$(SIDECAR_OPTIONS)' > $@
+endif
+endif
+
 sidecars: $(SIDECAR_MANIFESTS)
 
 # The manifest is written last inside the atomic folder swap, so its mtime marks a whole build.
-$(OUT)/%/manifest.json: $(MAPS)/%.bsp $(LEAFCUBE_SOURCES) | $(STAMP)
-	$(LEAFCUBE) build $< -o $(OUT)/$* --flavour $(FLAVOUR) --compress $(COMPRESS) -q
+$(OUT)/%/manifest.json: $(MAPS)/%.bsp $(LEAFCUBE_SOURCES) $(OPTIONS_PREREQ) | $(STAMP) $(OPTIONS_ORDER)
+	$(LEAFCUBE) build $< -o $(OUT)/$* $(SIDECAR_OPTIONS) -q
 else
 sidecars:
 	@echo "usage: make sidecars MAPS=dir-of-bsp-files OUT=output-dir [FLAVOUR=auto|hdr|ldr] [COMPRESS=none|zstd]" >&2
@@ -112,9 +137,31 @@ view: $(STAMP) client/node_modules/.package-lock.json
 	$(LEAFCUBE) build $(MAP) -o $(VIEW_SIDECAR) --flavour $(FLAVOUR) -q
 	node client/viewer/server.mjs --sidecar $(VIEW_SIDECAR) --port $(PORT)
 
+# Chromium: CHROMIUM=path uses another build (no install). When missing, Debian's chromium and only what it depends
+# on (no recommends: headless rendering uses the SwiftShader WebGL bundled in the package) are installed with apt;
+# apt waits up to 10 minutes for another apt or dpkg to finish (dpkg's lock by DPkg::Lock::Timeout; the package
+# lists' lock, which apt-get update cannot wait for, by retrying every 10 s). Nothing else is upgraded on purpose.
+DEBIAN_CHROMIUM := /usr/bin/chromium
+CHROMIUM ?= $(DEBIAN_CHROMIUM)
+APT_GET := DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600
 test-browser: $(STAMP) client/node_modules/.package-lock.json
-	@test -x /usr/bin/chromium || { apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium; }
-	cd client && node --test test/browser/browser.test.mjs
+	@test -x $(CHROMIUM) || { \
+	  [ "$(CHROMIUM)" = "$(DEBIAN_CHROMIUM)" ] || { echo "test-browser: CHROMIUM=$(CHROMIUM) is not an executable" >&2; exit 1; }; \
+	  echo "test-browser: $(CHROMIUM) is missing: installing Debian's chromium and the packages it depends on," \
+	    "nothing else (apt-get install --no-install-recommends chromium; apt lists them below)"; \
+	  updated=no; \
+	  for try in $$(seq 60); do \
+	    if out=$$($(APT_GET) update 2>&1); then updated=yes; break; fi; \
+	    case "$$out" in \
+	      *"Could not get lock"*) echo "test-browser: another apt holds the package lists; waiting ($$try/60)";; \
+	      *) printf '%s\n' "$$out" >&2; exit 1;; \
+	    esac; \
+	    sleep 10; \
+	  done; \
+	  [ $$updated = yes ] || { echo "test-browser: apt's package lists stayed locked for 10 minutes" >&2; exit 1; }; \
+	  $(APT_GET) install -y --no-install-recommends chromium; \
+	}
+	cd client && LEAFCUBE_CHROMIUM=$(CHROMIUM) node --test test/browser/browser.test.mjs
 
 # --- fuzzing: coverage-guided atheris (libFuzzer) runs of the BSP reader, FUZZ_SECONDS long -----------------
 # Installs the `fuzz` extra (atheris) into the venv, writes the seed corpus to build/fuzz/corpus (libFuzzer

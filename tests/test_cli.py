@@ -198,8 +198,8 @@ def test_inspect_bsp(rooms: tuple[BuiltMap, Path], capsys: pytest.CaptureFixture
     ldr_samples = sum(leaf.ldr.count for leaf in built.leaves if leaf.ldr is not None)
     hdr_samples = sum(leaf.hdr.count for leaf in built.leaves if leaf.hdr is not None)
     assert info["flavours"] == {
-        "hdr": {"layout": "indexed", "samples": hdr_samples, "placeholder": False, "lightmaps": True},
-        "ldr": {"layout": "indexed", "samples": ldr_samples, "placeholder": False, "lightmaps": True},
+        "hdr": {"layout": "indexed", "samples": hdr_samples, "placeholder": False, "allZero": False, "lightmaps": True},
+        "ldr": {"layout": "indexed", "samples": ldr_samples, "placeholder": False, "allZero": False, "lightmaps": True},
     }
     assert set(info["lumpsUsed"]) >= {"planes", "nodes", "leafs", "models"}
     assert info["lumpsUsed"]["nodes"] == {
@@ -209,6 +209,10 @@ def test_inspect_bsp(rooms: tuple[BuiltMap, Path], capsys: pytest.CaptureFixture
         "version": 0,
     }
     assert 1036 < info["bytesRead"] <= info["byteLength"]
+    # "read N of M bytes" is the header and exactly the lumps listed as read; lumps 8 and 53 are sized only.
+    assert info["bytesRead"] == 1036 + sum(lump["storedBytes"] for lump in info["lumpsUsed"].values())
+    assert not {"lighting", "lighting_hdr"} & set(info["lumpsUsed"])
+    assert {name: lump["index"] for name, lump in info["lumpsSized"].items()} == {"lighting": 8, "lighting_hdr": 53}
     assert info["warnings"] == []
 
 

@@ -7,13 +7,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from leafcube.bsp.world import FlavourChoice, World, read_world
+from leafcube.errors import FlavourError
 from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.sidecar.flatten import describe, flatten
 from leafcube.sidecar.write import (
     DEFAULT_ZSTD_LEVEL,
     SidecarFiles,
+    check_output_folder,
     compare_sidecar,
     encode_sidecar,
+    recorded_options,
     write_sidecar,
 )
 
@@ -50,20 +53,77 @@ def build(
     compression: str = "none",
     zstd_level: int = DEFAULT_ZSTD_LEVEL,
 ) -> BuildResult:
-    """Build the sidecar of ``bsp_path`` into the folder ``out_dir`` (atomically)."""
+    """Build the sidecar of ``bsp_path`` into the folder ``out_dir`` (atomically).
+
+    ``out_dir`` must be absent, an empty folder or a leafcube sidecar (it is replaced): anything else
+    raises :class:`~leafcube.errors.SidecarError` before the BSP is read, and nothing is touched.
+    """
+    check_output_folder(out_dir)
     result = build_in_memory(bsp_path, flavour=flavour, compression=compression, zstd_level=zstd_level)
     write_sidecar(result.files, out_dir)
     return result
+
+
+@dataclass(frozen=True)
+class CheckOptions:
+    """The options a ``check`` compared with, and whether each came from the existing sidecar."""
+
+    flavour: FlavourChoice
+    compression: str
+    zstd_level: int | None  # None: any level (the level is not recorded)
+    recorded: tuple[str, ...]  # the option names taken from the existing sidecar's manifest
 
 
 def check(
     bsp_path: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
     *,
-    flavour: FlavourChoice = "auto",
-    compression: str = "none",
-    zstd_level: int = DEFAULT_ZSTD_LEVEL,
+    flavour: FlavourChoice | None = None,
+    compression: str | None = None,
+    zstd_level: int | None = None,
 ) -> tuple[BuildResult, list[str]]:
-    """Compare ``out_dir`` with a fresh build without writing: the differences, empty when identical."""
-    result = build_in_memory(bsp_path, flavour=flavour, compression=compression, zstd_level=zstd_level)
-    return result, compare_sidecar(result.files, Path(out_dir))
+    """Compare ``out_dir`` with a fresh build without writing: the differences, empty when the same.
+
+    An option left None is the one the existing sidecar records (its manifest's lighting flavour and
+    buffer compression; auto and none when it has none). The zstd level is not recorded: unless
+    given, a zstd sidecar matches when its buffer decodes to the fresh build's and its manifest is
+    the fresh one but for the stored size and sha256 (:func:`compare_sidecar`'s ``any_zstd_level``).
+    """
+    result, problems, _ = check_with_options(
+        bsp_path, out_dir, flavour=flavour, compression=compression, zstd_level=zstd_level
+    )
+    return result, problems
+
+
+def check_with_options(
+    bsp_path: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    flavour: FlavourChoice | None = None,
+    compression: str | None = None,
+    zstd_level: int | None = None,
+) -> tuple[BuildResult, list[str], CheckOptions]:
+    """:func:`check`, also saying which options the fresh build was made with."""
+    rec_flavour, rec_compression = recorded_options(out_dir)
+    recorded = []
+    if flavour is None:
+        flavour = "hdr" if rec_flavour == "hdr" else "ldr" if rec_flavour == "ldr" else "auto"
+        if rec_flavour is not None:
+            recorded.append("flavour")
+    if compression is None:
+        compression = rec_compression or "none"
+        if rec_compression is not None:
+            recorded.append("compression")
+    options = CheckOptions(flavour, compression, zstd_level, tuple(recorded))
+    level = zstd_level if zstd_level is not None else DEFAULT_ZSTD_LEVEL
+    problems: list[str] = []
+    try:
+        result = build_in_memory(bsp_path, flavour=flavour, compression=compression, zstd_level=level)
+    except FlavourError as exc:
+        if "flavour" not in recorded:
+            raise
+        # The sidecar holds a side this BSP no longer has: stale, whatever a fresh auto build gives.
+        problems.append(f"{out_dir}: built from the {flavour.upper()} side, which the BSP no longer has ({exc})")
+        result = build_in_memory(bsp_path, compression=compression, zstd_level=level)
+    problems += compare_sidecar(result.files, Path(out_dir), any_zstd_level=zstd_level is None)
+    return result, problems, options

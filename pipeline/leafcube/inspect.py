@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from leafcube.bsp.lumps import BspFile
-from leafcube.bsp.structs import LUMP_NAMES
+from leafcube.bsp.structs import HEADER_SIZE, LUMP_NAMES
 from leafcube.bsp.world import World, read_world
 from leafcube.sidecar import MANIFEST_NAME
 from leafcube.sidecar.flatten import describe, flatten
@@ -32,6 +32,10 @@ def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
             }
             for i in world.lumps_used
         }
+        sized = {
+            LUMP_NAMES[i]: {"index": i, "storedBytes": bsp.entry(i).length, "compressed": bsp.entry(i).compressed}
+            for i in world.lumps_sized
+        }
     return {
         "kind": "bsp",
         "file": world.file_name,
@@ -41,7 +45,8 @@ def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
         "lumpOrder": world.header.lump_order,
         "byteOrder": world.header.byte_order,
         "leafLumpVersion": world.leaf_lump_version,
-        "lumpsUsed": lumps,
+        "lumpsUsed": lumps,  # the lumps read: bytesRead is the header and these
+        "lumpsSized": sized,  # lumps whose size alone was looked at (not read)
         "bytesRead": world.bytes_read,
         "counts": {
             "planes": len(world.planes),
@@ -55,6 +60,7 @@ def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
                 "layout": side.layout,
                 "samples": len(side.samples),
                 "placeholder": side.placeholder,
+                "allZero": side.all_zero,
                 "lightmaps": world.lightmaps[name],
             }
             for name, side in sorted(world.sides.items())
@@ -126,9 +132,10 @@ def format_summary(info: dict[str, Any]) -> str:
             f"world tree: {c['worldNodes']:,} nodes, {c['worldPlanes']:,} planes"
         )
         for name, f in info["flavours"].items():
+            kind = ", placeholder" if f["placeholder"] else ", all zero (computed black)" if f["allZero"] else ""
             lines.append(
-                f"  {name.upper()}: {f['layout']} layout, {f['samples']:,} samples"
-                f"{', placeholder' if f['placeholder'] else ''}, lightmaps {'yes' if f['lightmaps'] else 'no'}"
+                f"  {name.upper()}: {f['layout']} layout, {f['samples']:,} samples{kind}, "
+                f"lightmaps {'yes' if f['lightmaps'] else 'no'}"
             )
         if not info["flavours"]:
             lines.append("  no ambient lighting (VRAD did not run)")
@@ -141,12 +148,20 @@ def format_summary(info: dict[str, Any]) -> str:
             vis = f"{wl['clusters']:,} clusters" if wl["clusters"] is not None else "no vis data"
             lines.append(f"  world lights ({wl['flavour'].upper()}, record v{wl['lumpVersion']}): {kinds}; {vis}")
             lines.extend(_style_lines(wl["styles"]))
-        lines.append(f"  lumps used (read {info['bytesRead']:,} of {info['byteLength']:,} bytes):")
+        lines.append(
+            f"  lumps read ({info['bytesRead']:,} of {info['byteLength']:,} bytes: the "
+            f"{HEADER_SIZE:,}-byte header and these):"
+        )
         for name, lump in info["lumpsUsed"].items():
             lines.append(
                 f"    {lump['index']:>2} {name:<26} {lump['storedBytes']:>10,} bytes"
                 f"{'  LZMA' if lump['compressed'] else ''}"
             )
+        if info["lumpsSized"]:
+            sized = ", ".join(
+                f"{lump['index']} {name} {lump['storedBytes']:,} bytes" for name, lump in info["lumpsSized"].items()
+            )
+            lines.append(f"  lumps sized, not read (whether VRAD computed each side): {sized}")
     else:
         src, light, c = info["source"], info["lighting"], info["counts"]
         lines.append(f"{info['path']}: leafcube sidecar {info['formatVersion']} ({info['generator']})")

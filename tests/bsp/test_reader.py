@@ -235,9 +235,10 @@ LIGHTMAP_53 = Lump(bytes(64), 1)
         ("compiled", "compiled", "drop53", "ldr", set()),
         ("none", "compiled", "drop53", "hdr", set()),
         ("placeholder", "compiled", "drop53", "hdr", {"ldr"}),
-        # A placeholder HDR side is never taken by auto, even with lump 53 present.
-        ("compiled", "placeholder", "add53", "ldr", {"hdr"}),
-        ("none", "placeholder", "add53", None, {"hdr"}),
+        # All-zero HDR cubes beside a non-empty lump 53 are a side VRAD computed black, not a placeholder
+        # (tests/bsp/test_placeholder_rule.py): auto prefers real LDR data, and takes the black side alone.
+        ("compiled", "placeholder", "add53", "ldr", set()),
+        ("none", "placeholder", "add53", "hdr", set()),
     ],
 )
 def test_flavour_choice(

@@ -55,7 +55,12 @@ class AmbientSide:
 
     ``counts`` and ``firsts`` (int64, one per leaf) are the index's ``ambientSampleCount`` and
     ``firstAmbientSample``; ``samples`` are ``dleafambientlighting_t`` records.
-    ``placeholder`` is true for the side VRAD did not compute: one sample per leaf, every cube zero.
+
+    ``all_zero``: every cube of every sample is zero. ``placeholder``: the side VRAD did not compute,
+    what vbsp writes in its place: one all-zero sample per leaf *and* an empty lightmap lump for that
+    side (8 LDR, 53 HDR), since VRAD writes a side's lightmaps with its cubes. All-zero cubes beside
+    a non-empty lightmap lump (or more than one sample in a leaf) are a side VRAD computed black:
+    real data (``all_zero`` and not ``placeholder``). Non-zero cubes are real whatever lump 8/53 holds.
     """
 
     flavour: Flavour
@@ -65,29 +70,43 @@ class AmbientSide:
     samples: np.ndarray
     placeholder: bool
     lumps: tuple[int, ...]
+    all_zero: bool = False
+
+
+def _side(
+    flavour: Flavour,
+    layout: Layout,
+    counts: np.ndarray,
+    firsts: np.ndarray,
+    samples: np.ndarray,
+    lumps: tuple[int, ...],
+    lightmaps: bool,
+) -> AmbientSide:
+    all_zero = len(samples) > 0 and not np.ascontiguousarray(samples["cube"]).view(np.uint8).any()
+    one_per_leaf = bool(np.all(counts == 1))
+    placeholder = all_zero and one_per_leaf and not lightmaps
+    return AmbientSide(flavour, layout, counts, firsts, samples, placeholder, lumps, all_zero)
 
 
 def _one_sample_per_leaf(
-    flavour: Flavour, layout: Layout, cubes: np.ndarray, lumps: tuple[int, ...]
+    flavour: Flavour, layout: Layout, cubes: np.ndarray, lumps: tuple[int, ...], lightmaps: bool
 ) -> AmbientSide:
     count = len(cubes)
     counts = np.ones(count, dtype=np.int64)
     firsts = np.arange(count, dtype=np.int64)
     samples = np.zeros(count, dtype=DLEAF_AMBIENT_LIGHTING_T)
     samples["cube"] = cubes
-    return AmbientSide(flavour, layout, counts, firsts, samples, _is_placeholder(counts, samples), lumps)
+    return _side(flavour, layout, counts, firsts, samples, lumps, lightmaps)
 
 
-def _is_placeholder(counts: np.ndarray, samples: np.ndarray) -> bool:
-    if len(samples) == 0:
-        return False
-    cube_bytes = np.ascontiguousarray(samples["cube"]).view(np.uint8)
-    return bool(np.all(counts == 1) and not cube_bytes.any())
+def has_lightmaps(bsp: BspFile, flavour: Flavour) -> bool:
+    """Whether the side's lightmap lump (8 LDR, 53 HDR) is non-empty: VRAD computed that side."""
+    return bsp.stored_length(LIGHTMAP_LUMP[flavour]) > 0
 
 
 def read_inline_side(bsp: BspFile, leafs: np.ndarray, leaf_lump: int) -> AmbientSide:
     """The LDR side of a map whose leaf lump is version 0 (cube inline in each leaf)."""
-    return _one_sample_per_leaf("ldr", "inline", leafs["ambient"], (leaf_lump,))
+    return _one_sample_per_leaf("ldr", "inline", leafs["ambient"], (leaf_lump,), has_lightmaps(bsp, "ldr"))
 
 
 def read_side(bsp: BspFile, flavour: Flavour, leaf_count: int) -> AmbientSide | None:
@@ -104,7 +123,7 @@ def read_side(bsp: BspFile, flavour: Flavour, leaf_count: int) -> AmbientSide | 
                 f"found {len(data)} bytes"
             )
         cubes = np.frombuffer(data, dtype=COMPRESSED_LIGHT_CUBE)
-        return _one_sample_per_leaf(flavour, "per-leaf", cubes, (sample_lump,))
+        return _one_sample_per_leaf(flavour, "per-leaf", cubes, (sample_lump,), has_lightmaps(bsp, flavour))
     index = bsp.lump_array(index_lump, DLEAF_AMBIENT_INDEX_T)
     samples = bsp.lump_array(sample_lump, DLEAF_AMBIENT_LIGHTING_T)
     if len(index) != leaf_count:
@@ -113,15 +132,7 @@ def read_side(bsp: BspFile, flavour: Flavour, leaf_count: int) -> AmbientSide | 
         )
     counts = index["ambientSampleCount"].astype(np.int64)
     firsts = index["firstAmbientSample"].astype(np.int64)
-    return AmbientSide(
-        flavour,
-        "indexed",
-        counts,
-        firsts,
-        samples,
-        _is_placeholder(counts, samples),
-        (index_lump, sample_lump),
-    )
+    return _side(flavour, "indexed", counts, firsts, samples, (index_lump, sample_lump), has_lightmaps(bsp, flavour))
 
 
 @dataclass(frozen=True)

@@ -58,7 +58,7 @@ class World:
     sides: dict[Flavour, AmbientSide]  # every side the map has
     lightmaps: dict[Flavour, bool]  # whether lump 8 (LDR) / 53 (HDR) is non-empty
     ambient: AmbientSide | None  # the chosen side
-    lumps_used: tuple[int, ...]
+    lumps_used: tuple[int, ...]  # the lumps read (bytes_read is the header and these)
     bytes_read: int
     leaf_vis: np.ndarray  # int16 [L, 2]: cluster, flags
     lights: np.ndarray  # DWORLDLIGHT_V1_T [K]: every record of the world-light lump read, lump order
@@ -67,6 +67,7 @@ class World:
     visibility: Visibility | None  # None: the map has no vis data
     light_styles: tuple[EntityStyle, ...]  # every non-zero style the lights use
     warnings: tuple[str, ...] = field(default=())
+    lumps_sized: tuple[int, ...] = ()  # lumps whose size alone was looked at (the lightmaps, 8 and 53)
 
     @property
     def flavour(self) -> Flavour | None:
@@ -87,21 +88,31 @@ def choose_flavour(
 ) -> tuple[AmbientSide | None, list[str]]:
     """Pick the ambient side to build.
 
-    auto: HDR when the HDR lightmap lump is non-empty and a real (non-placeholder) HDR side
-    exists, else a real LDR side, else a real HDR side (HDR data without HDR lightmaps), else
-    none: the map is unlit. auto never picks a placeholder side. An explicit choice takes that side
-    if it exists (warning when it is a placeholder) and raises FlavourError otherwise.
+    A placeholder side (:class:`AmbientSide`: one all-zero sample per leaf and an empty lightmap
+    lump, what vbsp writes for a side VRAD did not compute) is never taken by auto. A side VRAD
+    computed black (all-zero cubes beside a non-empty lightmap lump, or several samples in a leaf)
+    is real: the engine lights with it, black.
+
+    auto prefers a side with non-zero data: HDR when the HDR lightmap lump is non-empty and a real
+    HDR side exists, else a real LDR side, else a real HDR side (HDR data without HDR lightmaps);
+    only when no side has non-zero data, a side computed black in the same order (with a warning:
+    the map builds lit, every cube black); else none: the map is unlit. An explicit choice takes
+    that side if it exists (warning when it is a placeholder or all zero) and raises FlavourError
+    otherwise.
     """
     warnings: list[str] = []
     if choice == "auto":
         hdr, ldr = sides.get("hdr"), sides.get("ldr")
-        if hdr is not None and not hdr.placeholder and lightmaps["hdr"]:
-            return hdr, warnings
-        if ldr is not None and not ldr.placeholder:
-            return ldr, warnings
-        if hdr is not None and not hdr.placeholder:
-            warnings.append(f"{file_name}: HDR ambient data without HDR lightmaps (lump 53); using it")
-            return hdr, warnings
+        order = [(hdr, lightmaps["hdr"]), (ldr, True), (hdr, True)]
+        for want_nonzero in (True, False):
+            for side, allowed in order:
+                if side is None or side.placeholder or not allowed or side.all_zero == want_nonzero:
+                    continue
+                if side.flavour == "hdr" and not lightmaps["hdr"]:
+                    warnings.append(f"{file_name}: HDR ambient data without HDR lightmaps (lump 53); using it")
+                if side.all_zero:
+                    warnings.append(_all_zero_warning(file_name, side, lightmaps))
+                return side, warnings
         return None, warnings
     side = sides.get(choice)
     if side is None:
@@ -111,10 +122,21 @@ def choose_flavour(
         )
     if side.placeholder:
         warnings.append(
-            f"{file_name}: the {choice.upper()} side is a placeholder (one all-zero sample per leaf): "
-            "VRAD did not compute it"
+            f"{file_name}: the {choice.upper()} side is a placeholder (one all-zero sample per leaf and an "
+            f"empty lightmap lump {LIGHTMAP_LUMP[side.flavour]}): VRAD did not compute it"
         )
+    elif side.all_zero:
+        warnings.append(_all_zero_warning(file_name, side, lightmaps))
     return side, warnings
+
+
+def _all_zero_warning(file_name: str, side: AmbientSide, lightmaps: dict[Flavour, bool]) -> str:
+    lump = LIGHTMAP_LUMP[side.flavour]
+    why = f"lump {lump} holds its lightmaps" if lightmaps[side.flavour] else "its leafs hold several samples"
+    return (
+        f"{file_name}: every {side.flavour.upper()} ambient cube is all zero, but VRAD computed this side ({why}); "
+        "building it as the engine uses it: lit, every cube black"
+    )
 
 
 def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") -> World:
@@ -149,9 +171,9 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
         lightmaps: dict[Flavour, bool] = {name: bsp.stored_length(LIGHTMAP_LUMP[name]) > 0 for name in ("hdr", "ldr")}
         chosen, warnings = choose_flavour(sides, lightmaps, flavour, bsp.name)
         leaf_bounds = np.concatenate([leafs["mins"], leafs["maxs"]], axis=1).astype(np.int16)
-        used = [LUMP_PLANES, LUMP_NODES, LUMP_LEAFS, LUMP_MODELS, *LIGHTMAP_LUMP.values()]
-        if chosen is not None:
-            used.extend(chosen.lumps)
+        used = [LUMP_PLANES, LUMP_NODES, LUMP_LEAFS, LUMP_MODELS]  # read; lumps 8 and 53 only sized
+        for side in sides.values():  # every side present is read (to choose), not only the chosen one
+            used.extend(side.lumps)
         lights_flavour = choose_lights_flavour(bsp, chosen.flavour if chosen else None, lightmaps, warnings)
         lights = np.zeros(0, DWORLDLIGHT_V1_T)
         lights_version: int | None = None
@@ -194,6 +216,7 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
             lights_lump_version=lights_version,
             visibility=visibility,
             light_styles=styles,
+            lumps_sized=tuple(sorted(set(LIGHTMAP_LUMP.values()) - set(used))),
         )
 
 
