@@ -18,10 +18,11 @@ all: help
 help:
 	@echo "make demo                     build the built-in sample map's sidecar and show it"
 	@echo "make test                     install what is needed, run every test and the linters"
+	@echo "make test-client              the client's node tests (TAP in build/test-client.tap) and typecheck"
 	@echo "make sidecars MAPS=dir OUT=dir  build every MAPS/*.bsp into OUT/<map>/ (make -j safe)"
 	@echo "make verify                   every shared map: build, JS lookups (100k points + entities), replay"
 	@echo "make test-browser             the real-browser test alone (installs Debian chromium if missing)"
-	@echo "make view [MAP=x.bsp]         build a map's sidecar and serve the viewer on 127.0.0.1"
+	@echo "make view [MAP=x.bsp] [PORT=8000]  build a map's sidecar and serve the viewer on 127.0.0.1"
 	@echo "make bench                    benchmarks against peers and the floor -> bench/results.md"
 	@echo "make fuzz [FUZZ_SECONDS=60]   atheris fuzzing of the BSP reader and sidecar build"
 	@echo "make generate                 rewrite the copies of the sidecar declaration (JS table, schema, README)"
@@ -48,13 +49,19 @@ demo: $(STAMP)
 	@ls -l $(SAMPLE_SIDECAR)
 
 # --- tests ------------------------------------------------------------------------------------------
-test: test-python test-client test-browser lint
+# Each suite ends with one summary line. The node test runs keep their TAP in build/test-*.tap and print
+# "NAME: N passed, N failed" (the failing tests' details above it when any fail): client/test/summarize.mjs.
+SUMMARIZE := node client/test/summarize.mjs
+
+test: test-python test-client lint
+	$(SUMMARIZE) --name browser --log $(BUILD)/test-browser.tap -- $(MAKE) --no-print-directory test-browser
 
 test-python: $(STAMP) client/node_modules/.package-lock.json
 	$(PY) -m pytest -q
 
 test-client: client/node_modules/.package-lock.json
-	cd client && npm test --silent && npm run --silent typecheck
+	$(SUMMARIZE) --name client --log $(BUILD)/test-client.tap -- npm --prefix client test --silent
+	cd client && npm run --silent typecheck
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check pipeline tests scripts bench fuzz
@@ -131,11 +138,13 @@ verify: $(STAMP) client/node_modules/.package-lock.json
 MAP ?= $(SAMPLE_BSP)
 PORT ?= 8000
 VIEW_SIDECAR = $(BUILD)/view/$(basename $(notdir $(MAP)))
+# What the server suggests when PORT is taken: this command again ({port}: a free port), with the MAP given.
+VIEW_AGAIN = make view$(if $(filter-out file,$(origin MAP)), MAP=$(MAP)) PORT={port}
 
 view: $(STAMP) client/node_modules/.package-lock.json
 	@if [ "$(MAP)" = "$(SAMPLE_BSP)" ]; then $(LEAFCUBE) sample -o $(SAMPLE_BSP); fi
 	$(LEAFCUBE) build $(MAP) -o $(VIEW_SIDECAR) --flavour $(FLAVOUR) -q
-	node client/viewer/server.mjs --sidecar $(VIEW_SIDECAR) --port $(PORT)
+	node client/viewer/server.mjs --sidecar $(VIEW_SIDECAR) --port $(PORT) --port-hint '$(VIEW_AGAIN)'
 
 # Chromium: CHROMIUM=path uses another build (no install). When missing, Debian's chromium and only what it depends
 # on (no recommends: headless rendering uses the SwiftShader WebGL bundled in the package) are installed with apt;

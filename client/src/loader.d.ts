@@ -31,7 +31,9 @@ export declare class AmbientSidecarLoader extends Loader<AmbientSidecar> {
   /**
    * @param url the sidecar directory URL (trailing slash optional) or its manifest.json URL
    * @param onProgress progress of the buffer download
-   * @param onError a SidecarError for a sidecar refused, an Error "AmbientSidecarLoader: ..." for a failed fetch
+   * @param onError a SidecarError for a sidecar refused, an Error "AmbientSidecarLoader: ..." for a failed fetch;
+   *   in Node at once for a URL that is not http(s) (a file path, a relative or file: URL: use loadSidecar from
+   *   leafcube-client/node)
    */
   load(
     url: string,

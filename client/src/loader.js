@@ -104,7 +104,8 @@ export class AmbientSidecarLoader extends Loader {
    * @param {(event: ProgressEvent) => void} [onProgress] progress of the buffer download
    * @param {(error: Error) => void} [onError] receives a {@link SidecarError} ("AmbientSidecar: URL: ...", with
    *   `code` and `url`) for a sidecar refused, or an Error "AmbientSidecarLoader: ..." when a file could not be
-   *   fetched
+   *   fetched; in Node (no page to resolve a URL against) at once, before anything is fetched, for a URL that is not
+   *   http(s) (a file path, a relative or a file: URL): read those with `loadSidecar` from leafcube-client/node
    */
   load(url, onLoad, onProgress, onError) {
     const full = (this.path ?? '') + (url ?? '');
@@ -121,6 +122,7 @@ export class AmbientSidecarLoader extends Loader {
     if (this.resourcePath) base = this.resourcePath;
 
     const manager = this.manager;
+    const reason = unfetchable(manager.resolveURL(manifestUrl));
     let settled = false;
     /** @param {Error} error */
     const fail = (error) => {
@@ -133,6 +135,12 @@ export class AmbientSidecarLoader extends Loader {
     };
 
     manager.itemStart(manifestUrl);
+    if (reason !== null) {
+      // Before FileLoader sees the URL: a Request it cannot construct throws from FileLoader.load and leaves the URL
+      // marked as loading, so that every later load of it waits forever.
+      queueMicrotask(() => fail(new Error(`${PREFIX}${reason}`)));
+      return;
+    }
     const files = new FileLoader(manager);
     files.setPath('');
     files.setResponseType('arraybuffer');
@@ -196,6 +204,30 @@ export class AmbientSidecarLoader extends Loader {
       throw loaderError(e, null);
     }
   }
+}
+
+/** The URL schemes fetch reads where there is no page to resolve a relative URL against (Node). */
+const FETCH_SCHEMES = ['http:', 'https:', 'data:', 'blob:'];
+
+/**
+ * Why `url` cannot be fetched here, or null when it can (or may: in a page or a worker, relative URLs resolve
+ * against its location and fetch reports what fails). Without a location (Node, Deno without --location) the URL
+ * must be absolute, with a scheme fetch reads: a file path, a relative URL or a file: URL is refused at once, with
+ * the way to read a sidecar from disk.
+ * @param {string} url the manifest's URL, after the loading manager's URL modifier
+ * @returns {string | null}
+ */
+function unfetchable(url) {
+  if (globalThis.location !== undefined) return null;
+  let scheme = null;
+  try {
+    scheme = new URL(url).protocol;
+  } catch {
+    // not an absolute URL
+  }
+  if (scheme !== null && FETCH_SCHEMES.includes(scheme)) return null;
+  return `${url} is not an http(s) URL, and in Node fetch reads nothing else (no page to resolve a relative URL ` +
+    "against, no file: URLs): load a sidecar from disk with loadSidecar(dir) from 'leafcube-client/node'";
 }
 
 /**

@@ -201,4 +201,35 @@ describe('AmbientSidecarLoader', () => {
     }
     assert.ok(!requests.includes('/v2/arrays.bin'), 'a refused manifest does not fetch its buffer');
   });
+
+  it('refuses a file path or file: URL in Node at once with its own error, every time, pointing to loadSidecar', async () => {
+    const before = requests.length;
+    for (const url of ['build/view/itemtest/', '/tmp/sidecar', './maps/x/manifest.json', 'file:///tmp/sidecar/', 'C:\\maps\\x\\']) {
+      for (let call = 0; call < 2; call++) { // the second call of the same URL settles too
+        const { manager, events } = trackingManager();
+        const errors = [];
+        const loaded = [];
+        const loader = new AmbientSidecarLoader(manager);
+        loader.load(url, (s) => loaded.push(s), undefined, (e) => errors.push(e));
+        assert.deepEqual(errors, [], 'reported asynchronously, as a fetch error would be');
+        await new Promise((resolve) => setTimeout(resolve, 10));
+        assert.equal(errors.length, 1, `${url}: onError once`);
+        assert.deepEqual(loaded, []);
+        const [error] = errors;
+        assert.ok(!(error instanceof SidecarError) && error instanceof Error);
+        assert.match(error.message, /^AmbientSidecarLoader: \S.* is not an http\(s\) URL, and in Node fetch reads nothing else .*: load a sidecar from disk with loadSidecar\(dir\) from 'leafcube-client\/node'$/);
+        assert.ok(error.message.includes(url.endsWith('.json') ? url : 'manifest.json'), error.message);
+        assert.ok(!/Failed to parse URL/.test(error.message));
+        assert.ok(events.some((e) => e.startsWith('error ')), 'manager.itemError was called');
+        assert.equal(events.at(-1), 'load', 'the manager still finishes');
+        await assert.rejects(loader.loadAsync(url), (e) => e.message === error.message, 'loadAsync rejects as well');
+      }
+    }
+    // setPath and the manager's URL modifier apply first: a path made an http URL loads.
+    const manager = new LoadingManager();
+    manager.setURLModifier((u) => u.replace(/^maps\//, `${base}/`));
+    assert.ok(await new AmbientSidecarLoader(manager).loadAsync('maps/plain/'));
+    assert.ok(await new AmbientSidecarLoader().setPath(`${base}/`).loadAsync('plain'));
+    assert.equal(requests.length, before + 4, 'nothing was fetched for the refused URLs');
+  });
 });

@@ -6,13 +6,17 @@
  * (a sidecar) at its prefix, e.g. `/sidecar/` -> `build/view/leafcube_sample/`. GET and HEAD only; paths are
  * resolved inside their root (no `..`, no symlink escapes checked beyond `realpath`); no directory listings.
  *
- *     node client/viewer/server.mjs --sidecar DIR [--port 8000] [--page /viewer/]
+ *     node client/viewer/server.mjs --sidecar DIR [--port 8000] [--page /viewer/] [--port-hint TEXT]
+ *
+ * A port already in use ends it with one line naming the port and another to pick (a free one of the next 20): "e.g.
+ * --port 8001", or `--port-hint` with {port} replaced (`make view` passes "make view PORT={port}"); exit 1.
  *
  * @module leafcube-client/viewer/server
  */
 
 import { createReadStream, promises as fs } from 'node:fs';
 import { createServer } from 'node:http';
+import { createServer as createNetServer } from 'node:net';
 import { dirname, extname, join, resolve, sep } from 'node:path';
 import { fileURLToPath } from 'node:url';
 
@@ -129,6 +133,41 @@ export async function startServer(options = {}) {
 }
 
 /**
+ * Whether `port` on 127.0.0.1 can be listened on now.
+ * @param {number} port
+ * @returns {Promise<boolean>}
+ */
+function isFree(port) {
+  return new Promise((done) => {
+    const probe = createNetServer();
+    probe.once('error', () => done(false));
+    probe.listen(port, '127.0.0.1', () => probe.close(() => done(true)));
+  });
+}
+
+/**
+ * The one line to say when the server could not listen on `port`, or null for another error: the port in use (or
+ * not allowed) and the command with another one, a free one when one of the next 20 is.
+ * @param {unknown} error what listen() failed with
+ * @param {number} port
+ * @param {string} hint the command to suggest, "{port}" standing for the port (e.g. "make view PORT={port}")
+ * @returns {Promise<string | null>}
+ */
+async function listenError(error, port, hint) {
+  const code = /** @type {{ code?: unknown }} */ (error)?.code;
+  if (code !== 'EADDRINUSE' && code !== 'EACCES') return null;
+  let other = port < 1024 ? 8000 : port + 1;
+  for (let p = other; p < Math.min(other + 20, 65536); p++) {
+    if (await isFree(p)) {
+      other = p;
+      break;
+    }
+  }
+  const what = code === 'EADDRINUSE' ? 'is already in use' : 'is not allowed to this user';
+  return `${PREFIX}port ${port} on 127.0.0.1 ${what}: pick another, e.g. ${hint.replaceAll('{port}', String(other))}`;
+}
+
+/**
  * @param {string[]} argv
  */
 async function main(argv) {
@@ -137,7 +176,7 @@ async function main(argv) {
   for (let i = 0; i < argv.length; i++) {
     const a = argv[i];
     if (a === '--help' || a === '-h') {
-      console.log('usage: server.mjs --sidecar DIR [--port 8000] [--page /viewer/]');
+      console.log('usage: server.mjs --sidecar DIR [--port 8000] [--page /viewer/] [--port-hint "make view PORT={port}"]');
       return;
     }
     if (!a.startsWith('--') || i + 1 >= argv.length) throw new Error(`${PREFIX}bad argument ${a}`);
@@ -149,7 +188,19 @@ async function main(argv) {
       throw new Error(`${PREFIX}${args.sidecar} has no manifest.json`);
     });
   }
-  const { url } = await startServer({ port: Number(args.port), mounts, index: args.page });
+  const port = Number(args.port);
+  if (!/^\d+$/.test(args.port) || port > 65535) {
+    throw new Error(`${PREFIX}port ${args.port} is not a port number (0 to 65535; 0 picks a free one)`);
+  }
+  let started;
+  try {
+    started = await startServer({ port, mounts, index: args.page });
+  } catch (e) {
+    // The port in use is one line saying so and how to pick another (--port-hint: the command that runs this).
+    throw new Error((await listenError(e, port, args['port-hint'] ?? '--port {port}')) ??
+      `${PREFIX}cannot listen on 127.0.0.1:${port}: ${e instanceof Error ? e.message : e}`);
+  }
+  const { url } = started;
   const page = new URL(args.page, url).href; // the viewer loads /sidecar/ by default
   console.log(`leafcube viewer: ${page}  (Ctrl-C to stop)`);
 }
