@@ -320,6 +320,11 @@ def test_random_points_against_ground_truth(which: str, tmp_path: Path) -> None:
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(got.leaf, leaves)
     np.testing.assert_array_equal(got.lit, lit)
+    # solid: the truth leaf's contents has CONTENTS_SOLID (the rooms' corner, shaft and wall; leaf 0).
+    contents = np.array([leaf.contents for leaf in m.leaves])
+    np.testing.assert_array_equal(got.solid, (contents[leaves] & 1) == 1)
+    np.testing.assert_array_equal(again.solid, got.solid[:5000])
+    assert got.solid.any() and not got.solid.all()
     mismatch = np.flatnonzero(np.any(got.cube != cubes, axis=(1, 2)))
     assert mismatch.size == 0, f"{mismatch.size} cubes differ, first at {points[mismatch[0]]}"
     assert lit.mean() > 0.5 and len(np.unique(leaves)) >= len(m.leaves) - 3

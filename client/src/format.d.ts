@@ -34,8 +34,13 @@ export interface FormatDeclaration {
     readonly lightTypes: { readonly surface: number; readonly point: number; readonly spot: number; readonly sky: number };
     readonly leafFlags: { readonly sky: number; readonly radial: number; readonly sky2d: number };
     readonly lightFlags: { readonly inAmbientCube: number };
+    /** dleaf_t contents bits (format 1.2): `solid` (CONTENTS_SOLID) marks a solid leaf. */
+    readonly leafContents: { readonly solid: number };
     /** Lights shaded per model; every other candidate is folded into the cube. */
     readonly localLights: number;
+    /** A surface light gives nothing where its emitter cosine -D . normal is <= this (0.01: ON_EPSILON / 10, the
+     * engine's Engine_WorldLightAngle). */
+    readonly surfaceEmitterMin: number;
     readonly lightStyleCount: number;
     readonly lightStyleRate: number;
     readonly testingStyle: number;

@@ -17,7 +17,7 @@ function deepFreeze(value) {
 /** @type {import('./format.d.ts').FormatDeclaration} */
 export const FORMAT = deepFreeze({
   "name": "leafcube.sidecar",
-  "version": "1.1",
+  "version": "1.2",
   "alignment": 16,
   "counts": [
     {
@@ -78,6 +78,15 @@ export const FORMAT = deepFreeze({
     }
   ],
   "arrays": [
+    {
+      "name": "leafContents",
+      "dtype": "int32",
+      "shape": [
+        "L"
+      ],
+      "since": "1.2",
+      "description": "contents of every leaf (dleaf_t, raw bits); solid where contents & 0x1 (CONTENTS_SOLID)"
+    },
     {
       "name": "leafVis",
       "dtype": "int16",
@@ -264,7 +273,11 @@ export const FORMAT = deepFreeze({
     "lightFlags": {
       "inAmbientCube": 1
     },
+    "leafContents": {
+      "solid": 1
+    },
     "localLights": 4,
+    "surfaceEmitterMin": 0.01,
     "lightStyleCount": 64,
     "lightStyleRate": 10,
     "testingStyle": 63,

@@ -8,7 +8,13 @@ import type { FormatDeclaration } from './format.js';
 import type { LightingResult, LightStyles } from './lighting.js';
 import type { SidecarCounts, SidecarLayout } from './manifest.js';
 
-/** Zero-copy views of every array of a sidecar (the 1.1 ones only in a 1.1 sidecar). */
+/**
+ * bspflags.h CONTENTS_SOLID (0x1): a leaf whose leafContents has this bit is solid (outside the map or inside a
+ * wall). The same value as Python's leafcube.reference.lookup.CONTENTS_SOLID.
+ */
+export declare const CONTENTS_SOLID: 0x1;
+
+/** Zero-copy views of every array of a sidecar (the 1.1 ones only from 1.1, the 1.2 one only from 1.2). */
 export interface SidecarArrays {
   /** [P, 4] normal x, y, z, dist. */
   readonly planes: Float32Array;
@@ -37,6 +43,8 @@ export interface SidecarArrays {
   readonly clusterLights?: Int32Array;
   /** (1.1) [M] light indices, ascending within each list. */
   readonly visibleLights?: Uint16Array;
+  /** (1.2) [L] dleaf_t contents of every leaf (CONTENTS_* bits as stored); solid where & CONTENTS_SOLID. */
+  readonly leafContents?: Int32Array;
   /** Any other array of the declaration read with (`options.format`). */
   readonly [name: string]: ArrayBufferView | undefined;
 }
@@ -59,6 +67,8 @@ export type CubeOutput = Float32Array | Float64Array | number[];
  * Create one with parseSidecar or parseSidecarAsync.
  */
 export declare class AmbientSidecar {
+  /** bspflags.h CONTENTS_SOLID (0x1): isSolidLeaf is `leafContents(leaf) & CONTENTS_SOLID`. */
+  static readonly CONTENTS_SOLID: 0x1;
   /**
    * Views an already uncompressed buffer (byteOffset a multiple of 16) and validates every index. Takes a layout
    * from parseLayout as checked, or a raw manifest object, which it checks in full.
@@ -94,6 +104,20 @@ export declare class AmbientSidecar {
    * @returns a leaf index in [0, L)
    */
   findLeaf(x: number, y: number, z: number): number;
+  /**
+   * The contents of a leaf in [0, L) (dleaf_t's CONTENTS_* bits, from the 1.2 array leafContents); 0 for every
+   * leaf of an older sidecar. Allocates nothing.
+   * @throws RangeError "AmbientSidecar: ..." for a leaf outside [0, L)
+   */
+  leafContents(leaf: number): number;
+  /**
+   * Whether a leaf in [0, L) is solid (`leafContents(leaf) & CONTENTS_SOLID`): a point in it is outside the map
+   * or inside a wall. Never true before format 1.2. Allocates nothing.
+   * @throws RangeError "AmbientSidecar: ..." for a leaf outside [0, L)
+   * @example
+   * if (sidecar.isSolidLeaf(sidecar.findLeaf(x, y, z))) label.textContent = 'in solid';
+   */
+  isSolidLeaf(leaf: number): boolean;
   /**
    * The ambient cube at a point (Source units): 18 float32 values, faces +X, -X, +Y, -Y, +Z, -Z, each r, g, b,
    * linear, written into `out` from `offset`. Zeros and false when unlit or the position is NaN/infinite.

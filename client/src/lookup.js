@@ -1,11 +1,13 @@
 /**
  * The lookups of a parsed sidecar: {@link AmbientSidecar} views the uncompressed buffer of a checked layout,
- * validates every index once, and walks the BSP tree, reconstructs leaf ambient cubes and (format 1.1, through
- * ./lighting.js's WorldLights) lights a point, allocation-free and in the format's exact arithmetic.
+ * validates every index once, and walks the BSP tree, tells a solid leaf (format 1.2), reconstructs leaf ambient
+ * cubes and (format 1.1, through ./lighting.js's WorldLights) lights a point, allocation-free and in the format's
+ * exact arithmetic.
  *
  * @module leafcube-client/lookup
  */
 
+import { FORMAT } from './format.js';
 import { checkPlatform, checkManifestSha256 } from './buffer.js';
 import { fail, SidecarError } from './errors.js';
 import { LightStyles, LightingResult, WorldLights, clearLighting } from './lighting.js';
@@ -16,6 +18,13 @@ const PREFIX = 'AmbientSidecar: ';
 /** `QUANT[q] === q / 255`, the same float64 operation the format prescribes, done once. */
 const QUANT = new Float64Array(256);
 for (let q = 0; q < 256; q++) QUANT[q] = q / 255;
+
+/**
+ * bspflags.h CONTENTS_SOLID: a leaf whose `leafContents` has this bit is solid (outside the map or inside a wall;
+ * the spec's "Leaf contents", pipeline/leafcube/sidecar/__init__.py). From the declaration
+ * (`FORMAT.constants.leafContents.solid`), as Python's.
+ */
+export const CONTENTS_SOLID = FORMAT.constants.leafContents.solid;
 
 /** The arrays the lookups read (format 1.0), and those of the world lights (format 1.1). */
 const LOOKUP_ARRAYS = Object.freeze(['planes', 'nodes', 'leafBounds', 'leafAmbient', 'samplePositions', 'sampleColors', 'sampleExponents']);
@@ -42,6 +51,7 @@ const LIGHT_ARRAYS = Object.freeze(['leafVis', 'lightParams', 'lightInfo', 'clus
  * @property {Int32Array} [lightInfo] [K, 3] type, style, flags (1.1)
  * @property {Int32Array} [clusterLights] [C + 1, 2] first, count into visibleLights; row 0: every light (1.1)
  * @property {Uint16Array} [visibleLights] [M] light indices, ascending within each list (1.1)
+ * @property {Int32Array} [leafContents] [L] dleaf_t contents of every leaf; solid where & CONTENTS_SOLID (1.2)
  */
 
 /**
@@ -67,6 +77,9 @@ const LIGHT_ARRAYS = Object.freeze(['leafVis', 'lightParams', 'lightInfo', 'clus
  * rounding), so every client gets the same bits.
  */
 export class AmbientSidecar {
+  /** bspflags.h CONTENTS_SOLID (0x1): {@link AmbientSidecar#isSolidLeaf} is `leafContents(leaf) & CONTENTS_SOLID`. */
+  static CONTENTS_SOLID = CONTENTS_SOLID;
+
   /** @type {Float64Array} planes as float64 (the same values), for the walk */
   #planes;
   /** @type {Int32Array} */
@@ -85,6 +98,8 @@ export class AmbientSidecar {
   #colors;
   /** @type {WorldLights | null} the 1.1 lights (null for a 1.0 sidecar) */
   #lights = null;
+  /** @type {Int32Array | null} the 1.2 leaf contents (null before 1.2: every leaf's contents are 0) */
+  #contents = null;
 
   /**
    * @param {SidecarLayout | Record<string, any>} manifest a layout from parseLayout (taken as checked), or the
@@ -147,6 +162,7 @@ export class AmbientSidecar {
      */
     this.lightStyles = new LightStyles(layout.lightStyles === null ? [] : /** @type {any} */ (layout.lightStyles));
 
+    this.#contents = this.arrays.leafContents ?? null;
     const { planes, nodes, leafBounds, leafAmbient, samplePositions, sampleColors, sampleExponents } = this.arrays;
     this.#planes = Float64Array.from(planes);
     this.#nodes = nodes;
@@ -235,6 +251,37 @@ export class AmbientSidecar {
     }
     // Unreachable: validation proved every child index is greater than its parent's.
     throw new SidecarError('index', `the walk did not reach a leaf in ${this.#nodeCount} steps`);
+  }
+
+  /**
+   * The contents of a leaf: dleaf_t's `contents` bits (bspflags.h CONTENTS_*) as the BSP stores them, from the
+   * format 1.2 array `leafContents`; 0 (CONTENTS_EMPTY) for every leaf of an older sidecar. Allocates nothing.
+   * @param {number} leaf a leaf index in [0, L), normally from {@link AmbientSidecar#findLeaf}
+   * @returns {number} the contents (an int32)
+   * @throws {RangeError} "AmbientSidecar: ..." when `leaf` is not an integer in [0, L)
+   */
+  leafContents(leaf) {
+    if (!(Number.isInteger(leaf) && leaf >= 0 && leaf < this.#leafCount)) {
+      throw new RangeError(`${PREFIX}leaf ${leaf} is not in [0, ${this.#leafCount})`);
+    }
+    const contents = this.#contents;
+    return contents === null ? 0 : contents[leaf];
+  }
+
+  /**
+   * Whether a leaf is solid: `leafContents(leaf) & CONTENTS_SOLID` (0x1), as the format's "Leaf contents"
+   * prescribes. A point whose {@link AmbientSidecar#findLeaf} leaf is solid is outside the map or inside a wall
+   * (its cube is still the leaf's: VRAD gives a solid leaf its nearest open neighbour's samples). Never true for a
+   * sidecar before format 1.2. Allocates nothing.
+   * @param {number} leaf a leaf index in [0, L), normally from {@link AmbientSidecar#findLeaf}
+   * @returns {boolean}
+   * @throws {RangeError} "AmbientSidecar: ..." when `leaf` is not an integer in [0, L)
+   * @example
+   * const leaf = sidecar.findLeaf(x, y, z);
+   * if (sidecar.isSolidLeaf(leaf)) hud.textContent = 'in solid';
+   */
+  isSolidLeaf(leaf) {
+    return (this.leafContents(leaf) & CONTENTS_SOLID) !== 0;
   }
 
   /**

@@ -9,7 +9,7 @@ import type { LightStyleEntry } from './lighting.js';
 
 /** The `format` string of a sidecar manifest: "leafcube.sidecar". */
 export declare const FORMAT_NAME: 'leafcube.sidecar';
-/** The sidecar format version this reader implements (FORMAT.version, "1.1"); it reads any of the same major. */
+/** The sidecar format version this reader implements (FORMAT.version); it reads any of the same major. */
 export declare const FORMAT_VERSION: string;
 /** The major format version this reader accepts (1). */
 export declare const SUPPORTED_MAJOR_VERSION: number;

@@ -20,6 +20,7 @@ import {
   parseSidecarAsync,
   sha256Hex,
 } from '../src/core.js';
+import { CONTENTS_SOLID } from '../src/lookup.js';
 import {
   DECODED,
   NO_AMBIENT_TREE,
@@ -32,6 +33,7 @@ import {
   rawZstdFrame,
   referenceLookup,
   sha256,
+  withLights,
 } from './fixture.mjs';
 
 const good = await buildSidecar();
@@ -97,7 +99,7 @@ describe('parseSidecar: format and version', () => {
     assert.throws(withManifest((m) => (m.formatVersion = 1)), ERR(/not "MAJOR\.MINOR"/));
     assert.throws(withManifest((m) => (m.formatVersion = '1')), ERR(/not "MAJOR\.MINOR"/));
     assert.throws(withManifest((m) => delete m.formatVersion), ERR(/formatVersion undefined/));
-    assert.equal(FORMAT_VERSION, '1.1');
+    assert.equal(FORMAT_VERSION, '1.2');
   });
 
   it('checks format and version before anything else', () => {
@@ -349,6 +351,76 @@ describe('findLeaf', () => {
     assert.equal(s.findLeaf(Infinity, 0, 0), 2, '0 * Infinity is NaN at node 1');
     assert.equal(s.findLeaf(-Infinity, 0, 0), 0);
     assert.equal(s.findLeaf(1, Infinity, 0), 0);
+  });
+});
+
+describe('leafContents and isSolidLeaf (format 1.2)', async () => {
+  // TREE's leaves: 0 the solid error leaf, 1 empty, 2 window (0x2: not solid), 3 solid | detail (0x8000001).
+  const contents = [1, 0, 2, 0x8000001];
+  const noLights = withLights(TREE, { lights: [], leafVis: TREE.leafBounds.map(() => [-1, 0]) });
+  const withContents = await buildSidecar({ ...noLights, leafContents: contents }, { formatVersion: '1.2' });
+  const s = parseSidecar(withContents.manifest, withContents.stored);
+  const old = parseSidecar(good.manifest, good.stored); // a 1.0 sidecar (as is every older one: no leafContents)
+
+  it('gives the raw contents and solid where contents & CONTENTS_SOLID', () => {
+    assert.equal(CONTENTS_SOLID, 1);
+    assert.equal(AmbientSidecar.CONTENTS_SOLID, CONTENTS_SOLID);
+    assert.ok(s.arrays.leafContents instanceof Int32Array);
+    assert.deepEqual(Array.from(s.arrays.leafContents), contents);
+    assert.deepEqual([0, 1, 2, 3].map((leaf) => s.leafContents(leaf)), contents);
+    assert.deepEqual([0, 1, 2, 3].map((leaf) => s.isSolidLeaf(leaf)), [true, false, false, true]);
+    assert.equal(s.isSolidLeaf(s.findLeaf(-10, 0, -20)), true, 'below the floor: leaf 0');
+    assert.equal(s.isSolidLeaf(s.findLeaf(10, 20, 0)), false);
+    // The leaf alone decides: a NaN position ends in leaf 0 here, which is solid.
+    assert.equal(s.isSolidLeaf(s.findLeaf(NaN, 0, 0)), true);
+  });
+
+  it('reports no leaf solid in an older sidecar (contents 0: the zero fill)', () => {
+    assert.equal(old.formatVersion, '1.0');
+    assert.equal(old.arrays.leafContents, undefined);
+    for (let leaf = 0; leaf < old.counts.leafs; leaf++) {
+      assert.equal(old.leafContents(leaf), 0);
+      assert.equal(old.isSolidLeaf(leaf), false);
+    }
+  });
+
+  it('refuses a leaf outside [0, L)', () => {
+    for (const sidecar of [s, old]) {
+      for (const leaf of [-1, 4, 1.5, NaN, '1', undefined]) {
+        assert.throws(() => sidecar.isSolidLeaf(/** @type {any} */ (leaf)), { name: 'RangeError', message: /AmbientSidecar: leaf .* is not in \[0, 4\)/ });
+        assert.throws(() => sidecar.leafContents(/** @type {any} */ (leaf)), RangeError);
+      }
+    }
+  });
+
+  it('is required in a 1.2 manifest, with the shape [L]', () => {
+    const missing = clone(withContents.manifest);
+    delete missing.arrays.leafContents;
+    assert.throws(() => parseSidecar(missing, withContents.stored), ERR(/arrays\.leafContents is missing/, 'layout'));
+    const wrong = clone(withContents.manifest);
+    wrong.arrays.leafContents.shape = [4, 1];
+    assert.throws(() => parseSidecar(wrong, withContents.stored), ERR(/leafContents\.shape is \[4,1\], the counts give \[4\]/, 'layout'));
+  });
+
+  it('allocates nothing per call', (t) => {
+    if (typeof globalThis.gc !== 'function') {
+      t.skip('run node with --expose-gc (npm test does)');
+      return;
+    }
+    const run = (n) => {
+      let acc = 0;
+      for (let i = 0; i < n; i++) {
+        const leaf = s.findLeaf((i % 100) - 50, (i % 37) - 18, (i % 11) - 5);
+        acc ^= (s.isSolidLeaf(leaf) ? 1 : 0) + (old.isSolidLeaf(leaf) ? 2 : 0) + s.leafContents(leaf); // stays a small int
+      }
+      return acc;
+    };
+    run(500_000); // warm-up: V8's optimising tiers allocate while they compile
+    globalThis.gc();
+    const before = process.memoryUsage().heapUsed;
+    run(500_000);
+    const grown = process.memoryUsage().heapUsed - before;
+    assert.ok(grown < 1 << 20, `heap grew by ${grown} bytes over 500k calls`);
   });
 });
 
@@ -769,15 +841,17 @@ describe('zstd decoders', () => {
 });
 
 describe('the format declaration', async () => {
-  // A format 1.2 that adds one array, laid out first (as 1.1 laid its light arrays out before 1.0's).
-  const DUMMY = { name: 'dummyRows', dtype: 'int16', shape: ['C+1', 3], since: '1.2', description: 'a dummy array of a later minor version' };
-  const EXTENDED = { ...FORMAT, version: '1.2', arrays: [DUMMY, ...FORMAT.arrays] };
-  const tree = lightTree(randomLights(8, 12), { lightStyles: [{ style: 32, pattern: 'az', startsOn: true, targetnames: ['lamp'] }] });
+  // A format 1.3 that adds one array, laid out first (as 1.1 laid its light arrays out before 1.0's, and 1.2
+  // leafContents before 1.1's).
+  const DUMMY = { name: 'dummyRows', dtype: 'int16', shape: ['C+1', 3], since: '1.3', description: 'a dummy array of a later minor version' };
+  const EXTENDED = { ...FORMAT, version: '1.3', arrays: [DUMMY, ...FORMAT.arrays] };
+  const lit = lightTree(randomLights(8, 12), { lightStyles: [{ style: 32, pattern: 'az', startsOn: true, targetnames: ['lamp'] }] });
+  const tree = { ...lit, leafContents: lit.leafBounds.map((_, i) => (i === 0 ? 1 : 0)) };
   const rows = tree.clusterLights.length;
   const dummyRows = Array.from({ length: rows }, (_, i) => [i, 7 * i - 3, 1000 + i]);
-  const future = await buildSidecar({ ...tree, dummyRows }, { format: EXTENDED, formatVersion: '1.2' });
-  const futureZstd = await buildSidecar({ ...tree, dummyRows }, { format: EXTENDED, formatVersion: '1.2', compression: 'zstd' });
-  const present = await buildSidecar(tree);
+  const future = await buildSidecar({ ...tree, dummyRows }, { format: EXTENDED, formatVersion: '1.3' });
+  const futureZstd = await buildSidecar({ ...tree, dummyRows }, { format: EXTENDED, formatVersion: '1.3', compression: 'zstd' });
+  const present = await buildSidecar(tree, { formatVersion: FORMAT.version });
 
   it('is the generated one: the reader takes its arrays and counts from it', () => {
     assert.equal(FORMAT.version, FORMAT_VERSION);
@@ -792,13 +866,13 @@ describe('the format declaration', async () => {
   });
 
   it('lays the dummy array out first', () => {
-    assert.equal(future.manifest.formatVersion, '1.2');
+    assert.equal(future.manifest.formatVersion, '1.3');
     assert.equal(future.manifest.arrays.dummyRows.byteOffset, 0);
     assert.deepEqual(future.manifest.arrays.dummyRows.shape, [rows, 3]);
-    assert.ok(future.manifest.arrays.leafVis.byteOffset > 0);
+    assert.ok(future.manifest.arrays.leafContents.byteOffset > 0);
   });
 
-  it('(a) the default reader reads a 1.2 sidecar, ignoring the array it does not know', async () => {
+  it('(a) the default reader reads a 1.3 sidecar, ignoring the array it does not know', async () => {
     const ref = parseSidecar(present.manifest, present.stored);
     const sidecars = [
       parseSidecar(future.manifest, future.stored),
@@ -806,7 +880,7 @@ describe('the format declaration', async () => {
       await parseSidecarAsync(futureZstd.manifestBytes, futureZstd.stored, { verifySha256: true }),
     ];
     for (const s of sidecars) {
-      assert.equal(s.formatVersion, '1.2');
+      assert.equal(s.formatVersion, '1.3');
       assert.equal(s.arrays.dummyRows, undefined);
       assert.deepEqual(Object.keys(s.arrays), Object.keys(ref.arrays));
       assert.deepEqual({ ...s.counts }, { ...ref.counts });
@@ -847,7 +921,7 @@ describe('the format declaration', async () => {
     assert.deepEqual(parseLayout(future.manifestText, { format: EXTENDED }).arrays[0].name, 'dummyRows');
   });
 
-  it('(b) requires and checks the dummy array in a 1.2 sidecar, and not in a 1.1 one', async () => {
+  it('(b) requires and checks the dummy array in a 1.3 sidecar, and not in a 1.2 one', async () => {
     const m = clone(future.manifest);
     delete m.arrays.dummyRows;
     assert.throws(() => parseSidecar(m, future.stored, { format: EXTENDED }), ERR(/arrays\.dummyRows is missing/, 'layout'));

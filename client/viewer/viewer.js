@@ -1,7 +1,8 @@
 /**
  * The leafcube viewer (`make view MAP=...`): a map's ambient samples as small spheres, each lit by its own cube
  * (one InstancedMesh, a cube per instance), and a test object lit live by the client (an AmbientCubeEntity) with
- * its leaf, lit flag and cube on screen. With a format 1.1 sidecar that has world lights, the test object is lit by
+ * its leaf, whether that leaf is solid ("in solid": outside the map or inside a wall, format 1.2), lit flag and cube
+ * on screen. With a format 1.1 sidecar that has world lights, the test object is lit by
  * the folded cube and up to four local lights: the map's lights are drawn as small grey dots, the chosen local
  * lights as coloured markers joined to the object (the sun as an arrow pointing at it), listed in the HUD (index,
  * type, colour, score); light styles can be animated (L) and the selected one switched (K, [ ]). The scene is in
@@ -50,6 +51,8 @@ const state = {
   styleRelights: 0,
   /** Local lights of the test object's last lighting. */
   localLights: 0,
+  /** Whether the test object's leaf is solid (sidecar.isSolidLeaf; never before format 1.2). */
+  solid: false,
   animateStyles: params.get('animate') !== '0',
   /** @type {(x: number, y: number, z: number) => void} */
   moveToSource: () => {},
@@ -75,7 +78,7 @@ async function main() {
   const probe = addProbe(view.scene);
   state.entity = probe.entity;
   const lights = addLightsDisplay(view.scene, sidecar);
-  const controls = placeAtStart(view, probe, samples);
+  const controls = placeAtStart(sidecar, view, probe, samples);
   /** The UI's state: the style K switches. */
   const ui = { selectedStyle: 0 };
   const showHud = () => renderHud(sidecar, url, view, samples, probe, lights, ui);
@@ -299,19 +302,52 @@ function addLightsDisplay(scene, sidecar) {
 // --- the start position and the probe's moves -----------------------------------------------------------------------
 
 /**
- * Puts the probe above the sample in the middle of the list (or at the map's origin) and the camera near it, and
- * creates the orbit controls around it.
+ * The probe's start (Source units): 24 units above the sample in the middle of the list, unless that point is in a
+ * solid leaf (format 1.2: above the map, inside a wall; the old one-cube-per-leaf layouts put a sample at every
+ * leaf's corner, solid ones too). Then the centre of the open, lit leaf nearest the middle of all of them whose
+ * centre is in an open leaf; the map's origin without samples.
+ * @param {AmbientSidecar} sidecar
+ * @param {Samples} samples
+ * @returns {[number, number, number]}
+ */
+function startPosition(sidecar, samples) {
+  const { count, source: src } = samples;
+  if (count === 0) return [0, 0, 0];
+  const s = count >> 1;
+  /** @type {[number, number, number]} */
+  const above = [src[3 * s], src[3 * s + 1], src[3 * s + 2] + 24];
+  if (!sidecar.isSolidLeaf(sidecar.findLeaf(...above))) return above;
+  const { leafBounds, leafAmbient } = sidecar.arrays;
+  const centre = (/** @type {number} */ leaf, /** @type {number} */ a) => (leafBounds[6 * leaf + a] + leafBounds[6 * leaf + 3 + a]) / 2;
+  /** @type {number[]} */
+  const open = [];
+  for (let leaf = 0; leaf < sidecar.counts.leafs; leaf++) {
+    if (!sidecar.isSolidLeaf(leaf) && leafAmbient[3 * leaf + 2] > 0) open.push(leaf);
+  }
+  const median = [0, 1, 2].map((a) => {
+    const values = open.map((leaf) => centre(leaf, a)).sort((x, y) => x - y);
+    return values.length > 0 ? values[values.length >> 1] : 0;
+  });
+  const distance = (/** @type {number} */ leaf) => [0, 1, 2].reduce((d, a) => d + (centre(leaf, a) - median[a]) ** 2, 0);
+  open.sort((x, y) => distance(x) - distance(y) || x - y);
+  for (const leaf of open) {
+    /** @type {[number, number, number]} */
+    const at = [centre(leaf, 0), centre(leaf, 1), centre(leaf, 2)];
+    if (!sidecar.isSolidLeaf(sidecar.findLeaf(...at))) return at;
+  }
+  return above;
+}
+
+/**
+ * Puts the probe at {@link startPosition} and the camera near it, and creates the orbit controls around it.
+ * @param {AmbientSidecar} sidecar
  * @param {View} view
  * @param {Probe} probe
  * @param {Samples} samples
  */
-function placeAtStart(view, probe, samples) {
+function placeAtStart(sidecar, view, probe, samples) {
   const start = new THREE.Vector3();
-  if (samples.count > 0) {
-    const s = samples.count >> 1;
-    const src = samples.source;
-    sourceToThreePosition(src[3 * s], src[3 * s + 1], src[3 * s + 2] + 24, start, SCALE);
-  }
+  sourceToThreePosition(...startPosition(sidecar, samples), start, SCALE);
   probe.group.position.copy(start);
   view.camera.position.copy(start).add(new THREE.Vector3(1.2, 0.8, 1.6));
   const controls = new OrbitControls(view.camera, view.renderer.domElement);
@@ -336,6 +372,7 @@ function setUpMoves(sidecar, view, controls, probe, onMoved) {
     entity.update(sidecar);
     state.moves++;
     const leaf = entity.leaf;
+    state.solid = sidecar.isSolidLeaf(leaf);
     const b = 6 * leaf;
     const lo = sourceToThreePosition(leafBounds[b], leafBounds[b + 1], leafBounds[b + 2], new THREE.Vector3(), SCALE);
     const hi = sourceToThreePosition(leafBounds[b + 3], leafBounds[b + 4], leafBounds[b + 5], new THREE.Vector3(), SCALE);
@@ -362,8 +399,8 @@ function setUpMoves(sidecar, view, controls, probe, onMoved) {
 // --- the UI panel (HUD) ---------------------------------------------------------------------------------------------
 
 /**
- * Writes the HUD: the map, the probe's position, leaf, lit flag, material and cube, and with lights its local
- * lights, the styles it touched and the style K switches.
+ * Writes the HUD: the map, the probe's position, leaf ("in solid" when the leaf is solid), lit flag, material and
+ * cube, and with lights its local lights, the styles it touched and the style K switches.
  * @param {AmbientSidecar} sidecar
  * @param {string} url
  * @param {View} view
@@ -385,7 +422,7 @@ function renderHud(sidecar, url, view, samples, probe, lights, ui) {
     `map      ${sidecar.manifest?.source?.fileName ?? url}`,
     `samples  ${samples.count}   leafs ${sidecar.counts.leafs}   flavour ${sidecar.manifest?.lighting?.flavour ?? '-'}`,
     `origin   Source (${p.x.toFixed(1)}, ${p.y.toFixed(1)}, ${p.z.toFixed(1)})`,
-    `leaf     ${entity.leaf}   lit ${entity.lit}`,
+    `leaf     ${entity.leaf}   ${sidecar.isSolidLeaf(entity.leaf) ? 'in solid   ' : ''}lit ${entity.lit}`,
     `material ${probe.isLambert() ? 'MeshLambertMaterial' : 'MeshStandardMaterial (roughness 1)'}` +
       `   tone mapping ${exposure === 1 ? 'none (exact)' : `linear x${exposure}`}`,
     `cube (linear, Source faces${lights.hasLights ? ', ambient + folded lights' : ''}):`,

@@ -11,6 +11,7 @@ import numpy as np
 from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.structs import HEADER_SIZE, LUMP_NAMES
 from leafcube.bsp.world import World, read_world
+from leafcube.reference.lookup import solid_leaves
 from leafcube.sidecar import MANIFEST_NAME
 from leafcube.sidecar.flatten import describe, flatten
 from leafcube.sidecar.read import read_sidecar
@@ -55,6 +56,7 @@ def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
             "worldNodes": len(arrays.nodes),
             "worldPlanes": len(arrays.planes),
         },
+        "solidLeafs": int(np.count_nonzero(solid_leaves(arrays))),  # leafContents & CONTENTS_SOLID
         "flavours": {
             name: {
                 "layout": side.layout,
@@ -95,6 +97,7 @@ def inspect_sidecar(path: str | os.PathLike[str]) -> dict[str, Any]:
         "source": m.source.to_dict(),
         "lighting": m.lighting.to_dict(),
         "counts": dict(m.counts),
+        "solidLeafs": int(np.count_nonzero(solid_leaves(sidecar.arrays))),  # 0 before format 1.2
         "compression": m.buffer.compression,
         "bufferBytes": m.buffer.byte_length,
         "storedBytes": m.buffer.stored_byte_length,
@@ -128,7 +131,7 @@ def format_summary(info: dict[str, Any]) -> str:
         c = info["counts"]
         lines.append(
             f"  {c['planes']:,} planes, {c['nodes']:,} nodes, {c['leafs']:,} leafs "
-            f"(leaf lump v{info['leafLumpVersion']}); "
+            f"({info['solidLeafs']:,} solid; leaf lump v{info['leafLumpVersion']}); "
             f"world tree: {c['worldNodes']:,} nodes, {c['worldPlanes']:,} planes"
         )
         for name, f in info["flavours"].items():
@@ -175,7 +178,10 @@ def format_summary(info: dict[str, Any]) -> str:
             f"{' (placeholder)' if light['placeholder'] else ''}; "
             f"present: {', '.join(light['flavoursPresent']) or 'none'}"
         )
-        lines.append(f"  {c['planes']:,} planes, {c['nodes']:,} nodes, {c['leafs']:,} leafs, {c['samples']:,} samples")
+        solid = f" ({info['solidLeafs']:,} solid)" if "leafContents" in info["arrays"] else " (contents not stored)"
+        lines.append(
+            f"  {c['planes']:,} planes, {c['nodes']:,} nodes, {c['leafs']:,} leafs{solid}, {c['samples']:,} samples"
+        )
         if "lights" in c:
             wl = info["worldLights"]
             origin = f" ({wl['flavour'].upper()})" if wl["flavour"] else ""

@@ -35,9 +35,11 @@ from leafcube.testing.sample import sample_map_bytes
 ROOT = Path(__file__).resolve().parents[2]
 CLIENT = ROOT / "client"
 
-# The dummy array of a future minor version: a count of its own, laid out first.
-DUMMY = ArraySpec("dummyProps", "float32", ("Q", 3), "1.2", "a test's array")
-DUMMY_COUNT = CountSpec("Q", "dummies", "1.2", "Q dummies.")
+# The dummy array of the next minor version: a count of its own, laid out first.
+NEWEST = FORMAT.version
+NEXT = f"{FORMAT.major}.{int(NEWEST.split('.')[1]) + 1}"
+DUMMY = ArraySpec("dummyProps", "float32", ("Q", 3), NEXT, "a test's array")
+DUMMY_COUNT = CountSpec("Q", "dummies", NEXT, "Q dummies.")
 
 
 @pytest.mark.parametrize("path", [JS_PATH, SCHEMA_PATH, README_PATH], ids=str)
@@ -64,11 +66,12 @@ def test_the_client_reads_the_same_declaration() -> None:
     ("change", "words"),
     [
         (lambda s: s.with_array(ArraySpec("late", "int8", ("L",), "1.0", "x")), "newer version's arrays"),
-        (lambda s: s.with_array(ArraySpec("odd", "int8", ("Z",), "1.1", "x")), "names no count"),
-        (lambda s: s.with_array(ArraySpec("odd", "int8", (3, "L"), "1.1", "x")), "first dimension"),
-        (lambda s: s.with_array(ArraySpec("odd", "float64", ("L",), "1.1", "x")), "dtype"),
-        (lambda s: s.with_array(ArraySpec("planes", "int8", ("L",), "1.1", "x")), "declared twice"),
-        (lambda s: s.with_array(ArraySpec("odd", "int8", ("Q",), "1.1", "x"), counts=(DUMMY_COUNT,)), "after"),
+        (lambda s: s.with_array(ArraySpec("odd", "int8", ("Z",), NEWEST, "x")), "names no count"),
+        (lambda s: s.with_array(ArraySpec("odd", "int8", (3, "L"), NEWEST, "x")), "first dimension"),
+        (lambda s: s.with_array(ArraySpec("odd", "float64", ("L",), NEWEST, "x")), "dtype"),
+        (lambda s: s.with_array(ArraySpec("planes", "int8", ("L",), NEWEST, "x")), "declared twice"),
+        (lambda s: s.with_array(ArraySpec("odd", "int8", ("Q",), NEWEST, "x"), counts=(DUMMY_COUNT,)), "after"),
+        (lambda s: s.with_array(ArraySpec("late", "int8", ("L",), "1.1", "x")), "newer version's arrays"),
         (lambda s: s.with_array(ArraySpec("odd", "int8", ("L",), "2.0", "x")), "is not a 2.x"),
     ],
 )
@@ -77,18 +80,22 @@ def test_the_declaration_refuses_what_would_break_readers(change: Any, words: st
         change(FORMAT)
 
 
-def test_the_1_1_buffer_order_is_kept() -> None:
-    # Bit for bit what 1.1 sidecars hold: the lighting arrays first, then 1.0's seven in their order.
+def test_the_buffer_order_is_kept() -> None:
+    # 1.2's leafContents first, then bit for bit what 1.1 sidecars hold: the lighting arrays, then 1.0's seven
+    # in their order (what the 1.0 and 1.1 readers check the buffer's end against).
     assert [a.name for a in FORMAT.arrays] == [
+        "leafContents",
         "leafVis", "lightParams", "lightInfo", "clusterLights", "visibleLights",
         "planes", "nodes", "leafBounds", "leafAmbient", "samplePositions", "sampleColors", "sampleExponents",
     ]  # fmt: skip
 
 
 def test_versions_arrays_and_counts_by_version() -> None:
-    assert FORMAT.versions == ("1.0", "1.1")
+    assert FORMAT.versions == ("1.0", "1.1", "1.2")
     assert [a.name for a in FORMAT.arrays_of("1.0")][-1] == "sampleExponents"
     assert len(FORMAT.arrays_of("1.0")) == 7 and len(FORMAT.arrays_of("1.1")) == 12
+    assert len(FORMAT.arrays_of("1.2")) == 13 and FORMAT.arrays_of("1.2")[0].name == "leafContents"
+    assert FORMAT.counts_of("1.2") == FORMAT.counts_of("1.1")  # 1.2 adds an array of L rows, no count
     assert FORMAT.arrays_of("1.9") == FORMAT.arrays  # a newer minor: every known array
     assert [c.key for c in FORMAT.counts_of("1.0")] == ["planes", "nodes", "leafs", "samples"]
     assert FORMAT.array("clusterLights").dims({"C": 5}) == (6, 2)
@@ -101,7 +108,7 @@ def test_versions_arrays_and_counts_by_version() -> None:
 def future(tmp_path_factory: pytest.TempPathFactory) -> tuple[FormatSpec, SidecarArrays, Any]:
     """The declaration plus DUMMY, and the sample map's arrays plus a dummy array under it."""
     spec = FORMAT.with_array(DUMMY, counts=(DUMMY_COUNT,))
-    assert spec.version == "1.2" and spec.arrays[0] is DUMMY
+    assert spec.version == NEXT and spec.arrays[0] is DUMMY
     bsp = tmp_path_factory.mktemp("future") / "leafcube_sample.bsp"
     bsp.write_bytes(sample_map_bytes())
     built = build_in_memory(bsp)
@@ -117,12 +124,12 @@ def test_a_dummy_array_round_trips_through_writer_and_readers(
     spec, arrays, built = future
     files = encode_sidecar(arrays, describe(built.world), compression=compression)
     manifest = json.loads(files.manifest_bytes)
-    assert manifest["formatVersion"] == "1.2" and manifest["counts"]["dummies"] == 5
+    assert manifest["formatVersion"] == NEXT and manifest["counts"]["dummies"] == 5
     assert next(iter(manifest["arrays"])) == "dummyProps"  # laid out first
     folder = write_sidecar(files, tmp_path / "future")
 
     # The Python reader with the new declaration has the array; today's reader reads the rest, as a
-    # 1.1 reader must read a 1.2 sidecar.
+    # reader of one minor version must read the next one's sidecars.
     new = read_sidecar(folder, spec=spec)
     np.testing.assert_array_equal(new.arrays.dummyProps, arrays.dummyProps)
     old = read_sidecar(folder)
@@ -135,9 +142,10 @@ def test_a_dummy_array_round_trips_through_writer_and_readers(
     today = json.loads((ROOT / SCHEMA_PATH).read_text())
     for schema in (manifest_schema(today, spec), today):
         jsonschema.Draft202012Validator(schema).validate(manifest)
-    broken = copy.deepcopy(manifest)
-    del broken["arrays"]["leafVis"]
-    assert list(jsonschema.Draft202012Validator(today).iter_errors(broken)), "a 1.2 manifest keeps 1.1's arrays"
+    for kept in ("leafContents", "leafVis"):
+        broken = copy.deepcopy(manifest)
+        del broken["arrays"][kept]
+        assert list(jsonschema.Draft202012Validator(today).iter_errors(broken)), f"a {NEXT} manifest keeps {kept}"
 
     # The JS reader, with the new declaration and with today's.
     _js_reads(folder, spec)
@@ -176,4 +184,4 @@ def test_js_module_and_readme_table_come_from_the_declaration() -> None:
     spec = FORMAT.with_array(DUMMY, counts=(DUMMY_COUNT,))
     assert '"dummyProps"' in js_module(spec) and '"dummyProps"' not in js_module()
     readme = (ROOT / README_PATH).read_text()
-    assert "| `dummyProps` | float32 [Q, 3] | 1.2 |" in readme_with_table(readme, spec)
+    assert f"| `dummyProps` | float32 [Q, 3] | {NEXT} |" in readme_with_table(readme, spec)

@@ -40,7 +40,7 @@ def lit_sidecar(sample_bsp: Path, tmp_path: Path) -> Path:
 def test_lighting_arrays_round_trip(sample_bsp: Path, tmp_path: Path, compression: str) -> None:
     result = build(sample_bsp, tmp_path / "out", compression=compression)
     back = read_sidecar(tmp_path / "out")
-    assert back.manifest.format_version == "1.1"
+    assert back.manifest.format_version == FORMAT.version
     for name in (a.name for a in FORMAT.arrays if a.since == "1.1"):
         np.testing.assert_array_equal(getattr(back.arrays, name), getattr(result.arrays, name), err_msg=name)
     assert back.manifest.counts["lights"] == 9 and back.manifest.world_lights is not None

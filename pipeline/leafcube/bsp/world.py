@@ -61,6 +61,7 @@ class World:
     lumps_used: tuple[int, ...]  # the lumps read (bytes_read is the header and these)
     bytes_read: int
     leaf_vis: np.ndarray  # int16 [L, 2]: cluster, flags
+    leaf_contents: np.ndarray  # int32 [L]: dleaf_t contents (CONTENTS_* bits), as stored
     lights: np.ndarray  # DWORLDLIGHT_V1_T [K]: every record of the world-light lump read, lump order
     lights_flavour: Flavour | None  # the world-light lump read; None: both are empty
     lights_lump_version: int | None
@@ -211,6 +212,7 @@ def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") ->
             bytes_read=bsp.bytes_read,
             warnings=tuple(warnings),
             leaf_vis=np.ascontiguousarray(leaf_vis, dtype=np.int16),
+            leaf_contents=np.ascontiguousarray(leafs["contents"], dtype=np.int32),
             lights=lights,
             lights_flavour=lights_flavour,
             lights_lump_version=lights_version,

@@ -1,4 +1,5 @@
-"""Vectorised lookups on sidecar arrays: which leaf holds each point, and its ambient cube.
+"""Vectorised lookups on sidecar arrays: which leaf holds each point, whether it is in solid, and its
+ambient cube.
 
 The arithmetic is the one the sidecar format specifies (:mod:`leafcube.sidecar`), in float64 and
 in the same operation order as the JavaScript client, so both give identical bits. Positions are
@@ -8,21 +9,34 @@ Source units; cubes are linear RGB, faces +X, -X, +Y, -Y, +Z, -Z.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Final
 
 import numpy as np
 
 from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.sidecar.format import CONTENTS_SOLID  # the spec's "Leaf contents"
 
 CHUNK = 1 << 12  # points per pass: keeps the per-pass temporaries in cache (bench/speedups.py)
+_NOT_GIVEN: Final[Any] = object()  # LookupResult(leaf, lit, cube) without solid: none solid
 
 
 @dataclass(frozen=True)
 class LookupResult:
-    """``leaf`` int32 [N]; ``lit`` bool [N]; ``cube`` float32 [N, 6, 3] (zeros where unlit)."""
+    """``leaf`` int32 [N]; ``lit`` bool [N]; ``cube`` float32 [N, 6, 3] (zeros where unlit); ``solid``
+    bool [N]: the leaf is solid (``leafContents[leaf] & CONTENTS_SOLID``; never in a sidecar before 1.2).
+
+    :func:`lookup` gives all four; a result made from ``leaf``, ``lit`` and ``cube`` alone reports no
+    point solid.
+    """
 
     leaf: np.ndarray
     lit: np.ndarray
     cube: np.ndarray
+    solid: np.ndarray = _NOT_GIVEN
+
+    def __post_init__(self) -> None:
+        if self.solid is _NOT_GIVEN:
+            object.__setattr__(self, "solid", np.zeros(len(self.leaf), dtype=bool))
 
 
 @dataclass(frozen=True)
@@ -35,6 +49,7 @@ class PreparedArrays:
     ambient: np.ndarray  # int64 [L, 3]
     positions: np.ndarray  # float64 [S, 3], quantised 0..255
     colors: np.ndarray  # float64 [S, 18]: channel * 2^exponent, exact
+    solid: np.ndarray  # bool [L]: leafContents & CONTENTS_SOLID (all False before format 1.2)
 
     @classmethod
     def from_arrays(cls, arrays: SidecarArrays) -> PreparedArrays:
@@ -48,7 +63,15 @@ class PreparedArrays:
                 arrays.sampleColors.reshape(-1, 18).astype(np.float64),
                 np.repeat(arrays.sampleExponents.astype(np.int32), 3, axis=1),
             ),
+            solid=solid_leaves(arrays),
         )
+
+
+def solid_leaves(arrays: SidecarArrays) -> np.ndarray:
+    """bool [L]: which leafs are solid, ``(leafContents & CONTENTS_SOLID) != 0`` (the spec's "Leaf
+    contents"). A sidecar before 1.2 reads with zero contents: no leaf is solid."""
+    solid: np.ndarray = np.bitwise_and(arrays.leafContents, CONTENTS_SOLID) != 0
+    return solid
 
 
 def _prepared(arrays: SidecarArrays | PreparedArrays) -> PreparedArrays:
@@ -125,7 +148,7 @@ def sample_cubes(
 
 
 def lookup(arrays: SidecarArrays | PreparedArrays, points: np.ndarray, chunk: int = CHUNK) -> LookupResult:
-    """Leaf, lit flag and ambient cube for each point (float64 [N, 3] Source units).
+    """Leaf, lit flag, ambient cube and solid flag for each point (float64 [N, 3] Source units).
 
     Points are processed ``chunk`` at a time so the temporaries stay in cache; the result does
     not depend on the chunk size.
@@ -140,4 +163,4 @@ def lookup(arrays: SidecarArrays | PreparedArrays, points: np.ndarray, chunk: in
             part = slice(start, start + chunk)
             leaves[part] = find_leaves(prep, points[part])
             lit[part], cube[part] = sample_cubes(prep, points[part], leaves[part])
-    return LookupResult(leaves, lit, cube)
+    return LookupResult(leaves, lit, cube, prep.solid[leaves])

@@ -1,10 +1,13 @@
 """The leafcube sidecar: a BSP's tree and leaf ambient cubes as zero-copy typed arrays.
 
-Format version 1.1
+Format version 1.2
 ==================
 
-1.1 adds world lights (the direct light the engine adds on top of the cube); everything of 1.0 is
-unchanged, and a 1.0 reader reads a 1.1 sidecar as the 1.0 sidecar it contains (see "World lights").
+1.2 adds every leaf's contents, so that a lookup can say when a point is in solid (outside the map
+or inside a wall; see "Leaf contents"); 1.1 added world lights (the direct light the engine adds on
+top of the cube). Everything of 1.0 and 1.1 is unchanged: a reader of an older minor reads a newer
+sidecar as the older sidecar it contains, and a newer reader gives an older sidecar's missing
+arrays as zeros, which mean what the older sidecar means (no world lights, no leaf in solid).
 
 A sidecar is a directory holding two files:
 
@@ -50,6 +53,26 @@ Arrays (P planes, N nodes, L leafs, S samples)
 The three BSP ambient layouts (inline version-0 cubes, the old one-cube-per-leaf lumps, the index +
 samples lumps) all become this one: the old layouts give one sample per leaf, at quantised position
 (0, 0, 0) (with one sample its position does not change the result).
+
+Leaf contents (format 1.2)
+--------------------------
+``leafContents``    int32   [L]     dleaf_t's ``contents`` of every leaf, the CONTENTS_* bits of
+                                    ``bspflags.h`` exactly as the BSP stores them (both leaf lump
+                                    versions, the v19 inline-cube layout included).
+
+A lookup's ``solid`` is ``(leafContents[leaf] & 0x1) != 0`` (CONTENTS_SOLID) for the leaf the walk
+ends in: the point is outside the map or inside a world brush. It is the leaf's alone (a NaN or
+infinite position is solid when the leaf its walk reaches is) and changes nothing else: the cube,
+``lit`` and the lights are computed as before. A solid leaf is usually lit: VRAD places no samples in
+it and gives it the nearest non-solid leaf's. This is the test Valve's tools apply to leafs (Source
+SDK 2013): vbsp makes leaf 0, which no node of a compiled map points to, ``CONTENTS_SOLID`` and skips
+``contents & CONTENTS_SOLID`` leafs when it bounds the world (``utils/vbsp/writebsp.cpp``), and VRAD
+places no ambient samples in them (``utils/vrad/leaf_ambient_lighting.cpp``). No other bit makes a
+point solid: CONTENTS_WINDOW (0x2) and CONTENTS_GRATE (0x8) leafs, water and clip brushes are inside
+the map and VRAD samples them (``MASK_SOLID`` and ``MASK_PLAYERSOLID`` are masks for traces against
+brushes, which the sidecar does not carry; the engine's own point-contents code is not public).
+Clients may apply another mask to the raw value. Sidecars before 1.2 have no ``leafContents``; a
+reader gives them zeros (CONTENTS_EMPTY): no leaf is solid, as no 1.1 client reports one.
 
 Lookup (the engine's semantics; the reference for every client)
 ----------------------------------------------------------------
@@ -138,7 +161,7 @@ in IEEE float64 from the stored values, left to right as written:
      ``dot <= stopdot2``; ``cone = 1`` when ``dot >= stopdot``, else with
      ``t = (dot - stopdot2) / (stopdot - stopdot2)``, ``cone = t`` when ``exponent == 1``, else
      ``t ** exponent``; ``k = s * att * cone``. surface: ``e = -(ux*nx + uy*ny + uz*nz)``; skip
-     when ``e <= 0``; ``k = s * att * e``.
+     when ``e <= 0.01`` (seen edge-on or from behind); ``k = s * att * e``.
    - ``(cr, cg, cb) = (r*k, g*k, b*k)`` from the intensity; ``score = 0.299*cr + 0.587*cg +
      0.114*cb``; skip unless ``score > 0`` (a style at 0 removes its lights here).
 3. The candidates are ranked by score, highest first, ties by lower light index; the first four are
@@ -149,11 +172,25 @@ in IEEE float64 from the stored values, left to right as written:
 
 A local light is returned as its type, index, position (the origin), direction (the normal),
 colour ``intensity * s`` (float32) and its attenuation and cone parameters, for the shader to apply
-per pixel: the same distance and cone terms, times ``max(0, N.L)``. A surface light is a spot with
-stopdot 1, stopdot2 0, exponent 1 (its emitter cosine) and attenuation ``1 / max(1, d^2)``.
+per pixel: the same distance and cone terms, times ``max(0, N.L)``. A surface light is returned as a
+spot with stopdot 1, stopdot2 0, exponent 1 and attenuation ``1 / max(1, d^2)``, but its per-pixel
+emitter term is not that cone: it is ``e = -(D . direction)`` where ``e > 0.01`` and 0 where
+``e <= 0.01``, a threshold at step 2's cut, not a ramp from it (the shader branches on the type;
+the cone parameters stay 1, 0, 1, so that a shader evaluating every local light as a spot differs
+only where ``0 < e <= 0.01``).
 ``t ** exponent`` is the one operation IEEE 754 does not round exactly: clients may differ there by
 an ulp, so ``leafcube replay`` compares the folded cube to float32 precision and accepts two local
 lights in swapped order only when their scores agree to 1e-9 (relative).
+
+The surface cut is the engine's: VRAD's copy of its light functions, ``Engine_WorldLightAngle``
+(Source SDK 2013, ``src/utils/vrad/leaf_ambient_lighting.cpp``), computes the float
+``dot2 = -DotProduct(delta, lnormal)`` (``delta`` the unit vector from the point to the light,
+``lnormal`` the light's normal) and returns 0 when ``dot2 <= ON_EPSILON/10``, ``ON_EPSILON`` being
+the double ``0.1`` (``src/utils/common/polylib.h``, ``src/common/qlimits.h``): the float is
+compared with the double ``0.1 / 10``, which is the float64 ``0.01``
+(``FORMAT.constants["surfaceEmitterMin"]``). Here ``e`` is float64, compared with that float64
+``0.01``. A shader's float32 ``e`` compared with float32(0.01) makes the engine's float-against-double
+decision exactly: float32(0.01) lies just below 0.01 and no float32 lies between them.
 """
 
 from leafcube.sidecar.format import FORMAT

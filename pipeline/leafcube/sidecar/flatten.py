@@ -132,6 +132,7 @@ def flatten(world: World) -> tuple[SidecarArrays, tuple[str, ...]]:
         colors = np.ascontiguousarray(s["cube"]["color"]["rgb"], dtype=np.uint8)
         exponents = np.ascontiguousarray(s["cube"]["color"]["exponent"], dtype=np.int8)
     arrays = SidecarArrays(
+        leafContents=np.ascontiguousarray(world.leaf_contents, dtype=np.int32),
         **flatten_lights(world),
         planes=planes,
         nodes=nodes,

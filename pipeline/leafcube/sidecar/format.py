@@ -224,7 +224,11 @@ LEAF_FLAGS_SKY: Final = 0x1
 LEAF_FLAGS_RADIAL: Final = 0x2
 LEAF_FLAGS_SKY2D: Final = 0x4
 LIGHT_FLAG_IN_AMBIENT_CUBE: Final = 0x1
+CONTENTS_SOLID: Final = 0x1  # bspflags.h: a leaf whose leafContents has this bit is solid (format 1.2)
 LOCAL_LIGHTS: Final = 4  # lights a client shades per model; every other candidate is folded into the cube
+# A surface light gives nothing where its emitter cosine -D.normal is <= this: ON_EPSILON / 10 (0.1 / 10, a
+# double) in VRAD's copy of the engine's Engine_WorldLightAngle (Source SDK 2013 leaf_ambient_lighting.cpp).
+SURFACE_EMITTER_MIN: Final = 0.01
 LIGHT_STYLE_COUNT: Final = 64
 LIGHT_STYLE_RATE: Final = 10  # pattern characters a second
 TESTING_STYLE: Final = 63  # world.cpp's "testing" style: "a" unless a light entity sets it
@@ -251,7 +255,7 @@ BUILTIN_PATTERNS: Final[tuple[str, ...]] = (
 
 FORMAT: Final = FormatSpec(
     name="leafcube.sidecar",
-    version="1.1",
+    version="1.2",
     alignment=16,
     counts=(
         CountSpec("P", "planes", "1.0", "P planes the nodes use.", minimum=1),
@@ -263,7 +267,14 @@ FORMAT: Final = FormatSpec(
         CountSpec("M", "visibleLights", "1.1", "M entries of visibleLights."),
     ),
     arrays=(
-        # 1.1 first: a 1.0 reader checks that the buffer ends right after the seven arrays it knows.
+        # Newest first: a reader of an older minor checks that the buffer ends right after the arrays it knows.
+        ArraySpec(
+            "leafContents",
+            "int32",
+            ("L",),
+            "1.2",
+            "contents of every leaf (dleaf_t, raw bits); solid where contents & 0x1 (CONTENTS_SOLID)",
+        ),
         ArraySpec(
             "leafVis",
             "int16",
@@ -336,7 +347,9 @@ FORMAT: Final = FormatSpec(
         "lightTypes": {"surface": LIGHT_SURFACE, "point": LIGHT_POINT, "spot": LIGHT_SPOT, "sky": LIGHT_SKY},
         "leafFlags": {"sky": LEAF_FLAGS_SKY, "radial": LEAF_FLAGS_RADIAL, "sky2d": LEAF_FLAGS_SKY2D},
         "lightFlags": {"inAmbientCube": LIGHT_FLAG_IN_AMBIENT_CUBE},
+        "leafContents": {"solid": CONTENTS_SOLID},
         "localLights": LOCAL_LIGHTS,
+        "surfaceEmitterMin": SURFACE_EMITTER_MIN,
         "lightStyleCount": LIGHT_STYLE_COUNT,
         "lightStyleRate": LIGHT_STYLE_RATE,
         "testingStyle": TESTING_STYLE,
