@@ -83,7 +83,7 @@ def plain_lighting(arrays: SidecarArrays, point: tuple[float, float, float], sv:
                 k = s * att * cone
             else:
                 e = -(ux * nx + uy * ny + uz * nz)
-                if e <= 0:
+                if e <= 0.01:  # the spec's surface cut (ON_EPSILON / 10)
                     continue
                 k = s * att * e
         colour = (r * k, g * k, b * k)

@@ -165,6 +165,65 @@ def test_surface_light_behind_its_face_contributes_nothing(tmp_path: Path, z: fl
     assert result.scores[0, 0] == pytest.approx(0.5 * emitter / max(1.0, d2), rel=1e-6)
 
 
+# A surface light seen edge-on: Engine_WorldLightAngle (Source SDK 2013 leaf_ambient_lighting.cpp) gives 0 where
+# the emitter cosine -D . normal is <= ON_EPSILON / 10 (0.1 / 10 = 0.01 as a double). The face at (100, 100, 100)
+# faces +z; every point is 1 unit above its plane, so e = 1 / d and (with att = 1 / d^2) k = e^3. The x of each point
+# is chosen so that the spec's float64 arithmetic gives e exactly as written: 100 - sqrt(9999) is exact, so dx is
+# sqrt(9999) and d2 = 9999 + 1 rounds to 10000 exactly (d = 100, e = 1 / 100 = 0.01); one ulp nearer the light, d2
+# is just below 10000 and e is the float64 just above 0.01 (0.010000000000000002: float32(0.01) would keep both).
+EDGE_FACE = (100.0, 100.0, 100.0)
+EDGE_ON = {
+    "0.009": ((211.10661101998244, 100.0, 101.0), 0.009),
+    "0.01": ((100.0 - math.sqrt(9999.0), 100.0, 101.0), 0.01),
+    "just above 0.01": ((100.0 - (math.sqrt(9999.0) - math.ulp(99.99)), 100.0, 101.0), 0.010000000000000002),
+    "0.011": ((190.90359074270586, 100.0, 101.0), 0.011),
+}
+
+
+def spec_emitter_cosine(point: Sequence[float]) -> float:
+    """The spec's e for the edge-on face, in its float64 operation order (normal (0, 0, 1))."""
+    dx, dy, dz = EDGE_FACE[0] - point[0], EDGE_FACE[1] - point[1], EDGE_FACE[2] - point[2]
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return -((dx / d) * 0.0 + (dy / d) * 0.0 + (dz / d) * 1.0)
+
+
+@pytest.mark.parametrize("case", list(EDGE_ON))
+def test_surface_light_seen_edge_on_is_cut_at_an_emitter_cosine_of_0_01(tmp_path: Path, case: str) -> None:
+    point, e = EDGE_ON[case]
+    assert spec_emitter_cosine(point) == e  # the premise: the float64 cosine is exactly this
+    light = WorldLight(type=SURFACE, origin=EDGE_FACE, intensity=(0.5, 0.5, 0.5), normal=(0.0, 0.0, 1.0))
+    arrays, values = quad_arrays(tmp_path, [light])
+    result = at(arrays, point, values)
+    if e <= 0.01:  # cut: no candidate (before issue 12 every e > 0 was one)
+        assert result.candidates[0] == 0 and result.lights[0, 0] == -1
+        return
+    assert result.lights[0, 0] == 0
+    assert result.scores[0, 0] == pytest.approx(0.5 * e**3, rel=1e-12)  # luminance 0.5 * att e^2 * e
+
+
+@pytest.mark.parametrize("case", ["0.01", "just above 0.01"])
+def test_an_edge_on_surface_light_is_folded_only_above_the_cut(tmp_path: Path, case: str) -> None:
+    # Four point lights 10 units above outrank it: above the cut it is folded into the cube (faces +X and -Z,
+    # where D points: the face is 99.995 units along +x and 1 below), at the cut it is not a candidate and the
+    # cube is the ambient cube.
+    point, e = EDGE_ON[case]
+    lamps = [point_light((point[0], point[1], point[2] + 10.0), (1.0, 1.0, 1.0)) for _ in range(4)]
+    face = WorldLight(type=SURFACE, origin=EDGE_FACE, intensity=(0.5, 0.5, 0.5), normal=(0.0, 0.0, 1.0))
+    arrays, values = quad_arrays(tmp_path, [face, *lamps])
+    result = at(arrays, point, values)
+    assert result.lights[0].tolist() == [1, 2, 3, 4]
+    expected = result.ambient_cube[0].astype(np.float64)
+    if e > 0.01:
+        assert result.candidates[0] == 5
+        colour = 0.5 * e**3  # intensity * att * e, every channel
+        expected[0] += colour * (EDGE_FACE[0] - point[0]) * e  # +X: t = ux = dx / d, d = 1 / e
+        expected[5] += colour * e  # -Z: t = -uz = 1 / d = e
+    else:
+        assert result.candidates[0] == 4
+    np.testing.assert_allclose(result.cube[0], expected.astype(np.float32), rtol=1e-7)
+    assert (result.cube[0] != result.ambient_cube[0]).any() == (e > 0.01)
+
+
 @pytest.mark.parametrize(("where", "sees_sun"), [(YARD, True), (VAULT, True), (HALL, False), (CELLAR, False)])
 def test_the_sun_only_in_sky_leafs(tmp_path: Path, where: tuple[float, float, float], sees_sun: bool) -> None:
     down = (0.0, 0.6, -0.8)  # the direction the sunlight travels

@@ -126,7 +126,8 @@ export declare class LightStyles {
  * Per-pixel shading of local light i at P with unit normal N: D = (position - P) / d (sun: -direction);
  * distance 1 / (c + l d + q d^2) (surface: 1 / max(1, d^2); sun: 1), 0 when radius > 0 and d > radius;
  * dot = -(D . direction); cone 0 if dot <= stopdot2, 1 if dot >= stopdot, else
- * ((dot - stopdot2) / (stopdot - stopdot2)) ** exponent; diffuse += color * distance * cone * max(0, N . D).
+ * ((dot - stopdot2) / (stopdot - stopdot2)) ** exponent (a surface light: cone = dot where dot > 0.01, else 0,
+ * `FORMAT.constants.surfaceEmitterMin`); diffuse += color * distance * cone * max(0, N . D).
  */
 export declare class LightingResult {
   constructor();

@@ -47,6 +47,11 @@ export const LEAF_FLAGS_SKY = CONSTANTS.leafFlags.sky;
 export const LEAF_FLAGS_RADIAL = CONSTANTS.leafFlags.radial;
 /** leafVis flag LEAF_FLAGS_SKY2D (0x4). */
 export const LEAF_FLAGS_SKY2D = CONSTANTS.leafFlags.sky2d;
+/**
+ * A surface light is not a candidate where its emitter cosine `e = -D . normal` is <= this (0.01, float64): the
+ * engine's cut for a face seen edge-on (`ON_EPSILON / 10` in VRAD's copy of `Engine_WorldLightAngle`).
+ */
+const SURFACE_EMITTER_MIN = CONSTANTS.surfaceEmitterMin;
 /** The light types are 0..LIGHT_TYPE_MAX. */
 const LIGHT_TYPE_MAX = Math.max(...Object.values(CONSTANTS.lightTypes));
 /** The testing style (63): always 'a' (off) unless set. */
@@ -369,8 +374,9 @@ function checkStyle(style) {
  * `D = (position - P) / d`, `d = |position - P|` (sun: `D = -direction`); distance term
  * `1 / (c + l d + q d^2)` (surface: `1 / max(1, d^2)`; sun: 1), 0 when `radius > 0` and `d > radius`;
  * `dot = -(D . direction)`; cone 0 when `dot <= stopdot2`, 1 when `dot >= stopdot`, else
- * `((dot - stopdot2) / (stopdot - stopdot2)) ** exponent`; diffuse += `color * distance * cone * max(0, N . D)`,
- * on top of the irradiance of `cube`.
+ * `((dot - stopdot2) / (stopdot - stopdot2)) ** exponent` (surface: the emitter term `dot` where `dot > 0.01`, else
+ * 0, `FORMAT.constants.surfaceEmitterMin`: a threshold, not the spot's ramp); diffuse +=
+ * `color * distance * cone * max(0, N . D)`, on top of the irradiance of `cube`.
  *
  * Slots `i >= count` hold index -1, type -1 and zeros.
  */
@@ -409,7 +415,8 @@ export class LightingResult {
   attenuation = new Float32Array(4 * MAX_LOCAL_LIGHTS);
   /**
    * stopdot, stopdot2, exponent of each local light. Point and sun: -1, -2, 1 (the cone is always 1); surface:
-   * 1, 0, 1 (the emitter cosine max(0, -D . direction)); spot: the stored values.
+   * 1, 0, 1, though its term is the emitter cosine `-D . direction` where that is > 0.01 and 0 elsewhere (the cut
+   * the ranking applies; a shader branches on the type); spot: the stored values.
    */
   cone = new Float32Array(3 * MAX_LOCAL_LIGHTS);
   /** The ranking score of each local light (float64): luminance of its colour at the point. */
@@ -577,10 +584,10 @@ export class WorldLights {
    * `styleMask`, computes its direction D from the point (the sun: -normal), its colour `intensity * style *
    * distance term * cone or emitter term` and its score (the colour's luminance), and keeps every light with a
    * score > 0 as a candidate (light, D, colour and score in the scratch arrays, in list order), ranking the best
-   * four into `#top` as it goes. Not a candidate: a light at the point itself, beyond its radius, facing away
-   * (surface), with a distance denominator <= 0, or outside its cone (spot). One loop with no call per light: V8
-   * does not inline a function the size of the light term, and a call per light made the evaluation about 12%
-   * slower.
+   * four into `#top` as it goes. Not a candidate: a light at the point itself, beyond its radius, seen edge-on or
+   * from behind (surface: emitter cosine <= 0.01), with a distance denominator <= 0, or outside its cone (spot).
+   * One loop with no call per light: V8 does not inline a function the size of the light term, and a call per
+   * light made the evaluation about 12% slower.
    * @param {number} leaf
    * @param {boolean} leafLit
    * @param {Float64Array} sv
@@ -648,7 +655,7 @@ export class WorldLights {
         if (type === LIGHT_SURFACE) {
           const att = 1 / (d2 > 1 ? d2 : 1); // max(1, d2)
           const e = -(ux * nx + uy * ny + uz * nz);
-          if (e <= 0) continue;
+          if (e <= SURFACE_EMITTER_MIN) continue; // edge-on (e <= 0.01) or behind
           k = s * att * e;
         } else {
           const den = P[p + 13] + P[p + 14] * d + P[p + 15] * d2;

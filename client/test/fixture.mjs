@@ -555,7 +555,7 @@ export function referenceLighting(tree, x, y, z, sv) {
       } else {
         const att = 1 / Math.max(1, d2);
         const e = -(ux * nx + uy * ny + uz * nz);
-        if (e <= 0) continue;
+        if (e <= 0.01) continue; // "skip when e <= 0.01"
         k = s * att * e;
       }
     }

@@ -351,6 +351,43 @@ describe('computeLighting: hand-computed cases', () => {
     assert.equal(at(s, [16, -10, 40]).candidates, 0);
   });
 
+  it('a surface light seen edge-on: nothing where e <= 0.01 (ON_EPSILON / 10), lit just above', async () => {
+    // Engine_WorldLightAngle (Source SDK 2013 leaf_ambient_lighting.cpp) gives 0 when -D . normal <= ON_EPSILON / 10,
+    // the double 0.1 / 10 = 0.01. The face at (16, 0, 40) faces down; each point is 0.5 below its plane at
+    // y = -sqrt(0.25 / e^2 - 0.25), chosen so that the spec's float64 e is exactly the value named: at
+    // y = -sqrt(2499.75), d2 = 2500 and e = 0.5 / 50 = 0.01; one ulp nearer, e is the float64 just above 0.01
+    // (a float32 threshold, 0.0099999998, would keep both).
+    const { sidecar: s } = await sidecarWith([
+      light({ type: 'surface', origin: [16, 0, 40], normal: [0, 0, -1], intensity: [3, 3, 3], cluster: 1 }),
+    ]);
+    const cases = [
+      [-55.55330550999122, 0.009],
+      [-Math.sqrt(2499.75), 0.01],
+      [-49.99749993749687, 0.010000000000000002],
+      [-45.45179537135293, 0.011],
+    ];
+    for (const [y, e] of cases) {
+      const p = [16, y, 39.5];
+      // The premise, in the spec's operation order (dx = 0, normal (0, 0, -1)).
+      const [dx, dy, dz] = [16 - p[0], 0 - p[1], 40 - p[2]];
+      const d2 = dx * dx + dy * dy + dz * dz;
+      const d = Math.sqrt(d2);
+      assert.equal(-((dx / d) * 0 + (dy / d) * 0 + (dz / d) * -1), e, `e at y = ${y}`);
+      const out = at(s, p);
+      assert.equal(out.leaf, 2);
+      if (e <= 0.01) {
+        assert.equal(out.candidates, 0, `e = ${e}: cut`);
+        assert.equal(out.count, 0);
+        continue;
+      }
+      assert.equal(out.count, 1, `e = ${e}: lit`);
+      const k = 1 * (1 / d2) * e; // s * att * e
+      assert.equal(out.score[0], 0.299 * (3 * k) + 0.587 * (3 * k) + 0.114 * (3 * k));
+      assert.ok(Math.abs(out.score[0] - 3 * 4 * e ** 3) < 1e-12 * out.score[0], 'att = (2 e)^2: score 12 e^3');
+      assert.deepEqual(Array.from(out.cone.subarray(0, 3)), [1, 0, 1], 'the cone parameters do not carry the cut');
+    }
+  });
+
   it('the sun only in a leaf with SKY or SKY2D, at its style value, from -normal', async () => {
     const normal = [0.6, 0, -0.8];
     const { sidecar: s } = await sidecarWith([light({ type: 'sky', normal, intensity: [2, 1, 0.5], origin: [1, 2, 3], cluster: 1 })]);

@@ -106,7 +106,7 @@ describe('patchAmbientCubeMaterial', () => {
     m.customProgramCacheKey = () => 'own-key';
     m.onBeforeRender = () => seen.push('render');
     patchAmbientCubeMaterial(m, { fallbackCube: CUBE });
-    assert.equal(m.customProgramCacheKey(), 'leafcube-ambient-cube/2|own-key');
+    assert.equal(m.customProgramCacheKey(), 'leafcube-ambient-cube/3|own-key');
     const s = compile(m, 'standard');
     assert.ok(s.fragmentShader.startsWith('// own') && s.fragmentShader.includes('leafcubeAmbient('));
     m.onBeforeRender(null, null, null, new THREE.BufferGeometry(), new THREE.Mesh());
@@ -381,7 +381,9 @@ function shaderLocalLights(packed, P, N) {
       }
     }
     const c = -dot(D, ld);
-    const cone = c <= lk[1] ? 0 : c >= lk[0] ? 1 : ((c - lk[1]) / (lk[0] - lk[1])) ** lk[2];
+    // surface (type 0): the emitter cosine where it is > 0.01, else 0 (a threshold); the others: the cone.
+    const cone = lp[3] < 0.5 ? (c > Math.fround(0.01) ? c : 0)
+      : c <= lk[1] ? 0 : c >= lk[0] ? 1 : ((c - lk[1]) / (lk[0] - lk[1])) ** lk[2];
     const w = dist * cone * Math.max(0, dot(N, D));
     for (let k = 0; k < 3; k++) sum[k] += lc[k] * w;
   }
@@ -407,6 +409,25 @@ describe('local lights: the shader program', () => {
     groups.update(u.group, { program: {} });
     assert.deepEqual(u.group.uniforms.map((x) => x.__offset), [0, 96, 112]);
     assert.equal(u.group.__size, 432);
+  });
+
+  it('gives a surface light its emitter cosine where it is > 0.01 and 0 elsewhere (a threshold, not a ramp)', () => {
+    for (const [Ctor, lib] of MATERIALS) {
+      const f = compile(patchAmbientCubeMaterial(new Ctor()), lib).fragmentShader;
+      assert.ok(f.includes('const float leafcubeSurfaceEmitterMin = 0.01;'), lib); // FORMAT.constants.surfaceEmitterMin
+      assert.match(f, /if \( lp\.w < 0\.5 \) \{[^\n]*\n\s*cone = cosine > leafcubeSurfaceEmitterMin \? cosine : 0\.0;/, lib);
+    }
+    // The emulation of that GLSL: a face at the origin facing +Y, points 100 units away at emitter cosines 0.009 and
+    // 0.011, the normal towards the light: nothing, then color * 1/d^2 * e * 1.
+    const surf = handResult([{ type: 0, position: [0, 0, 0], direction: [0, 1, 0], color: [1e4, 1e4, 1e4] }]);
+    const packed = packLocalLights(surf, 1, new Float64Array(PACKED_LIGHTS_FLOATS));
+    for (const e of [0.009, 0.011]) {
+      const P = [100 * Math.sqrt(1 - e * e), 100 * e, 0]; // Source
+      const N = [-P[0] / 100, -P[1] / 100, 0];
+      const got = shaderLocalLights(packed, [P[0], P[2], -P[1]], [N[0], N[2], -N[1]]);
+      const want = e > 0.01 ? e : 0; // 1e4 * (1 / 100^2) * e * 1
+      for (const c of got) assert.ok(Math.abs(c - want) < 1e-9, `e = ${e}: ${got} vs ${want}`);
+    }
   });
 
   it('reads per-instance lights from a texture at gl_InstanceID in the instanced program', () => {

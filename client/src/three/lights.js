@@ -12,6 +12,7 @@
  *     dist = 1 / (c + l d + q d^2)                        (surface: 1 / max(1, d^2); sun: 1); 0 when radius > 0, d > radius
  *     dot = -(D . direction)
  *     cone = 0 if dot <= stopdot2, 1 if dot >= stopdot, else ((dot - stopdot2) / (stopdot - stopdot2))^exponent
+ *            (surface: cone = dot where dot > 0.01, else 0: FORMAT.constants.surfaceEmitterMin)
  *     diffuse += color * dist * cone * max(0, N . D)
  *
  * Distances are in Source units. The packed form is in three.js world space and scene units (positions divided by
@@ -33,9 +34,12 @@
  */
 
 import { LightingResult } from '../core.js';
+import { FORMAT } from '../format.js';
+
+const SURFACE_EMITTER_MIN = FORMAT.constants.surfaceEmitterMin;
 
 /** The most local lights per entity (the engine's four). */
-export const MAX_LOCAL_LIGHTS = 4;
+export const MAX_LOCAL_LIGHTS = FORMAT.constants.localLights;
 /** vec4s per packed light. */
 export const LIGHT_VEC4S = 5;
 /** vec4s of one packed set: the header and four lights (21). */
@@ -275,12 +279,19 @@ export function evaluateLocalLights(result, px, py, pz, nx, ny, nz, out) {
       }
     }
     const dot = -(ux * ax + uy * ay + uz * az);
-    const stopdot = cone[p];
-    const stopdot2 = cone[p + 1];
     let k;
-    if (dot <= stopdot2) continue;
-    else if (dot >= stopdot) k = 1;
-    else k = ((dot - stopdot2) / (stopdot - stopdot2)) ** cone[p + 2];
+    if (t === LIGHT_TYPE.SURFACE) {
+      // The emitter cosine itself, 0 where the face is seen at most SURFACE_EMITTER_MIN (0.01) edge-on: a
+      // threshold, as the engine and the shader cut it, not the spot's ramp.
+      if (!(dot > SURFACE_EMITTER_MIN)) continue;
+      k = dot;
+    } else {
+      const stopdot = cone[p];
+      const stopdot2 = cone[p + 1];
+      if (dot <= stopdot2) continue;
+      else if (dot >= stopdot) k = 1;
+      else k = ((dot - stopdot2) / (stopdot - stopdot2)) ** cone[p + 2];
+    }
     const lambert = nx * ux + ny * uy + nz * uz;
     if (!(lambert > 0)) continue;
     const w = dist * k * lambert;

@@ -12,9 +12,11 @@
  *
  * The local lights come from a leafcube 1.1 LightingResult (`sidecar.computeLighting`): point, spot, sun
  * (directional) and surface lights, each with its distance and cone terms evaluated per pixel at the fragment's
- * world position, distances in Source units. They are diffuse (Lambert) light added to the cube's irradiance, as
- * the spec ("Lighting at a point", pipeline/leafcube/sidecar/__init__.py) specifies: no specular highlight. With
- * no local light (count 0, a 1.0 sidecar) the result is the cube alone, bit for bit as before.
+ * world position, distances in Source units. A surface light's cone term is its emitter cosine `-D . direction`
+ * where that is > 0.01 and 0 elsewhere (`FORMAT.constants.surfaceEmitterMin`, the engine's cut for a face seen
+ * edge-on: a threshold, not its cone parameters' ramp). They are diffuse (Lambert) light added to the cube's
+ * irradiance, as the spec ("Lighting at a point", pipeline/leafcube/sidecar/__init__.py) specifies: no specular
+ * highlight. With no local light (count 0, a 1.0 sidecar) the result is the cube alone, bit for bit as before.
  *
  * The value replaces three's AmbientLight, HemisphereLight, LightProbe and light-probe-grid terms; three's direct
  * lights (point, spot, directional) still add on top. Lightmaps and environment maps (`envMap`,
@@ -61,6 +63,7 @@ import {
   Vector4,
 } from 'three';
 
+import { FORMAT } from '../format.js';
 import { MAX_LOCAL_LIGHTS, PACKED_LIGHTS_FLOATS, PACKED_LIGHTS_VEC4S, packLocalLights, packLocalLightsAt } from './lights.js';
 
 const PREFIX = 'AmbientCubeMaterial: ';
@@ -91,7 +94,17 @@ export const INSTANCE_LIGHTS_UNIFORM = 'leafcubeInstanceLights';
 export const INSTANCE_LIGHTS_PER_ROW = 64;
 
 /** The program cache key part of the patch; bump when the injected GLSL changes. */
-const CACHE_KEY = 'leafcube-ambient-cube/2';
+const CACHE_KEY = 'leafcube-ambient-cube/3';
+
+/**
+ * A number as a GLSL ES 3.00 float literal (always with a decimal point or an exponent: GLSL does not convert an
+ * int literal to float).
+ * @param {number} value finite
+ */
+function glslFloat(value) {
+  const text = String(value);
+  return /[.e]/.test(text) ? text : `${text}.0`;
+}
 
 /** What the patch looks for in three's shaders, and where. */
 const FRAGMENT_COMMON = '#include <common>';
@@ -154,6 +167,9 @@ vec3 leafcubeAmbient( const in vec3 threeWorldNormal ) {
 		+ w.y * ( n.y < 0.0 ? LEAFCUBE_FACE3 : LEAFCUBE_FACE2 )
 		+ w.z * ( n.z < 0.0 ? LEAFCUBE_FACE5 : LEAFCUBE_FACE4 );
 }
+// A surface light's emitter term is its cosine -D.direction where that is > this, else 0 (the spec's surface cut,
+// ON_EPSILON / 10 as in the engine's Engine_WorldLightAngle; float32(0.01) here decides as the engine's float vs double).
+const float leafcubeSurfaceEmitterMin = ${glslFloat(FORMAT.constants.surfaceEmitterMin)};
 // The local lights (the spec's per-pixel terms): color * dist * cone * max(0, N.D) each; P world position, N world normal.
 // Per light: position, type | direction, radius | color | constant, linear, quadratic | stopdot, stopdot2, exponent.
 vec3 leafcubeLocalLights( const in vec3 P, const in vec3 N ) {
@@ -196,7 +212,12 @@ vec3 leafcubeLocalLights( const in vec3 P, const in vec3 N ) {
 		}
 		vec4 lc = LEAFCUBE_LIGHT( i, 4 );
 		float cosine = - dot( D, ld.xyz );
-		float cone = cosine <= lc.y ? 0.0 : cosine >= lc.x ? 1.0 : pow( ( cosine - lc.y ) / ( lc.x - lc.y ), lc.z );
+		float cone;
+		if ( lp.w < 0.5 ) { // surface: the emitter cosine, 0 seen edge-on or from behind (a threshold, not a ramp)
+			cone = cosine > leafcubeSurfaceEmitterMin ? cosine : 0.0;
+		} else {
+			cone = cosine <= lc.y ? 0.0 : cosine >= lc.x ? 1.0 : pow( ( cosine - lc.y ) / ( lc.x - lc.y ), lc.z );
+		}
 		sum += LEAFCUBE_LIGHT( i, 2 ).rgb * ( dist * cone * max( 0.0, dot( N, D ) ) );
 	}
 	return sum;

@@ -338,6 +338,13 @@ const L = {
   sun: { type: 3, aim: [-0.3, -0.5, -0.8], color: [0.35, 0.3, 0.2], attenuation: [1, 0, 0, 0], cone: [-1, -2, 1] },
   surface: { type: 0, at: [0.45, 0, 0.75], aim: [-0.45, 0, -0.75], color: [250, 250, 400], attenuation: [0, 0, 1, 0],
     cone: [1, 0, 1] },
+  // A surface light far off to the side whose face the sphere sees edge-on: its emitter cosine is about 0.005
+  // (0.0015 to 0.0085 over the sphere), under the engine's 0.01 cut, so it adds nothing; the grazing one, at
+  // about 0.02, is over it and lights the sphere.
+  surfaceEdgeOn: { type: 0, at: [120, 0, 0], aim: [-0.005, 0, 1], color: [5e8, 5e8, 5e8], attenuation: [0, 0, 1, 0],
+    cone: [1, 0, 1] },
+  surfaceGrazing: { type: 0, at: [120, 0, 0], aim: [-0.02, 0, 1], color: [5e8, 5e8, 5e8], attenuation: [0, 0, 1, 0],
+    cone: [1, 0, 1] },
   // A point whose radius (38 units from a light 0.95 m = 37.4 units from the centre) cuts the sphere.
   pointRadius: { type: 1, at: [-0.5, 0.5, 0.6], color: [90, 200, 90], attenuation: [1, 0.1, 0.6, 38], cone: [-1, -2, 1] },
 };
@@ -380,6 +387,8 @@ const LIGHT_SPEC = {
       cell('toon four', 'toon', 'mesh', FOUR),
       cell('physical zero', 'physical', 'mesh', []),
       cell('standard spotOutside', 'standard', 'mesh', [L.spotOutside]),
+      cell('surfaceEdgeOn', 'lambert', 'mesh', [L.surfaceEdgeOn]),
+      cell('surfaceGrazing', 'lambert', 'mesh', [L.surfaceGrazing]),
     ],
   ].map((cells) => ({ cells })),
 };
@@ -478,7 +487,7 @@ describe('local lights in a real browser (format 1.1)', () => {
 
   it('adds nothing for a spot light that does not reach the sphere, and 0 lights draws the cube alone, pixel for pixel', () => {
     const pairs = [['zero', 'spotOutside'], ['zero', 'instA3 zero'], ['zero', 'instA4 spotOutside'], ['zero', 'instB3 zero'],
-      ['phong zero', 'zero'], ['physical zero', 'standard spotOutside']];
+      ['phong zero', 'zero'], ['physical zero', 'standard spotOutside'], ['zero', 'surfaceEdgeOn']];
     report.identical = {};
     for (const [a, b] of pairs) {
       const d = sphereDifference(view, view.spheres.find((x) => x.label === a), view.spheres.find((x) => x.label === b));
@@ -486,6 +495,11 @@ describe('local lights in a real browser (format 1.1)', () => {
       assert.ok(d.pixels > 3000);
       assert.equal(d.max, 0, `${a} vs ${b}: max difference ${d.max}`);
     }
+    // A surface light just over the 0.01 emitter cut does light the sphere (the edge-on one is cut, not dim).
+    const grazing = sphereDifference(view, view.spheres.find((x) => x.label === 'zero'),
+      view.spheres.find((x) => x.label === 'surfaceGrazing'));
+    report.identical['zero vs surfaceGrazing'] = grazing;
+    assert.ok(grazing.max > 10, `surfaceGrazing should differ from the cube alone, max ${grazing.max}`);
     // And they equal the CPU cube-only reference within the cube test's tolerance.
     const cubeOnly = compareView(view, { sun: null, cubeOf: (s) => s.cube }).spheres;
     for (const label of ['zero', 'spotOutside', 'instA3 zero', 'instA4 spotOutside']) {

@@ -182,9 +182,19 @@ export const THREE_AXES = [
 ];
 
 /**
+ * Pixels whose surface-light emitter cosine is this close to the 0.01 cut are not compared: the rasterised position
+ * lies on the sphere's polygons (a few thousandths of a Source unit off the sphere), which moves the cosine by far
+ * less than this.
+ */
+export const EMITTER_BAND = 0.001;
+
+/**
  * The local-light term of the spec ("Lighting at a point"), written independently of the client, all in Source space:
- * color * dist * cone * max(0, N.D) per light. Returns null when P lies within `band` Source units of a light's
- * radius cut-off (the one discontinuity: a rasterised pixel there may fall on either side).
+ * color * dist * cone * max(0, N.D) per light, where a surface light's cone is its emitter cosine where that is > 0.01
+ * and 0 elsewhere (the spec's surface cut; not the spot formula on its cone parameters). Returns null when P lies
+ * within `band` Source units of a light's radius cut-off, or when a surface light's emitter cosine there is within
+ * {@link EMITTER_BAND} of its 0.01 cut (the discontinuities: a rasterised pixel, whose position lies on the
+ * sphere's polygons, may fall on either side).
  * @param {{ count: number, type: number[], position: number[], direction: number[], color: number[],
  *   attenuation: number[], cone: number[] }} L
  * @param {number[]} P Source units
@@ -215,7 +225,10 @@ export function sourceLocalLights(L, P, N, band = 0.5) {
     }
     const cosine = -(D[0] * axis[0] + D[1] * axis[1] + D[2] * axis[2]);
     let cone;
-    if (cosine <= stopdot2) cone = 0;
+    if (L.type[i] === 0) {
+      if (Math.abs(cosine - 0.01) < EMITTER_BAND) return null;
+      cone = cosine > 0.01 ? cosine : 0;
+    } else if (cosine <= stopdot2) cone = 0;
     else if (cosine >= stopdot) cone = 1;
     else cone = Math.pow((cosine - stopdot2) / (stopdot - stopdot2), exponent);
     const lambert = Math.max(0, N[0] * D[0] + N[1] * D[1] + N[2] * D[2]);

@@ -34,6 +34,7 @@ from leafcube.sidecar.format import (
     LIGHT_STYLE_RATE,
     LIGHT_SURFACE,
     LOCAL_LIGHTS,
+    SURFACE_EMITTER_MIN,
     TESTING_STYLE,
 )
 
@@ -77,21 +78,113 @@ def style_values(styles: Iterable[StyleLike], seconds: float = 0.0) -> np.ndarra
     return values
 
 
-def parse_style_setting(text: str, seconds: float = 0.0) -> tuple[int, float]:
-    """``STYLE=PATTERN`` (a..z, the value at ``seconds``) or ``STYLE=VALUE`` (a number >= 0)."""
-    style_text, sep, setting = text.partition("=")
-    if not sep or not style_text.strip().isdigit() or not 0 <= int(style_text) < STYLE_COUNT:
-        raise LeafcubeError(f"light style {text!r}: expected STYLE=PATTERN or STYLE=VALUE with STYLE 0..63")
-    if setting and all("a" <= c <= "z" for c in setting):
-        frame = int(np.floor(seconds * STYLE_FRAMES_PER_SECOND))
-        return int(style_text), pattern_value(setting[frame % len(setting)])
-    try:
-        value = float(setting)
-    except ValueError:
-        value = -1.0
-    if not (np.isfinite(value) and value >= 0):
-        raise LeafcubeError(f"light style {text!r}: expected a pattern of a..z or a finite value >= 0")
-    return int(style_text), value
+class NamedStyleLike(StyleLike, Protocol):
+    @property
+    def targetnames(self) -> tuple[str, ...]: ...
+
+
+# A decimal number as both command lines (leafcube lookup, client/bin/trace.mjs) read one: digits, an
+# optional fraction and exponent; no hex, no underscores, no "inf" or "nan", no spaces.
+DECIMAL_NUMBER: Final = r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+
+
+def parse_decimal(text: str) -> float | None:
+    """``text`` as a float when it is a :data:`DECIMAL_NUMBER` (possibly infinite when huge), else None."""
+    import re
+
+    return float(text) if re.fullmatch(DECIMAL_NUMBER, text) else None
+
+
+@dataclass(frozen=True)
+class StyleSetting:
+    """One light-style setting, as the client's ``LightStyles`` applies it at time 0.
+
+    ``kind``: "pattern" (``setPattern``: ``pattern`` plays from time 0), "value" (``setValue``: ``value``
+    held, not animated), "on" (``setOn(true)``: the style's default pattern, from time 0: the manifest's,
+    else the built-in one, else "m"; also for a style that starts off) or "off" (``setOn(false)``: "a").
+    ``target``: a style number 0..63 (ASCII digits) or a targetname of the manifest's ``lightStyles``
+    (every style of those lights)."""
+
+    kind: str
+    target: str
+    pattern: str = ""
+    value: float = 0.0
+
+
+def parse_style_setting(text: str) -> StyleSetting:
+    """``STYLE=PATTERN`` (a..z: plays from time 0) or ``STYLE=VALUE`` (a decimal number >= 0, held;
+    1 = 'm'); STYLE a style number or a targetname, checked against a sidecar by :func:`styles_named`."""
+    eq = text.find("=")
+    if eq <= 0 or eq == len(text) - 1:
+        raise LeafcubeError(f"--style {text}: expected STYLE=PATTERN or STYLE=VALUE")
+    target, setting = text[:eq], text[eq + 1 :]
+    if all("a" <= c <= "z" for c in setting):
+        return StyleSetting("pattern", target, pattern=setting)
+    value = parse_decimal(setting)
+    if value is None or not np.isfinite(value) or value < 0:
+        raise LeafcubeError(
+            f"--style {text}: expected a pattern of 'a'..'z' or a finite number >= 0 (1 = 'm') after the '='"
+        )
+    return StyleSetting("value", target, value=value)
+
+
+def styles_named(styles: Iterable[NamedStyleLike], target: str) -> list[int]:
+    """The styles ``target`` names: a style number 0..63 (ASCII digits), or every style of the light
+    entities with that targetname, ascending; a LeafcubeError for anything else."""
+    import json
+
+    if target.isascii() and target.isdigit():
+        if int(target) >= STYLE_COUNT:
+            raise LeafcubeError(f"style {target} is not in 0..{STYLE_COUNT - 1}")
+        return [int(target)]
+    entries = list(styles)
+    found = sorted({e.style for e in entries if target in e.targetnames})
+    if not found:
+        names = sorted({n for e in entries for n in e.targetnames})
+        known = ", ".join(json.dumps(n, ensure_ascii=False) for n in names[:10])
+        known += f" and {len(names) - 10} more" if len(names) > 10 else ""
+        raise LeafcubeError(
+            f"no light style has the targetname {json.dumps(target, ensure_ascii=False)} "
+            f"(this sidecar's targetnames: {known or 'none'}; or give a style number 0..{STYLE_COUNT - 1})"
+        )
+    return found
+
+
+def style_values_after(
+    styles: Iterable[NamedStyleLike], settings: Iterable[StyleSetting], seconds: float = 0.0
+) -> np.ndarray:
+    """The 64 style values (float64) at ``seconds`` (finite) after ``settings`` are applied in order at
+    time 0 to the start state of :func:`style_values`: exactly what the client's ``LightStyles`` holds
+    after the same ``setPattern``/``setValue``/``setOn`` calls and ``advance(seconds)``. With no
+    settings it is :func:`style_values`."""
+    entries = list(styles)
+    defaults = ["m"] * STYLE_COUNT  # what setOn(style, true) plays
+    defaults[: len(BUILTIN_PATTERNS)] = BUILTIN_PATTERNS
+    defaults[TESTING_STYLE] = "a"
+    for entry in entries:
+        defaults[entry.style] = entry.pattern
+    state: list[str | float] = list(defaults)  # a pattern playing from time 0, or a held value
+    for entry in entries:
+        state[entry.style] = entry.pattern if entry.starts_on else "a"
+    for setting in settings:
+        for style in styles_named(entries, setting.target):
+            if setting.kind == "on":
+                state[style] = defaults[style]
+            elif setting.kind == "off":
+                state[style] = "a"
+            elif setting.kind == "pattern":
+                state[style] = setting.pattern
+            elif setting.kind == "value":
+                state[style] = setting.value
+            else:
+                raise ValueError(f"style setting: unknown kind {setting.kind!r}")
+    if not np.isfinite(seconds * STYLE_FRAMES_PER_SECOND):
+        raise ValueError(f"style time: expected a finite number of seconds, got {seconds}")
+    frame = int(np.floor(seconds * STYLE_FRAMES_PER_SECOND))
+    values = np.empty(STYLE_COUNT, dtype=np.float64)
+    for style, held in enumerate(state):
+        values[style] = pattern_value(held[frame % len(held)]) if isinstance(held, str) else held
+    return values
 
 
 @dataclass(frozen=True)
@@ -191,7 +284,7 @@ def _candidate_terms(
     att = np.where(surface, 1 / np.maximum(1, d2), 1 / den)
     facing = -(ux * nx + uy * ny + uz * nz)  # spot: dot with the axis; surface: the emitter cosine
     valid &= ~(spot & (facing <= stopdot2))
-    valid &= ~(surface & (facing <= 0))
+    valid &= ~(surface & (facing <= SURFACE_EMITTER_MIN))  # edge-on or behind: Engine_WorldLightAngle's cut
     t = (facing - stopdot2) / (stopdot - stopdot2)
     cone = np.where(facing >= stopdot, 1.0, np.where(exponent == 1, t, np.power(t, exponent)))
 
