@@ -13,6 +13,7 @@ import pytest
 from designed_maps import build_rooms, expected_lookup, rooms_points, world_nodes, write_map
 from leafcube import __version__
 from leafcube.cli import main
+from leafcube.errors import LeafcubeError
 from leafcube.sidecar import BUFFER_NAME, MANIFEST_NAME
 from leafcube.sidecar.format import FORMAT
 from leafcube.sidecar.read import read_sidecar
@@ -124,11 +125,12 @@ def test_lookup_writes_npz(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys:
     line = _one_line(capsys.readouterr().err)
     assert f"{len(points):,} lookups" in line
     got = np.load(result)
-    assert sorted(got.files) == ["cube", "leaf", "lights", "lit", "litCube", "scores"]  # a 1.1 sidecar
+    assert sorted(got.files) == ["cube", "leaf", "lights", "lit", "litCube", "scores", "solid"]  # 1.1+: lights
     n = len(points)
     assert np.all(got["lights"] == -1) and np.array_equal(got["litCube"], got["cube"])  # rooms has no lights
     assert got["leaf"].dtype == np.int32 and got["leaf"].shape == (n,)
     assert got["lit"].dtype == np.bool_ and got["lit"].shape == (n,)
+    assert got["solid"].dtype == np.bool_ and got["solid"].shape == (n,)
     assert got["cube"].dtype == np.float32 and got["cube"].shape == (n, 6, 3)
     leaf, lit, cube = expected_lookup(built, points, "ldr")
     np.testing.assert_array_equal(got["leaf"], leaf)
@@ -170,6 +172,93 @@ def test_lookup_bad_inputs(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys:
     assert main(["lookup", str(tmp_path / "nosidecar"), str(tmp_path / "ok.npy"), "-o", str(tmp_path / "r.npz")]) == 2
     assert "manifest.json" in _one_line(capsys.readouterr().err)
     assert not (tmp_path / "r.npz").exists()
+
+
+def test_lookup_json_with_and_without_an_npz(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--json prints one document (one point a line) whose values are the npz's; -o is still exactly OUT;
+    --point adds points after the file's (a value starting with '-' is a value, not an option)."""
+    bsp = tmp_path / "sample.bsp"
+    bsp.write_bytes(sample_map_bytes())
+    assert main(["build", str(bsp), "-o", str(tmp_path / "sc"), "-q"]) == 0
+    points = np.array([[128.0, 256.0, 100.0], [np.nan, 0.0, 0.0], [1e6, 0.0, 0.0]])
+    (tmp_path / "p.f64").write_bytes(points.astype("<f8").tobytes())
+    out = tmp_path / "result"
+    capsys.readouterr()
+    args = ["lookup", str(tmp_path / "sc"), str(tmp_path / "p.f64"), "--point", "-5,0,0", "--point=1,2,3"]
+    assert main([*args, "-o", str(out), "--json", "--off", "desk_lamp", "--time", "0.25"]) == 0
+    captured = capsys.readouterr()
+    line = _one_line(captured.err)
+    assert "5 lookups" in line and f"-> {out} and stdout (JSON)" in line
+    text = captured.out
+    assert text.count("\n") == 7 and text.startswith('{"count": 5, "lighting": true, "time": 0.25, "styleValues": [')
+    document = json.loads(text)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.f64", "result", "sample.bsp", "sc"]
+    got = np.load(out)
+    assert document["count"] == 5 and len(document["points"]) == 5
+    assert document["styleValues"][32] == 0.0
+    rows = document["points"]
+    assert [r["position"] for r in rows] == [[128.0, 256.0, 100.0], [None, 0.0, 0.0], [1e6, 0.0, 0.0],
+                                             [-5.0, 0.0, 0.0], [1.0, 2.0, 3.0]]  # fmt: skip
+    assert [r["leaf"] for r in rows] == got["leaf"].tolist()
+    assert [r["lit"] for r in rows] == got["lit"].tolist()
+    assert [r["solid"] for r in rows] == got["solid"].tolist() and rows[2]["solid"]
+    assert np.array_equal(np.array([r["cube"] for r in rows], dtype=np.float32), got["cube"])
+    assert np.array_equal(np.array([r["litCube"] for r in rows], dtype=np.float32), got["litCube"])
+    assert [r["lights"] for r in rows] == got["lights"].tolist()
+    assert np.array_equal(np.array([r["scores"] for r in rows]), got["scores"])
+    # --json alone writes no file; --point alone needs no points file.
+    assert main(["lookup", str(tmp_path / "sc"), "--point", "128,256,100", "--json"]) == 0
+    alone = json.loads(capsys.readouterr().out)
+    first = {k: v for k, v in alone["points"][0].items() if k in ("position", "leaf", "lit", "solid", "cube")}
+    assert first == {k: v for k, v in rows[0].items() if k in first} and alone["count"] == 1
+    assert alone["styleValues"][32] == 1.0  # the lamp on: its default
+
+
+def test_lookup_help_says_how_points_are_told_apart() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "leafcube", "lookup", "--help"], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0
+    text = " ".join(done.stdout.split())
+    assert "starting with the .npy magic (\\x93NUMPY) is a .npy" in text
+    assert "any other file is raw little-endian float64 x, y, z triples (N * 24 bytes" in text
+    for option in ("--point X,Y,Z", "--json", "--on STYLE", "--off STYLE", "--style STYLE=PATTERN|VALUE", "--time"):
+        assert option in text, option
+    assert "light targetname" in text and "command-line order at time 0" in text
+
+
+def test_style_values_after_is_what_light_styles_does() -> None:
+    from leafcube.reference.lighting import StyleSetting, parse_style_setting, style_values, style_values_after
+    from leafcube.sidecar.manifest import LightStyle
+
+    styles = (
+        LightStyle(10, "mmamammmmammamamaaamammma", True, ()),
+        LightStyle(32, "mz", False, ("lamp", "hall")),
+        LightStyle(33, "z", True, ("hall",)),
+    )
+    for seconds in (0.0, 0.05, 0.1, 1.25, 7.3, 1e6):
+        assert np.array_equal(style_values_after(styles, (), seconds), style_values(styles, seconds))
+    on = style_values_after(styles, [StyleSetting("on", "lamp")], 0.1)
+    assert on[32] == (ord("z") - 97) * 22 / 264  # a style that starts off plays its pattern from time 0
+    off = style_values_after(styles, [StyleSetting("off", "hall")], 0.0)
+    assert off[32] == off[33] == 0.0  # a targetname names every style of its lights
+    held = style_values_after(styles, [parse_style_setting("hall=0.5"), StyleSetting("on", "33")], 0.3)
+    assert held[32] == 0.5 and held[33] == (ord("z") - 97) * 22 / 264  # in order: the last setting wins
+    played = style_values_after(styles, [parse_style_setting("10=ab")], 0.15)
+    assert played[10] == 22 / 264  # 'b': frame 1 of a pattern set at time 0
+    assert style_values_after(styles, [StyleSetting("on", "63")], 0.0)[63] == 0.0  # the testing style: 'a'
+    assert style_values_after(styles, [StyleSetting("on", "40")], 0.0)[40] == 1.0  # any other: 'm'
+    bad = {"lamp": "expected STYLE=PATTERN", "=a": "expected STYLE=PATTERN", "1=-1": "finite number >= 0"}
+    bad |= {"1=1e999": "finite number", "1=Inf": "finite number", "1=0x1": "finite number", "1=": "expected STYLE="}
+    for text, words in bad.items():
+        with pytest.raises(LeafcubeError, match=words):
+            parse_style_setting(text)
+    assert parse_style_setting("1=inf") == StyleSetting("pattern", "1", pattern="inf")  # letters: a pattern
+    known = r'no light style has the targetname "desk" \(this sidecar\'s targetnames: "hall", "lamp";'
+    with pytest.raises(LeafcubeError, match=known):
+        style_values_after(styles, [StyleSetting("off", "desk")])
+    with pytest.raises(LeafcubeError, match=r"style 64 is not in 0\.\.63"):
+        style_values_after(styles, [StyleSetting("off", "64")])
 
 
 # --------------------------------------------------------------------------------------------
@@ -235,11 +324,11 @@ def test_inspect_sidecar(rooms: tuple[BuiltMap, Path], tmp_path: Path, capsys: p
     assert main(["build", str(bsp), "-o", str(out), "--compress", "zstd", "-q"]) == 0
     assert main(["inspect", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "leafcube sidecar 1.1" in text and "from rooms.bsp" in text and "zstd" in text
+    assert f"leafcube sidecar {FORMAT.version}" in text and "from rooms.bsp" in text and "zstd" in text
     for path in (out, out / MANIFEST_NAME):
         assert main(["inspect", str(path), "--json"]) == 0
         info = json.loads(capsys.readouterr().out)
-        assert info["kind"] == "sidecar" and info["formatVersion"] == "1.1"
+        assert info["kind"] == "sidecar" and info["formatVersion"] == FORMAT.version
         assert info["source"]["fileName"] == "rooms.bsp" and info["source"]["byteLength"] == len(built.data)
         assert info["lighting"]["flavour"] == "hdr" and info["compression"] == "zstd"
         assert info["counts"]["leafs"] == len(built.leaves)
