@@ -9,8 +9,10 @@ from typing import Any
 import numpy as np
 
 from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.staticprops import read_static_props
 from leafcube.bsp.structs import HEADER_SIZE, LUMP_NAMES
 from leafcube.bsp.world import World, read_world
+from leafcube.errors import BspFormatError
 from leafcube.reference.lookup import solid_leaves
 from leafcube.sidecar import MANIFEST_NAME
 from leafcube.sidecar.flatten import describe, flatten
@@ -37,6 +39,7 @@ def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
             LUMP_NAMES[i]: {"index": i, "storedBytes": bsp.entry(i).length, "compressed": bsp.entry(i).compressed}
             for i in world.lumps_sized
         }
+    props = _static_prop_summary(path)
     return {
         "kind": "bsp",
         "file": world.file_name,
@@ -69,8 +72,43 @@ def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
         },
         "autoFlavour": world.flavour,
         "worldLights": _light_summary(world),
+        "staticProps": props,  # read apart from the world (own file handle): not in bytesRead
         "warnings": list(world.warnings + warnings),
     }
+
+
+def _static_prop_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Count, sprp version and record size, model and leaf counts of the static props, or why none were read.
+
+    A game lump that cannot be read is reported here (``reason``), not raised: the world still inspects.
+    """
+    with BspFile(path) as bsp:
+        before = bsp.bytes_read
+        try:
+            sp = read_static_props(bsp)
+        except BspFormatError as exc:
+            return {
+                "count": 0,
+                "version": None,
+                "recordSize": None,
+                "models": 0,
+                "leaves": 0,
+                "compressed": False,
+                "reason": f"not read: {exc}",
+                "warnings": [],
+                "bytesRead": bsp.bytes_read - before,
+            }
+        return {
+            "count": len(sp.props),
+            "version": sp.version,
+            "recordSize": sp.record_size,
+            "models": len(sp.models),
+            "leaves": len(sp.leaves),
+            "compressed": sp.compressed,
+            "reason": sp.reason,
+            "warnings": list(sp.warnings),
+            "bytesRead": bsp.bytes_read - before,  # lump 35's directory and the sprp lump
+        }
 
 
 def _light_summary(world: World) -> dict[str, Any]:
@@ -151,6 +189,7 @@ def format_summary(info: dict[str, Any]) -> str:
             vis = f"{wl['clusters']:,} clusters" if wl["clusters"] is not None else "no vis data"
             lines.append(f"  world lights ({wl['flavour'].upper()}, record v{wl['lumpVersion']}): {kinds}; {vis}")
             lines.extend(_style_lines(wl["styles"]))
+        lines.append(_static_prop_line(info["staticProps"]))
         lines.append(
             f"  lumps read ({info['bytesRead']:,} of {info['byteLength']:,} bytes: the "
             f"{HEADER_SIZE:,}-byte header and these):"
@@ -197,6 +236,19 @@ def format_summary(info: dict[str, Any]) -> str:
     for warning in info.get("warnings", []):
         lines.append(f"  warning: {warning}")
     return "\n".join(lines)
+
+
+def _static_prop_line(sp: dict[str, Any]) -> str:
+    if sp["reason"] is not None:
+        where = f" (sprp v{sp['version']})" if sp["version"] is not None else ""
+        return f"  static props{where}: none read: {sp['reason']}"
+    size = f", {sp['recordSize']}-byte records" if sp["recordSize"] is not None else ""
+    lzma = ", LZMA" if sp["compressed"] else ""
+    line = (
+        f"  static props: {sp['count']:,} (sprp v{sp['version']}{size}{lzma}), "
+        f"{sp['models']:,} models, {sp['leaves']:,} leaf entries"
+    )
+    return line + "".join(f"; warning: {w}" for w in sp["warnings"])
 
 
 def _style_lines(styles: list[dict[str, Any]]) -> list[str]:

@@ -88,20 +88,32 @@ class BspFile:
                 f"{where}: expected {entry.length} bytes at offset {entry.offset}, "
                 f"file ends at {self.size} (truncated?)"
             )
-        try:
-            self._stream.seek(entry.offset)
-            blob = self._stream.read(entry.length)
-        except OSError as exc:
-            raise BspFormatError(f"{where}: cannot read: {exc.strerror or exc}") from None
-        self.bytes_read += len(blob)
-        if len(blob) != entry.length:  # the file shrank after it was opened
-            raise BspFormatError(
-                f"{where}: expected {entry.length} bytes at offset {entry.offset}, read {len(blob)} (truncated?)"
-            )
+        blob = self._read_exact(entry.offset, entry.length, where)
         if entry.compressed:
             return decompress_lump(
                 blob, where=where, expected_size=entry.uncompressed_size, limit=inflate_limit(self.size)
             )
+        return blob
+
+    def read_at(self, offset: int, length: int, where: str) -> bytes:
+        """``length`` bytes at file ``offset`` (a range inside a lump, such as a game lump), checked
+        against the file before anything is read and counted in :attr:`bytes_read`."""
+        if offset < HEADER_SIZE or length < 0 or offset + length > self.size:
+            raise BspFormatError(
+                f"{where}: expected {length} bytes at offset {offset}, the file holds {self.size} "
+                f"(the {HEADER_SIZE}-byte header excluded)"
+            )
+        return self._read_exact(offset, length, where)
+
+    def _read_exact(self, offset: int, length: int, where: str) -> bytes:
+        try:
+            self._stream.seek(offset)
+            blob = self._stream.read(length)
+        except OSError as exc:
+            raise BspFormatError(f"{where}: cannot read: {exc.strerror or exc}") from None
+        self.bytes_read += len(blob)
+        if len(blob) != length:  # the file shrank after it was opened
+            raise BspFormatError(f"{where}: expected {length} bytes at offset {offset}, read {len(blob)} (truncated?)")
         return blob
 
     def lump_array(self, index: int, dtype: np.dtype) -> np.ndarray:

@@ -6,7 +6,7 @@ big-endian twin for Xbox 360 files. Field names follow Valve's ``bspfile.h``.
 
 from __future__ import annotations
 
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 
@@ -22,6 +22,7 @@ LUMP_LIGHTING: Final = 8
 LUMP_LEAFS: Final = 10
 LUMP_MODELS: Final = 14
 LUMP_WORLDLIGHTS: Final = 15
+LUMP_GAME_LUMP: Final = 35  # the game lump directory (static props and others): leafcube.bsp.gamelump
 LUMP_LEAF_AMBIENT_INDEX_HDR: Final = 51
 LUMP_LEAF_AMBIENT_INDEX: Final = 52
 LUMP_LIGHTING_HDR: Final = 53
@@ -38,6 +39,7 @@ LUMP_NAMES: Final[dict[int, str]] = {
     LUMP_LEAFS: "leafs",
     LUMP_MODELS: "models",
     LUMP_WORLDLIGHTS: "worldlights",
+    LUMP_GAME_LUMP: "game_lump",
     LUMP_LEAF_AMBIENT_INDEX_HDR: "leaf_ambient_index_hdr",
     LUMP_LEAF_AMBIENT_INDEX: "leaf_ambient_index",
     LUMP_LIGHTING_HDR: "lighting_hdr",
@@ -147,6 +149,118 @@ LEAF_FLAGS_SKY2D: Final = 0x4  # the 2D skybox is visible from this leaf
 LZMA_HEADER_SIZE: Final = 17  # "LZMA", uint32 actualSize, uint32 lzmaSize, 5 property bytes
 
 
+# dgamelump_t: one entry of the game lump directory (lump 35, after an int32 lumpCount). ``id`` is
+# a FourCC read as an int32 in the file's byte order: ``'sprp'`` is the bytes b"prps" in a
+# little-endian file and b"sprp" in a big-endian one, the same int either way.
+DGAMELUMP_T: Final = np.dtype(
+    [("id", "<i4"), ("flags", "<u2"), ("version", "<u2"), ("fileofs", "<i4"), ("filelen", "<i4")]
+)  # 16 bytes
+GAMELUMP_FLAG_COMPRESSED: Final = 0x1  # Valve LZMA; filelen is the uncompressed size
+
+
+def fourcc(text: str) -> int:
+    """The int32 game lump id of a 4-character FourCC (``fourcc("sprp")``)."""
+    raw = text.encode("ascii")
+    if len(raw) != 4:
+        raise ValueError(f"a FourCC has 4 characters, got {text!r}")
+    return int.from_bytes(raw, "big", signed=True)
+
+
+GAMELUMP_STATIC_PROPS: Final = fourcc("sprp")
+GAMELUMP_DETAIL_PROPS: Final = fourcc("dprp")
+GAMELUMP_DETAIL_PROP_LIGHTING: Final = fourcc("dplt")
+GAMELUMP_DETAIL_PROP_LIGHTING_HDR: Final = fourcc("dplh")
+
+STATIC_PROP_NAME_LENGTH: Final = 128  # StaticPropDictLump_t: one NUL-padded model path
+
+# StaticPropLump_t flags (the byte at 31 before version 10 and in the CS:GO layouts; the uint32 at
+# 64 in the 10/72 layout of TF2 and SDK 2013, where the byte at 31 is padding).
+STATIC_PROP_FLAG_FADES: Final = 0x1
+STATIC_PROP_USE_LIGHTING_ORIGIN: Final = 0x2  # lightingOrigin is meaningful only with this flag
+STATIC_PROP_NO_DRAW: Final = 0x4
+STATIC_PROP_IGNORE_NORMALS: Final = 0x8
+STATIC_PROP_NO_SHADOW: Final = 0x10
+STATIC_PROP_SCREEN_SPACE_FADE: Final = 0x20
+STATIC_PROP_NO_PER_VERTEX_LIGHTING: Final = 0x40
+STATIC_PROP_NO_SELF_SHADOWING: Final = 0x80
+STATIC_PROP_NO_PER_TEXEL_LIGHTING: Final = 0x100
+
+# StaticPropLump_t, one dtype per (sprp version, record size). Every layout starts with the same
+# 56 bytes. ``lightingOrigin`` is garbage unless the prop's flags have 0x2
+# (STATIC_PROP_USE_LIGHTING_ORIGIN): vbsp writes it only then. Where the record holds its flags
+# in the uint32 at 64 (7/72, 10/72), the byte at 31 is named ``unused31`` (junk is seen there) and
+# ``flags`` is the uint32; everywhere else ``flags`` is the byte at 31.
+
+
+def _prop_head(flags_byte: str) -> list[tuple[Any, ...]]:
+    return [
+        ("origin", "<f4", (3,)),
+        ("angles", "<f4", (3,)),  # pitch, yaw, roll in degrees
+        ("propType", "<u2"),  # index into the model dictionary
+        ("firstLeaf", "<u2"),  # into the sprp leaf list
+        ("leafCount", "<u2"),
+        ("solid", "u1"),
+        (flags_byte, "u1"),
+        ("skin", "<i4"),
+        ("fadeMinDist", "<f4"),
+        ("fadeMaxDist", "<f4"),
+        ("lightingOrigin", "<f4", (3,)),  # garbage unless flags & 0x2
+    ]
+
+
+_PROP_V5: Final = [*_prop_head("flags"), ("forcedFadeScale", "<f4")]  # 60 bytes
+_PROP_V6: Final = [*_PROP_V5, ("minDXLevel", "<u2"), ("maxDXLevel", "<u2")]  # 64 bytes
+_PROP_V8: Final = [
+    *_PROP_V5,
+    ("minCPULevel", "u1"),
+    ("maxCPULevel", "u1"),
+    ("minGPULevel", "u1"),
+    ("maxGPULevel", "u1"),
+    ("diffuseModulation", "u1", (4,)),  # RGBA8
+]  # 68 bytes
+_PROP_V9: Final = [*_PROP_V8, ("disableX360", "u1"), ("pad69", "u1", (3,))]  # 72 bytes
+_PROP_V10_CSGO: Final = [*_PROP_V9, ("flagsEx", "<u4")]  # 76 bytes
+_PROP_V11: Final = [*_PROP_V10_CSGO, ("uniformScale", "<f4")]  # 80 bytes
+
+STATIC_PROP_V4_T: Final = np.dtype(_prop_head("flags"))  # 56 bytes: early HL2
+STATIC_PROP_V5_T: Final = np.dtype(_PROP_V5)  # HL2, CS:S, DoD:S
+STATIC_PROP_V6_T: Final = np.dtype(_PROP_V6)  # Orange Box, GMod, Xbox 360
+STATIC_PROP_V7_68_T: Final = np.dtype([*_PROP_V6, ("diffuseModulation", "u1", (4,))])  # early L4D
+STATIC_PROP_V10_72_T: Final = np.dtype(
+    [
+        *_prop_head("unused31"),
+        ("forcedFadeScale", "<f4"),
+        ("minDXLevel", "<u2"),
+        ("maxDXLevel", "<u2"),
+        ("flags", "<u4"),  # the real flags
+        ("lightmapResX", "<u2"),
+        ("lightmapResY", "<u2"),
+    ]
+)  # 72 bytes: TF2, SDK 2013 (and TF2's transitional 7/72)
+STATIC_PROP_V8_T: Final = np.dtype(_PROP_V8)  # L4D
+STATIC_PROP_V9_T: Final = np.dtype(_PROP_V9)  # L4D2, Portal 2
+STATIC_PROP_V10_76_T: Final = np.dtype(_PROP_V10_CSGO)  # old CS:GO
+STATIC_PROP_V11_T: Final = np.dtype(_PROP_V11)  # CS:GO (BSP 21); Strata v12 has the same record
+STATIC_PROP_V13_T: Final = np.dtype([*_PROP_V10_CSGO, ("scale", "<f4", (3,))])  # 88 bytes: Strata
+
+# (sprp version, record size) -> record dtype: every pair of the reference's table.
+# leafcube.bsp.staticprops decides which of them it decodes (7/68 is ambiguous, 11/80 only in BSP 21).
+STATIC_PROP_LAYOUTS: Final[dict[tuple[int, int], np.dtype]] = {
+    (4, 56): STATIC_PROP_V4_T,
+    (5, 60): STATIC_PROP_V5_T,
+    (6, 64): STATIC_PROP_V6_T,
+    (7, 68): STATIC_PROP_V7_68_T,
+    (7, 72): STATIC_PROP_V10_72_T,
+    (8, 68): STATIC_PROP_V8_T,
+    (9, 72): STATIC_PROP_V9_T,
+    (10, 72): STATIC_PROP_V10_72_T,
+    (10, 76): STATIC_PROP_V10_76_T,
+    (11, 80): STATIC_PROP_V11_T,
+    (12, 80): STATIC_PROP_V11_T,
+    (13, 88): STATIC_PROP_V13_T,
+}
+
+
 def swapped(dtype: np.dtype) -> np.dtype:
     """The same struct with every multi-byte field big-endian (Xbox 360 files)."""
     return dtype.newbyteorder(">")
@@ -164,6 +278,8 @@ _EXPECTED_SIZES: Final = {
     "CompressedLightCube": (COMPRESSED_LIGHT_CUBE, 24),
     "dworldlight_t (version 0)": (DWORLDLIGHT_V0_T, 88),
     "dworldlight_t (version 1)": (DWORLDLIGHT_V1_T, 100),
+    "dgamelump_t": (DGAMELUMP_T, 16),
+    **{f"StaticPropLump_t ({v}/{size})": (dtype, size) for (v, size), dtype in STATIC_PROP_LAYOUTS.items()},
 }
 for _name, (_dtype, _size) in _EXPECTED_SIZES.items():
     assert _dtype.itemsize == _size, f"{_name} is {_dtype.itemsize} bytes, expected {_size}"

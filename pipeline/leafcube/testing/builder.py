@@ -16,17 +16,34 @@ from typing import Any, Final
 
 import numpy as np
 
-from leafcube.bsp.structs import HEADER_LUMPS, HEADER_SIZE, LUMP_ENTITIES, LUMP_T, LUMP_T_L4D2, swapped
+from leafcube.bsp.structs import (
+    DGAMELUMP_T,
+    GAMELUMP_FLAG_COMPRESSED,
+    HEADER_LUMPS,
+    HEADER_SIZE,
+    LUMP_ENTITIES,
+    LUMP_GAME_LUMP,
+    LUMP_T,
+    LUMP_T_L4D2,
+    STATIC_PROP_NAME_LENGTH,
+    fourcc,
+    swapped,
+)
 
 __all__ = [
     "LZMA_FILTERS",
+    "GameLump",
     "Lump",
     "compress_vis_row",
     "entities_text",
+    "game_lump_directory",
+    "lump_offset",
     "pack",
+    "static_prop_lump",
     "valve_lzma_compress",
     "valve_lzma_decompress",
     "visibility_lump",
+    "with_game_lumps",
     "write_bsp",
 ]
 
@@ -211,3 +228,108 @@ def write_bsp(
     header += struct.pack(int_format, map_revision)
     assert len(header) == HEADER_SIZE and _MAP_REVISION_OFFSET == HEADER_SIZE - 4
     return bytes(header + body)
+
+
+# --------------------------------------------------------------------------------------------
+# Game lumps (lump 35) and the static prop lump
+
+
+@dataclass(frozen=True)
+class GameLump:
+    """One game lump: ``ident`` its 4-character FourCC (``"sprp"``), ``data`` its payload in the
+    file's byte order. With ``compress`` the data is stored in Valve's LZMA format and flag 0x1 is
+    set. ``flags`` adds other flag bits as given."""
+
+    ident: str
+    data: bytes
+    version: int = 0
+    compress: bool = False
+    flags: int = 0
+
+
+def lump_offset(lumps: Mapping[int, Lump | bytes], index: int) -> int:
+    """Where :func:`write_bsp` puts lump ``index`` (its fileofs), given the lumps before it."""
+    offset = HEADER_SIZE
+    for i in range(index):
+        lump = lumps.get(i, Lump(b""))
+        lump = lump if isinstance(lump, Lump) else Lump(bytes(lump))
+        stored = valve_lzma_compress(lump.data) if lump.compress and lump.data else lump.data
+        offset += len(stored) + (-len(stored) % 4)
+    return offset
+
+
+def game_lump_directory(
+    game_lumps: Iterable[GameLump], *, lump_start: int, big_endian: bool = False, relative: bool | None = None
+) -> bytes:
+    """Lump 35's bytes for ``game_lumps``: int32 lumpCount, the 16-byte dgamelump_t entries, then the
+    game lumps' bytes back to back, as vbsp lays them out.
+
+    ``lump_start`` is the offset lump 35 will have in the file (:func:`lump_offset`). Offsets are
+    absolute, or relative to lump 35 with ``relative`` (default: ``big_endian``, as the Xbox 360 file
+    stores them). A compressed game lump's filelen is its uncompressed size; when any is compressed a
+    terminal entry (id 0, fileofs the end) is appended, so every compressed size is the next entry's
+    fileofs minus its own.
+    """
+    items = list(game_lumps)
+    rel = big_endian if relative is None else relative
+    terminal = any(g.compress for g in items)
+    count = len(items) + (1 if terminal else 0)
+    table = np.zeros(count, DGAMELUMP_T)
+    body = bytearray()
+    data_start = 4 + DGAMELUMP_T.itemsize * count
+    base = 0 if rel else lump_start
+    for row, g in zip(table, items, strict=False):
+        stored = valve_lzma_compress(g.data) if g.compress else g.data
+        row["id"] = fourcc(g.ident)
+        row["flags"] = g.flags | (GAMELUMP_FLAG_COMPRESSED if g.compress else 0)
+        row["version"] = g.version
+        row["fileofs"] = base + data_start + len(body)
+        row["filelen"] = len(g.data)
+        body += stored
+    if terminal:
+        table[-1]["fileofs"] = base + data_start + len(body)
+    int32 = ">i4" if big_endian else "<i4"
+    return np.array([count], dtype=int32).tobytes() + pack(table, big_endian=big_endian) + bytes(body)
+
+
+def with_game_lumps(
+    lumps: Mapping[int, Lump | bytes],
+    game_lumps: Iterable[GameLump],
+    *,
+    big_endian: bool = False,
+    relative: bool | None = None,
+) -> dict[int, Lump | bytes]:
+    """``lumps`` with lump 35 replaced by ``game_lumps`` (see :func:`game_lump_directory`), its
+    offsets computed for where :func:`write_bsp` will put it. Lump 35 is never compressed whole."""
+    out: dict[int, Lump | bytes] = dict(lumps)
+    start = lump_offset(out, LUMP_GAME_LUMP)
+    out[LUMP_GAME_LUMP] = Lump(
+        game_lump_directory(game_lumps, lump_start=start, big_endian=big_endian, relative=relative)
+    )
+    return out
+
+
+def static_prop_lump(
+    models: Iterable[str | bytes],
+    leaves: Iterable[int],
+    props: np.ndarray[Any, Any],
+    *,
+    version: int,
+    big_endian: bool = False,
+) -> bytes:
+    """An sprp body: dictCount and 128-byte NUL-padded names, leafCount and the leaves (uint16,
+    uint32 from version 12), propCount and the records of ``props`` (a dtype from
+    ``STATIC_PROP_LAYOUTS``, or any structured array: its bytes are written as they are)."""
+    int32 = ">i4" if big_endian else "<i4"
+    names = [m.encode("utf-8") if isinstance(m, str) else bytes(m) for m in models]
+    out = bytearray(np.array([len(names)], dtype=int32).tobytes())
+    for name in names:
+        if len(name) > STATIC_PROP_NAME_LENGTH:
+            raise ValueError(f"model name {name!r} is longer than {STATIC_PROP_NAME_LENGTH} bytes")
+        out += name.ljust(STATIC_PROP_NAME_LENGTH, b"\0")
+    leaf_list = np.asarray(list(leaves), dtype=("<u4" if version >= 12 else "<u2"))
+    out += np.array([len(leaf_list)], dtype=int32).tobytes()
+    out += leaf_list.astype(leaf_list.dtype.newbyteorder(">")).tobytes() if big_endian else leaf_list.tobytes()
+    out += np.array([len(props)], dtype=int32).tobytes()
+    out += pack(props, big_endian=big_endian)
+    return bytes(out)
