@@ -1050,7 +1050,8 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
             "`leafcube.verify.replay.compare(arrays, trace)` on a synthetic trace of uniform points whose "
             "recorded answers are leafcube's own (so every lookup matches: the full cost of a passing replay). "
             "`lookup()` is the numpy lookup compare runs inside; the rest is the comparison. Not included: "
-            "reading the trace file and `identify_sidecar` (rebuilds the manifest per flavour; once per replay).",
+            "reading the trace file and identifying the sidecar (one build of its flavour, by content; once per "
+            "replay).",
             "",
         ]
         body = [
@@ -1074,8 +1075,8 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
                 ok = all(code == 0 for code in c["exit_codes"])
                 lines += [
                     f"The whole command, `leafcube replay {n}.bsp TRACE` in a fresh process (a {kb(c['trace_bytes'])} "
-                    f"msgpack trace of {v['points']:,} lookups; start-up, `identify_sidecar`, reading the trace and "
-                    f"`compare` included): {ms(c['seconds'], 0)} ms, {c['per_s']['median'] / 1e6:.2f}M lookups/s"
+                    f"msgpack trace of {v['points']:,} lookups; start-up, identifying the sidecar, reading the trace "
+                    f"and `compare` included): {ms(c['seconds'], 0)} ms, {c['per_s']['median'] / 1e6:.2f}M lookups/s"
                     + ("" if ok else f" (**exit codes {c['exit_codes']}**, 0 expected)")
                     + (
                         f". With lookup()'s chunk halved ({c['chunk']} -> {c['chunk'] // 2}, patched into that "

@@ -648,17 +648,25 @@ def bench_replay(maps: list[dict[str, Any]], points: int, reps: int) -> dict[str
 
 
 def replay_cli(m: dict[str, Any], arrays: Any, trace: Any, reps: int) -> dict[str, Any]:
-    """`leafcube replay MAP TRACE` as a subprocess: start-up, identify_sidecar (rebuilds the manifest per
-    flavour and compression), reading the msgpack trace and compare, all included."""
+    """`leafcube replay MAP TRACE` as a subprocess: start-up, identifying the sidecar (a trace 1.2, as the
+    recorder writes: one build of the sidecar's flavour, by content), reading the msgpack trace and compare,
+    all included."""
     import hashlib
 
     import leafcube.reference.lookup as lookup_module
-    from leafcube.testing.trace import encode_trace
+    from leafcube.testing.trace import encode_trace, identity_of
 
     manifest = (sidecar_dir(m["name"], "none") / "manifest.json").read_bytes()
     path = CACHE / "client" / f"{m['name']}.trace.msgpack"
     path.write_bytes(
-        encode_trace(hashlib.sha256(manifest).hexdigest(), trace.positions, trace.leaf, trace.lit, trace.cube)
+        encode_trace(
+            hashlib.sha256(manifest).hexdigest(),
+            trace.positions,
+            trace.leaf,
+            trace.lit,
+            trace.cube,
+            identity=identity_of(manifest),
+        )
     )
     leafcube = str(Path(sys.executable).parent / "leafcube")
     chunk = getattr(lookup_module, "CHUNK", None)
