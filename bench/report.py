@@ -485,7 +485,7 @@ def render_lighting(r: dict[str, Any]) -> list[str]:
             "back with `parse_trace`: cube-only (trace 1.0 fields) and with lighting (trace 1.1: "
             "`TraceLighting` from compute_lighting's own answers, one style-value set), so every lookup matches "
             "and this is the full cost of a passing replay. With lighting, `compare` runs `lookup` and then "
-            "`compute_lighting` (which looks up again). Not included: reading the trace file, `identify_sidecar`.",
+            "`compute_lighting` (which looks up again). Not included: reading the trace file, identifying the sidecar.",
             "",
         ]
         body = []
