@@ -35,9 +35,9 @@ def test_the_readers_never_import_the_test_helpers_or_the_bsp_writer(tmp_path: P
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
 
 
-def test_the_reference_computations_depend_on_the_sidecar_alone(tmp_path: Path) -> None:
+def test_the_reference_computations_and_the_reader_depend_on_the_sidecar_alone(tmp_path: Path) -> None:
     code = (
-        "import sys, leafcube.reference.lighting, leafcube.reference.lookup\n"
+        "import sys, leafcube.reference.lighting, leafcube.reference.lookup, leafcube.sidecar.read\n"
         "print(sorted(m for m in sys.modules if m.startswith('leafcube.bsp')))\n"
     )
     out = _python(code, tmp_path)

@@ -34,15 +34,14 @@ from leafcube.sidecar.format import (
     LIGHT_POINT,
     LIGHT_SKY,
     LIGHT_SPOT,
-    LIGHT_STYLE_COUNT,
     LIGHT_SURFACE,
     MAX_LIGHTS,
+    MAX_STYLE,
 )
 from leafcube.sidecar.manifest import Lighting, LightStyle, SourceBsp, WorldLights
 
 # A real tree is a few dozen levels deep; the bound stops a degenerate or hostile tree early.
 MAX_TREE_DEPTH: Final = 1024
-MAX_STYLE: Final = LIGHT_STYLE_COUNT - 1
 # The BSP's emittype_t of each run-time light, and the sidecar's code for it.
 SIDECAR_LIGHT_TYPE: Final = {
     EMIT_SURFACE: LIGHT_SURFACE,

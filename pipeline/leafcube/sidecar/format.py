@@ -230,6 +230,7 @@ LOCAL_LIGHTS: Final = 4  # lights a client shades per model; every other candida
 # double) in VRAD's copy of the engine's Engine_WorldLightAngle (Source SDK 2013 leaf_ambient_lighting.cpp).
 SURFACE_EMITTER_MIN: Final = 0.01
 LIGHT_STYLE_COUNT: Final = 64
+MAX_STYLE: Final = LIGHT_STYLE_COUNT - 1  # the highest style number a light may have
 LIGHT_STYLE_RATE: Final = 10  # pattern characters a second
 TESTING_STYLE: Final = 63  # world.cpp's "testing" style: "a" unless a light entity sets it
 MAX_LIGHTS: Final = 65535  # visibleLights is uint16

@@ -25,8 +25,7 @@ import zstandard
 from leafcube.errors import SidecarError
 from leafcube.sidecar import MANIFEST_NAME
 from leafcube.sidecar.arrays import SidecarArrays
-from leafcube.sidecar.flatten import MAX_STYLE
-from leafcube.sidecar.format import FORMAT, LIGHT_SKY, ArraySpec, FormatSpec
+from leafcube.sidecar.format import FORMAT, LIGHT_SKY, MAX_STYLE, ArraySpec, FormatSpec
 from leafcube.sidecar.manifest import Manifest, parse_manifest_bytes
 
 # A manifest is a few kilobytes; anything far larger is not one.
@@ -75,7 +74,7 @@ class Layout:
         return self.manifest.buffer.byte_length
 
 
-def _zstd_bound(size: int) -> int:
+def zstd_bound(size: int) -> int:
     """The most bytes zstd can take to store ``size`` bytes (ZSTD_COMPRESSBOUND, plus frame overhead)."""
     return size + (size >> 8) + 512
 
@@ -104,7 +103,7 @@ def check_layout(
             f"{b.byte_length}, found {b.stored_byte_length}"
         )
     if b.compression == "zstd" and not (
-        b.byte_length <= ZSTD_MAX_RATIO * b.stored_byte_length and b.stored_byte_length <= _zstd_bound(b.byte_length)
+        b.byte_length <= ZSTD_MAX_RATIO * b.stored_byte_length and b.stored_byte_length <= zstd_bound(b.byte_length)
     ):
         raise SidecarError(
             f"{where}: buffer: a {b.stored_byte_length}-byte zstd frame cannot hold {b.byte_length} bytes"
@@ -291,7 +290,7 @@ def read_sidecar(
     if verify_sha256 and hashlib.sha256(stored).hexdigest() != manifest.buffer.stored_sha256:
         raise SidecarError(f"{buffer_path}: sha256 differs from manifest buffer.storedSha256")
     if manifest.buffer.compression == "zstd":
-        buffer = _inflate(stored, manifest.buffer.byte_length, buffer_path)
+        buffer = inflate_zstd(stored, manifest.buffer.byte_length, buffer_path)
     else:
         buffer = stored
     if verify_sha256 and hashlib.sha256(buffer).hexdigest() != manifest.buffer.sha256:
@@ -300,7 +299,7 @@ def read_sidecar(
     return Sidecar(folder, manifest, arrays, hashlib.sha256(manifest_bytes).hexdigest())
 
 
-def _inflate(stored: bytes, byte_length: int, where: Path) -> bytes:
+def inflate_zstd(stored: bytes, byte_length: int, where: Path) -> bytes:
     """Decode one zstd frame that must say, in its header, that it holds exactly ``byte_length`` bytes.
 
     The header is checked first: python-zstandard sizes its output from the frame's content size,

@@ -29,6 +29,7 @@ from leafcube.sidecar import BUFFER_NAME, BUFFER_NAME_ZSTD, FORMAT_NAME, MANIFES
 from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.sidecar.flatten import SidecarMetadata
 from leafcube.sidecar.manifest import ArrayInfo, BufferInfo, Manifest
+from leafcube.sidecar.read import inflate_zstd, zstd_bound
 
 DEFAULT_ZSTD_LEVEL: Final = 19
 ZSTD_MIN_LEVEL: Final = -(1 << 17)  # zstd's ZSTD_minCLevel()
@@ -443,14 +444,13 @@ def _manifest_at_stored_level(files: SidecarFiles, stored_path: Path) -> bytes |
     at its level writes (the fresh one with that file's stored size and sha256). Else None."""
     fresh = files.manifest.buffer
     try:
-        if stored_path.stat().st_size > _zstd_bound(fresh.byte_length):
+        if stored_path.stat().st_size > zstd_bound(fresh.byte_length):
             return None
         stored = stored_path.read_bytes()
-        params = zstandard.get_frame_parameters(stored)  # leafcube writes the size and a checksum
-        if params.content_size != fresh.byte_length or not params.has_checksum:
+        if not zstandard.get_frame_parameters(stored).has_checksum:  # leafcube writes one
             return None
-        decoded = zstandard.ZstdDecompressor().decompress(stored, max_output_size=fresh.byte_length)
-    except (OSError, zstandard.ZstdError):
+        decoded = inflate_zstd(stored, fresh.byte_length, stored_path)  # the content size checked first
+    except (OSError, zstandard.ZstdError, SidecarError):
         return None
     if hashlib.sha256(decoded).hexdigest() != fresh.sha256:
         return None
@@ -461,11 +461,6 @@ def _manifest_at_stored_level(files: SidecarFiles, stored_path: Path) -> bytes |
         ),
     )
     return manifest.to_json_bytes()
-
-
-def _zstd_bound(size: int) -> int:
-    """The most bytes zstd takes to store ``size`` bytes (ZSTD_COMPRESSBOUND, plus frame overhead)."""
-    return size + (size >> 8) + 512
 
 
 def write_file_atomic(path: str | os.PathLike[str], write: Callable[[BinaryIO], object]) -> Path:
