@@ -39,7 +39,7 @@ def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
             LUMP_NAMES[i]: {"index": i, "storedBytes": bsp.entry(i).length, "compressed": bsp.entry(i).compressed}
             for i in world.lumps_sized
         }
-    props = _static_prop_summary(path)
+        props = _static_prop_summary(bsp)
     return {
         "kind": "bsp",
         "file": world.file_name,
@@ -72,43 +72,42 @@ def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
         },
         "autoFlavour": world.flavour,
         "worldLights": _light_summary(world),
-        "staticProps": props,  # read apart from the world (own file handle): not in bytesRead
+        "staticProps": props,  # read apart from the world: not in bytesRead
         "warnings": list(world.warnings + warnings),
     }
 
 
-def _static_prop_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
+def _static_prop_summary(bsp: BspFile) -> dict[str, Any]:
     """Count, sprp version and record size, model and leaf counts of the static props, or why none were read.
 
     A game lump that cannot be read is reported here (``reason``), not raised: the world still inspects.
     """
-    with BspFile(path) as bsp:
-        before = bsp.bytes_read
-        try:
-            sp = read_static_props(bsp)
-        except BspFormatError as exc:
-            return {
-                "count": 0,
-                "version": None,
-                "recordSize": None,
-                "models": 0,
-                "leaves": 0,
-                "compressed": False,
-                "reason": f"not read: {exc}",
-                "warnings": [],
-                "bytesRead": bsp.bytes_read - before,
-            }
+    before = bsp.bytes_read
+    try:
+        sp = read_static_props(bsp)
+    except BspFormatError as exc:
         return {
-            "count": len(sp.props),
-            "version": sp.version,
-            "recordSize": sp.record_size,
-            "models": len(sp.models),
-            "leaves": len(sp.leaves),
-            "compressed": sp.compressed,
-            "reason": sp.reason,
-            "warnings": list(sp.warnings),
-            "bytesRead": bsp.bytes_read - before,  # lump 35's directory and the sprp lump
+            "count": 0,
+            "version": None,
+            "recordSize": None,
+            "models": 0,
+            "leaves": 0,
+            "compressed": False,
+            "reason": f"not read: {exc}",
+            "warnings": [],
+            "bytesRead": bsp.bytes_read - before,
         }
+    return {
+        "count": len(sp.props),
+        "version": sp.version,
+        "recordSize": sp.record_size,
+        "models": len(sp.models),
+        "leaves": len(sp.leaves),
+        "compressed": sp.compressed,
+        "reason": sp.reason,
+        "warnings": list(sp.warnings),
+        "bytesRead": bsp.bytes_read - before,  # lump 35's directory and the sprp lump
+    }
 
 
 def _light_summary(world: World) -> dict[str, Any]:

@@ -68,11 +68,6 @@ def _where(bsp: BspFile) -> str:
     return bsp.where(LUMP_GAME_LUMP)
 
 
-def _read_range(bsp: BspFile, offset: int, length: int, where: str) -> bytes:
-    """``length`` bytes at ``offset``, checked against the file first (:meth:`BspFile.read_at`)."""
-    return bsp.read_at(offset, length, where)
-
-
 def read_game_lump_directory(bsp: BspFile) -> GameLumpDirectory:
     """Lump 35's directory; empty when lump 35 is. Raises BspFormatError for a lump 35 that is
     compressed as a whole, lies outside the file, or is too short for its ``lumpCount``."""
@@ -95,7 +90,7 @@ def read_game_lump_directory(bsp: BspFile) -> GameLumpDirectory:
             f"lumpCount, within the file's {bsp.size} bytes"
         )
     int32 = ">i4" if bsp.big_endian else "<i4"
-    count = int(np.frombuffer(_read_range(bsp, entry.offset, 4, where), dtype=int32)[0])
+    count = int(np.frombuffer(bsp.read_at(entry.offset, 4, where), dtype=int32)[0])
     need = 4 + DGAMELUMP_T.itemsize * count
     if count < 0:
         raise BspFormatError(f"{where}: lumpCount {count} is negative")
@@ -103,7 +98,7 @@ def read_game_lump_directory(bsp: BspFile) -> GameLumpDirectory:
         raise BspFormatError(
             f"{where}: lumpCount {count} needs {need} bytes of directory, the lump holds {entry.length}"
         )
-    raw = _read_range(bsp, entry.offset + 4, need - 4, where)
+    raw = bsp.read_at(entry.offset + 4, need - 4, where)
     if bsp.big_endian:
         entries = np.frombuffer(raw, dtype=swapped(DGAMELUMP_T)).astype(DGAMELUMP_T)
     else:
@@ -139,7 +134,7 @@ def game_lump_bytes(bsp: BspFile, directory: GameLumpDirectory, index: int) -> b
                 f"{where}: fileofs {fileofs} ({kind}) + filelen {filelen} lies outside the file's "
                 f"{bsp.size} bytes (or in its header)"
             )
-        return _read_range(bsp, start, filelen, where)
+        return bsp.read_at(start, filelen, where)
     if index + 1 >= len(directory.entries):
         raise BspFormatError(
             f"{where}: compressed (flags 0x1) but the last entry: its stored size is the next entry's "
@@ -158,5 +153,5 @@ def game_lump_bytes(bsp: BspFile, directory: GameLumpDirectory, index: int) -> b
     limit = inflate_limit(bsp.size)
     if filelen > limit:
         raise BspFormatError(f"{where}: filelen {filelen} (uncompressed) is over the {limit}-byte limit for this file")
-    blob = _read_range(bsp, start, stored, where)
+    blob = bsp.read_at(start, stored, where)
     return decompress_lump(blob, where=where, expected_size=filelen, limit=limit)
