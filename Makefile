@@ -170,7 +170,7 @@ test-browser: $(STAMP) client/node_modules/.package-lock.json
 	  [ $$updated = yes ] || { echo "test-browser: apt's package lists stayed locked for 10 minutes" >&2; exit 1; }; \
 	  $(APT_GET) install -y --no-install-recommends chromium; \
 	}
-	cd client && LEAFCUBE_CHROMIUM=$(CHROMIUM) node --test test/browser/browser.test.mjs
+	cd client && LEAFCUBE_CHROMIUM=$(CHROMIUM) node --test --test-concurrency=1 test/browser/*.test.mjs
 
 # --- fuzzing: coverage-guided atheris (libFuzzer) runs of the BSP reader, FUZZ_SECONDS long -----------------
 # Installs the `fuzz` extra (atheris) into the venv, writes the seed corpus to build/fuzz/corpus (libFuzzer
