@@ -57,6 +57,8 @@ export interface Trace {
   styleValues?: Float64Array;
   /** (1.1, lighting) Q. */
   styleSetCount?: number;
+  /** (static props) the prop each lookup lit, -1 for a plain lookup. */
+  prop?: Int32Array;
 }
 
 /**
@@ -101,6 +103,18 @@ export declare class LookupRecorder {
    * @returns lit
    */
   record(sidecar: AmbientSidecar, x: number, y: number, z: number): boolean;
+  /** The static prop each lookup lit, -1 for a plain lookup (a view). */
+  readonly prop: Int32Array;
+  /** How many records are static props'. */
+  readonly propCount: number;
+  /**
+   * Records the lighting the client holds for static props (format 1.2): `lighting.result(i)` as it is, at each prop's
+   * lighting origin (default every prop), tagged with the prop (the trace's `prop` field); with `{ lighting: true }`
+   * the lights, folded cube and style values too. Call `lighting.refresh()` after changing styles first.
+   * @throws Error "LookupRecorder: ..." when `lighting` is not the sidecar's own
+   * @returns how many were recorded
+   */
+  recordProps(sidecar: AmbientSidecar, lighting: import('./props.js').StaticPropLighting, props?: ArrayLike<number>): number;
   /** Forgets every record and style row (keeps capacity and binding). */
   clear(): void;
   /** The trace as msgpack bytes. */

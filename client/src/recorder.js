@@ -27,6 +27,14 @@
  * `cube` stays the 1.0 ambient cube (LightingResult.ambientCube) and `lit` the 1.0 lit flag. A recorder without
  * lighting writes the fields above only (a cube-only trace).
  *
+ * Static props (sidecar format 1.2): {@link LookupRecorder#recordProps} records each prop's lighting as the client
+ * holds it (a `StaticPropLighting` result, not a new lookup) at its lighting origin, and the trace then also has
+ * ```
+ *   "prop": bin(int32 LE, N)              the static prop each lookup lit (-1: a plain lookup)
+ * ```
+ * which `leafcube replay` checks against the BSP's own props (the position must be that prop's lighting origin).
+ * A trace without prop records has no `prop` field.
+ *
  * @module leafcube-client/recorder
  */
 
@@ -105,6 +113,9 @@ export class LookupRecorder {
   #lastVersion = -1;
   /** @type {LightingResult | null} */
   #result = null;
+  /** @type {Int32Array} the prop of each record, -1 for a plain lookup */
+  #prop = new Int32Array(0);
+  #props = 0;
 
   /**
    * @param {AmbientSidecar} [sidecar] binds the recorder to this sidecar now (otherwise the first record does)
@@ -201,6 +212,16 @@ export class LookupRecorder {
     return this.#styleSetCount;
   }
 
+  /** The static prop each lookup lit, -1 for a plain lookup (a view, valid until the next record). */
+  get prop() {
+    return this.#prop.subarray(0, this.#count);
+  }
+
+  /** How many records are static props' ({@link LookupRecorder#recordProps}). */
+  get propCount() {
+    return this.#props;
+  }
+
   /**
    * Looks a point up in `sidecar` and records it.
    * @param {AmbientSidecar} sidecar must be the same sidecar (same manifestSha256) for every record
@@ -225,20 +246,7 @@ export class LookupRecorder {
       this.#cube.set(r.ambientCube, 18 * i);
       this.#litCube.set(r.cube, 18 * i);
       this.#lights.set(r.index, 4 * i);
-      const styles = sidecar.lightStyles;
-      if (styles !== this.#lastStyles || styles.version !== this.#lastVersion || this.#styleSetCount === 0) {
-        const q = this.#styleSetCount;
-        if (64 * (q + 1) > this.#styleValues.length) {
-          const grown = new Float64Array(2 * this.#styleValues.length);
-          grown.set(this.#styleValues);
-          this.#styleValues = grown;
-        }
-        this.#styleValues.set(styles.values, 64 * q);
-        this.#styleSetCount = q + 1;
-        this.#lastStyles = styles;
-        this.#lastVersion = styles.version;
-      }
-      this.#styleSet[i] = this.#styleSetCount - 1;
+      this.#styleSet[i] = this.#styleRow(sidecar.lightStyles);
     } else {
       leaf = sidecar.findLeaf(x, y, z);
       lit = sidecar.sampleAmbientCubeInLeaf(leaf, x, y, z, this.#cube, 18 * i);
@@ -248,13 +256,76 @@ export class LookupRecorder {
     this.#positions[3 * i + 2] = z;
     this.#leaf[i] = leaf;
     this.#lit[i] = lit ? 1 : 0;
+    this.#prop[i] = -1;
     this.#count = i + 1;
     return lit;
+  }
+
+  /**
+   * Records the lighting a client holds for static props (sidecar format 1.2): for each prop (default every one),
+   * `lighting.result(i)` as it is (call `lighting.refresh()` after changing styles, as a renderer does), at the
+   * prop's lighting origin, tagged with the prop's index (the trace's `prop` field). With `{ lighting: true }` the
+   * local lights, folded cube and the style values in force; otherwise the ambient cube alone.
+   * @param {AmbientSidecar} sidecar the sidecar `lighting` was made for
+   * @param {import('./props.js').StaticPropLighting} lighting
+   * @param {ArrayLike<number>} [props] prop indices (default 0 .. lighting.count - 1)
+   * @returns {number} how many were recorded
+   * @throws {Error} "LookupRecorder: ..." when `lighting` is not the sidecar's, or as {@link LookupRecorder#record}
+   */
+  recordProps(sidecar, lighting, props) {
+    if (lighting?.sidecar !== sidecar || typeof lighting.result !== 'function') {
+      throw new Error(`${PREFIX}recordProps needs the sidecar's own StaticPropLighting`);
+    }
+    if (this.#manifestSha256 === null || sidecar.manifestSha256 !== this.#manifestSha256) this.#bind(sidecar);
+    const n = props === undefined ? lighting.count : props.length;
+    const origins = lighting.props.lightingOrigins;
+    for (let j = 0; j < n; j++) {
+      const p = props === undefined ? j : props[j];
+      const r = lighting.result(p); // checks p
+      const i = this.#count;
+      if (i === this.#capacity) this.#grow(2 * this.#capacity);
+      this.#cube.set(r.ambientCube, 18 * i);
+      if (this.#lighting) {
+        this.#litCube.set(r.cube, 18 * i);
+        this.#lights.set(r.index, 4 * i);
+        this.#styleSet[i] = this.#styleRow(sidecar.lightStyles);
+      }
+      this.#positions[3 * i] = origins[3 * p];
+      this.#positions[3 * i + 1] = origins[3 * p + 1];
+      this.#positions[3 * i + 2] = origins[3 * p + 2];
+      this.#leaf[i] = r.leaf;
+      this.#lit[i] = r.lit ? 1 : 0;
+      this.#prop[i] = p;
+      this.#count = i + 1;
+      this.#props++;
+    }
+    return n;
+  }
+
+  /**
+   * The styleValues row of the current style values (a new row when they changed since the last record).
+   * @param {import('./lighting.js').LightStyles} styles
+   */
+  #styleRow(styles) {
+    if (styles !== this.#lastStyles || styles.version !== this.#lastVersion || this.#styleSetCount === 0) {
+      const q = this.#styleSetCount;
+      if (64 * (q + 1) > this.#styleValues.length) {
+        const grown = new Float64Array(2 * this.#styleValues.length);
+        grown.set(this.#styleValues);
+        this.#styleValues = grown;
+      }
+      this.#styleValues.set(styles.values, 64 * q);
+      this.#styleSetCount = q + 1;
+      this.#lastStyles = styles;
+      this.#lastVersion = styles.version;
+    }
+    return this.#styleSetCount - 1;
   }
 
   /** Forgets every record and style-value row (keeps the capacity and the sidecar binding). */
   clear() {
     this.#count = 0;
+    this.#props = 0;
     this.#styleSetCount = 0;
     this.#lastStyles = null;
     this.#lastVersion = -1;
@@ -290,6 +361,7 @@ export class LookupRecorder {
       trace.styleValues = bytesOf(this.#styleValues, 64 * this.#styleSetCount);
       trace.styleSetCount = this.#styleSetCount;
     }
+    if (this.#props > 0) trace.prop = bytesOf(this.#prop, n);
     return encode(trace);
   }
 
@@ -316,6 +388,9 @@ export class LookupRecorder {
     const leaf = new Int32Array(capacity);
     const lit = new Uint8Array(capacity);
     const cube = new Float32Array(18 * capacity);
+    const prop = new Int32Array(capacity);
+    prop.set(this.#prop.subarray(0, n));
+    this.#prop = prop;
     positions.set(this.#positions.subarray(0, 3 * n));
     leaf.set(this.#leaf.subarray(0, n));
     lit.set(this.#lit.subarray(0, n));
@@ -396,6 +471,7 @@ function bytesOf(array, length) {
  * @property {Int32Array} [styleSet] (1.1, lighting) the styleValues row of each lookup, in [0, styleSetCount)
  * @property {Float64Array} [styleValues] (1.1, lighting) [styleSetCount, 64]
  * @property {number} [styleSetCount] (1.1, lighting)
+ * @property {Int32Array} [prop] (static props) the prop each lookup lit, -1 for a plain lookup
  */
 
 /**
@@ -485,6 +561,10 @@ export function decodeTrace(bytes) {
       if (trace.lights[i] < -1) throw bad(`lights[${i}] is ${trace.lights[i]}, below -1`);
     }
     if (!trace.styleValues.every(Number.isFinite)) throw bad('styleValues must be finite');
+  }
+  if (t.prop !== undefined) {
+    trace.prop = field('prop', Int32Array, n);
+    for (let i = 0; i < n; i++) if (trace.prop[i] < -1) throw bad(`prop[${i}] is ${trace.prop[i]}, below -1`);
   }
   return trace;
 }

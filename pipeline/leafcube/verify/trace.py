@@ -17,6 +17,11 @@ on (:class:`TraceIdentity`): ``bufferSha256`` (the manifest's buffer.sha256: the
 arrays), ``sourceSha256`` and ``sourceFileName`` (the manifest's source.sha256 and source.fileName:
 the BSP it was built from) and ``flavour`` (the manifest's lighting.flavour: "hdr", "ldr" or nil
 for an unlit sidecar). A 1.2 trace may be cube-only or carry the lighting fields.
+
+Static props (any 1.x; a client's ``LookupRecorder.recordProps``, sidecar format 1.2): ``prop`` int32 N,
+the static prop whose lighting each lookup recorded (its lighting origin is the position), -1 for a plain
+lookup. Optional: a trace without prop records has no ``prop`` field, and a reader that does not know it
+still checks every lookup (only not that a prop's was made at that prop's lighting origin).
 """
 
 from __future__ import annotations
@@ -67,6 +72,7 @@ class Trace:
     cube: np.ndarray
     lighting: TraceLighting | None = None
     identity: TraceIdentity | None = None  # trace 1.2; None in a legacy (1.0, 1.1) trace
+    prop: np.ndarray | None = None  # int32 [N]: the static prop of each lookup (-1: none); None: no prop records
 
     @property
     def count(self) -> int:
@@ -140,7 +146,13 @@ def parse_trace(data: bytes, where: str) -> Trace:
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
         raise TraceError(f"{where}: count: expected an integer >= 0, found {_short(count)}")
     arrays = {key: _bin_array(obj, key, dtype, width, count, where) for key, (dtype, width) in TRACE_ARRAYS.items()}
+    prop = None
+    if "prop" in obj:
+        prop = _bin_array(obj, "prop", "<i4", 1, count, where)[:, 0]
+        if count and prop.min() < -1:
+            raise TraceError(f"{where}: prop: expected prop indices >= 0 or -1 (a plain lookup), found {prop.min()}")
     return Trace(
+        prop=prop,
         lighting=_parse_lighting(obj, count, where),
         identity=_parse_identity(obj, version, where),
         format_version=version,
