@@ -75,9 +75,122 @@ export const FORMAT = deepFreeze({
       "minimum": 0,
       "maximum": null,
       "description": "M entries of visibleLights."
+    },
+    {
+      "symbol": "R",
+      "key": "staticProps",
+      "since": "1.2",
+      "minimum": 0,
+      "maximum": null,
+      "description": "R static props (sprp records, lump order); 0 when none were decoded."
+    },
+    {
+      "symbol": "Q",
+      "key": "bakedMeshes",
+      "since": "1.2",
+      "minimum": 0,
+      "maximum": null,
+      "description": "Q baked-lighting meshes (.vhv mesh headers) of all baked props."
+    },
+    {
+      "symbol": "V",
+      "key": "bakedVertices",
+      "since": "1.2",
+      "minimum": 0,
+      "maximum": null,
+      "description": "V baked vertex colours of all baked meshes."
     }
   ],
   "arrays": [
+    {
+      "name": "propOrigins",
+      "dtype": "float32",
+      "shape": [
+        "R",
+        3
+      ],
+      "since": "1.2",
+      "description": "origin x, y, z of each static prop (Source units)"
+    },
+    {
+      "name": "propAngles",
+      "dtype": "float32",
+      "shape": [
+        "R",
+        3
+      ],
+      "since": "1.2",
+      "description": "pitch, yaw, roll of each static prop (degrees)"
+    },
+    {
+      "name": "propScales",
+      "dtype": "float32",
+      "shape": [
+        "R"
+      ],
+      "since": "1.2",
+      "description": "uniform scale of each prop (1 where the layout has none)"
+    },
+    {
+      "name": "propFades",
+      "dtype": "float32",
+      "shape": [
+        "R",
+        2
+      ],
+      "since": "1.2",
+      "description": "fadeMinDist, fadeMaxDist of each prop (Source units)"
+    },
+    {
+      "name": "propInfo",
+      "dtype": "int32",
+      "shape": [
+        "R",
+        4
+      ],
+      "since": "1.2",
+      "description": "model (index into staticProps.models), skin, flags (STATIC_PROP_* as stored), lighting origin source (0 stored lightingOrigin, 1 MDL illumposition, 2 fallback)"
+    },
+    {
+      "name": "propLightingOrigins",
+      "dtype": "float32",
+      "shape": [
+        "R",
+        3
+      ],
+      "since": "1.2",
+      "description": "the point each prop is lit at, x, y, z (Source units)"
+    },
+    {
+      "name": "propBaked",
+      "dtype": "int32",
+      "shape": [
+        "R",
+        2
+      ],
+      "since": "1.2",
+      "description": "first row in bakedMeshes and row count of each prop (0, 0: not baked)"
+    },
+    {
+      "name": "bakedMeshes",
+      "dtype": "int32",
+      "shape": [
+        "Q",
+        3
+      ],
+      "since": "1.2",
+      "description": "lod, first row in bakedColors, vertex count of each .vhv mesh (file order)"
+    },
+    {
+      "name": "bakedColors",
+      "dtype": "uint8",
+      "shape": [
+        "V",
+        4
+      ],
+      "since": "1.2",
+      "description": "r, g, b, a of each baked vertex as stored (the .vhv's BGRA reordered); linear = (2c/255)^2.2"
+    },
     {
       "name": "leafContents",
       "dtype": "int32",
@@ -256,6 +369,14 @@ export const FORMAT = deepFreeze({
     {
       "name": "lightStyles",
       "since": "1.1"
+    },
+    {
+      "name": "staticProps",
+      "since": "1.2"
+    },
+    {
+      "name": "lightingOrigins",
+      "since": "1.2"
     }
   ],
   "constants": {

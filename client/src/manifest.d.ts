@@ -38,7 +38,10 @@ export type TypedArrayConstructor =
 /** The typed-array constructor of a declared dtype ('option' SidecarError for another). */
 export declare function typedArrayOf(dtype: string): TypedArrayConstructor;
 
-/** P planes, N nodes, L leafs, S samples; (1.1) K lights, C clusters, M visible-light entries (0 in a 1.0 sidecar). */
+/**
+ * P planes, N nodes, L leafs, S samples; (1.1) K lights, C clusters, M visible-light entries; (1.2) R static props,
+ * Q baked meshes, V baked vertices (0 in a sidecar older than the count).
+ */
 export interface SidecarCounts {
   readonly planes: number;
   readonly nodes: number;
@@ -47,6 +50,9 @@ export interface SidecarCounts {
   readonly lights: number;
   readonly clusters: number;
   readonly visibleLights: number;
+  readonly staticProps: number;
+  readonly bakedMeshes: number;
+  readonly bakedVertices: number;
   /** Any other count of the declaration read with (`options.format`). */
   readonly [key: string]: number;
 }
@@ -96,6 +102,59 @@ export interface SidecarLayout {
   readonly arrays: ReadonlyArray<ArrayLayout>;
   /** The manifest's lightStyles (frozen copies), or null when the version has none or the manifest omits them. */
   readonly lightStyles: ReadonlyArray<Readonly<LightStyleEntry>> | null;
+  /** The manifest's staticProps (format 1.2; frozen copy), or null when the version has none or the manifest omits it. */
+  readonly staticProps: Readonly<StaticPropsInfo> | null;
+  /** The manifest's lightingOrigins (format 1.2; frozen copies), or null when the version has none. */
+  readonly lightingOrigins: ReadonlyArray<Readonly<EntityLightingOrigin>> | null;
+}
+
+/** What was found for one model of the static-prop dictionary (format 1.2). */
+export interface ModelFileInfo {
+  /** Where its MDL was read from; null: not found or refused. */
+  readonly foundIn: 'pakfile' | 'gameDir' | null;
+  /** studiohdr_t.illumposition in model space (Source units), or null without a usable MDL. */
+  readonly illumPosition: readonly [number, number, number] | null;
+  /** Why there is no usable MDL, or null. */
+  readonly problem: string | null;
+}
+
+/** The manifest's `staticProps` (format 1.2); the records are the prop* arrays. */
+export interface StaticPropsInfo {
+  /** The sprp game lump's version; null: no sprp lump. */
+  readonly lumpVersion: number | null;
+  /** Bytes per record; null when there are no records to size. */
+  readonly recordSize: number | null;
+  readonly compressed: boolean;
+  /** null when the records were decoded (possibly none); else why there are no props. */
+  readonly reason: string | null;
+  /** The model dictionary, paths as stored (propInfo[:, 0] indexes it). */
+  readonly models: ReadonlyArray<string>;
+  /** One per model. */
+  readonly modelFiles: ReadonlyArray<Readonly<ModelFileInfo>>;
+  /** How many props got each lighting-origin source (propInfo[:, 3]: 0 stored, 1 illumposition, 2 fallback). */
+  readonly lightingOriginSources: Readonly<{ stored: number; illumposition: number; fallback: number }>;
+  /** The fallback rule, in words. */
+  readonly fallback: string;
+  /** Baked per-vertex lighting (.vhv). */
+  readonly baked: Readonly<{
+    flavour: 'hdr' | 'ldr' | null;
+    props: number;
+    refused: ReadonlyArray<Readonly<{ prop: number; file: string; reason: string }>>;
+    /** Props that would be baked (map flags set, no flag 0x40) but have no file. */
+    missing: ReadonlyArray<number>;
+    reason: string | null;
+  }>;
+}
+
+/** An entity with a `lightingorigin` keyvalue (format 1.2). */
+export interface EntityLightingOrigin {
+  readonly targetname: string | null;
+  readonly classname: string | null;
+  /** The keyvalue: the targetname of an info_lighting. */
+  readonly infoLighting: string;
+  /** That info_lighting's origin (Source units), or null (see problem). */
+  readonly origin: readonly [number, number, number] | null;
+  readonly problem: string | null;
 }
 
 /** manifest.json as a parsed object, its text, or its bytes. */

@@ -359,7 +359,8 @@ export function isSidecarLayout(value) {
 /**
  * Checks the whole manifest (format first) against itself and the declaration: counts (with their declared
  * minimum and maximum), lighting, coordinates, buffer (a plain file name, at most `maxByteLength` bytes decoded,
- * lengths a zstd frame can hold), lightStyles and worldLights (from the version that declares them), and every
+ * lengths a zstd frame can hold), lightStyles, worldLights, staticProps and lightingOrigins (from the version that
+ * declares them), and every
  * array of the version's dtype, shape, count, byteLength, alignment and bounds, that no two overlap, and that
  * the buffer ends within one alignment of the last of them.
  * @param {Record<string, any>} manifest
@@ -459,6 +460,10 @@ function checkLayout(manifest, manifestBytes, format, maxByteLength) {
   if (keyIn('worldLights') && manifest.worldLights !== undefined && !isPlainObject(manifest.worldLights)) {
     fail('manifest', `manifest worldLights must be an object, got ${describeValue(manifest.worldLights)}`);
   }
+  const staticProps = keyIn('staticProps') && manifest.staticProps !== undefined ? checkStaticProps(manifest.staticProps) : null;
+  const lightingOrigins = keyIn('lightingOrigins') && manifest.lightingOrigins !== undefined
+    ? checkLightingOrigins(manifest.lightingOrigins)
+    : null;
 
   const a = manifest.arrays;
   if (!isPlainObject(a)) fail('layout', `manifest arrays must be an object, got ${describeValue(a)}`);
@@ -529,9 +534,93 @@ function checkLayout(manifest, manifestBytes, format, maxByteLength) {
     maxByteLength,
     arrays: Object.freeze(arrays),
     lightStyles,
+    staticProps,
+    lightingOrigins,
   });
   LAYOUTS.add(layout);
   return layout;
+}
+
+/** @param {unknown} v @returns {v is string | null} */
+const isStringOrNull = (v) => v === null || typeof v === 'string';
+/** @param {unknown} v @returns {v is number[] | null} */
+const isVectorOrNull = (v) => v === null ||
+  (Array.isArray(v) && v.length === 3 && v.every((x) => typeof x === 'number' && Number.isFinite(x)));
+/** @param {unknown} v @returns {v is number | null} */
+const isCountOrNull = (v) => v === null || isCount(v);
+
+/** @param {any} value @returns {any} */
+function deepFrozenCopy(value) {
+  if (Array.isArray(value)) return Object.freeze(value.map(deepFrozenCopy));
+  if (value !== null && typeof value === 'object') {
+    return Object.freeze(Object.fromEntries(Object.entries(value).map(([k, v]) => [k, deepFrozenCopy(v)])));
+  }
+  return value;
+}
+
+/**
+ * Checks the manifest's `staticProps` (format 1.2) and returns a frozen copy: the sprp lump read, the model
+ * dictionary with what was found for each entry, the lighting-origin source counts, the fallback rule and the
+ * baked lighting (the prose spec in pipeline/leafcube/sidecar/__init__.py, "Static props").
+ * @param {unknown} p
+ * @returns {Readonly<import('./manifest.d.ts').StaticPropsInfo>}
+ */
+function checkStaticProps(p) {
+  const bad = (/** @type {string} */ what) => fail('manifest', `manifest staticProps.${what}`);
+  if (!isPlainObject(p)) fail('manifest', `manifest staticProps must be an object, got ${describeValue(p)}`);
+  for (const key of ['lumpVersion', 'recordSize']) {
+    if (!isCountOrNull(p[key])) bad(`${key} must be a non-negative integer or null, got ${describeValue(p[key])}`);
+  }
+  if (typeof p.compressed !== 'boolean') bad(`compressed must be true or false, got ${describeValue(p.compressed)}`);
+  if (!isStringOrNull(p.reason)) bad(`reason must be a string or null, got ${describeValue(p.reason)}`);
+  if (!Array.isArray(p.models) || !p.models.every((m) => typeof m === 'string')) {
+    bad(`models must be a list of strings, got ${describeValue(p.models)}`);
+  }
+  if (!Array.isArray(p.modelFiles) || p.modelFiles.length !== p.models.length) {
+    bad(`modelFiles must be a list of ${p.models.length} entries (one per model), got ${describeValue(p.modelFiles)}`);
+  }
+  for (const [i, f] of p.modelFiles.entries()) {
+    if (!isPlainObject(f) || !['pakfile', 'gameDir', null].includes(/** @type {any} */ (f.foundIn)) ||
+      !isVectorOrNull(f.illumPosition) || !isStringOrNull(f.problem)) {
+      bad(`modelFiles[${i}] must be { foundIn: "pakfile" | "gameDir" | null, illumPosition: [x, y, z] | null, ` +
+        `problem: string | null }, got ${describeValue(f)}`);
+    }
+  }
+  const o = p.lightingOriginSources;
+  if (!isPlainObject(o) || !['stored', 'illumposition', 'fallback'].every((k) => isCount(o[k]))) {
+    bad(`lightingOriginSources must be { stored, illumposition, fallback } counts, got ${describeValue(o)}`);
+  }
+  if (typeof p.fallback !== 'string') bad(`fallback must be a string, got ${describeValue(p.fallback)}`);
+  const b = p.baked;
+  if (!isPlainObject(b) || !['hdr', 'ldr', null].includes(/** @type {any} */ (b.flavour)) || !isCount(b.props) ||
+    !isStringOrNull(b.reason) || !Array.isArray(b.refused) || !Array.isArray(b.missing) || !b.missing.every(isCount)) {
+    bad(`baked must be { flavour: "hdr" | "ldr" | null, props, refused: [...], missing: [...], reason }, ` +
+      `got ${describeValue(b)}`);
+  }
+  for (const [i, r] of b.refused.entries()) {
+    if (!isPlainObject(r) || !isCount(r.prop) || typeof r.file !== 'string' || typeof r.reason !== 'string') {
+      bad(`baked.refused[${i}] must be { prop, file, reason }, got ${describeValue(r)}`);
+    }
+  }
+  return deepFrozenCopy(p);
+}
+
+/**
+ * Checks the manifest's `lightingOrigins` (format 1.2: entities with a `lightingorigin` keyvalue and their
+ * info_lighting's origin, or null and why) and returns a frozen copy.
+ * @param {unknown} list
+ * @returns {ReadonlyArray<Readonly<import('./manifest.d.ts').EntityLightingOrigin>>}
+ */
+function checkLightingOrigins(list) {
+  if (!Array.isArray(list)) fail('manifest', `manifest lightingOrigins must be a list, got ${describeValue(list)}`);
+  for (const [i, e] of list.entries()) {
+    if (!isPlainObject(e) || !isStringOrNull(e.targetname) || !isStringOrNull(e.classname) ||
+      typeof e.infoLighting !== 'string' || !isVectorOrNull(e.origin) || !isStringOrNull(e.problem)) {
+      fail('manifest', `manifest lightingOrigins[${i}] must be { targetname, classname, infoLighting, origin: ` +
+        `[x, y, z] | null, problem }, got ${describeValue(e)}`);
+    }
+  }
+  return deepFrozenCopy(list);
 }
 
 /**

@@ -147,7 +147,8 @@ describe('the format 1.1 reader on 1.2 sidecars', async () => {
       const now = await current.parseSidecarAsync(b.manifestBytes, b.stored, { verifySha256: true });
       assert.equal(old.formatVersion, '1.2');
       assert.deepEqual(Object.keys(old.arrays).sort(), ARRAYS_1_1);
-      assert.deepEqual({ ...old.counts }, { ...now.counts });
+      // The 1.1 reader's counts are today's but for the 1.2 counts it does not know.
+      assert.deepEqual({ ...old.counts }, Object.fromEntries(Object.keys(old.counts).map((k) => [k, now.counts[k]])));
       assert.equal(old.lightCount, now.lightCount);
       assert.deepEqual([...old.lightStyles.values], [...now.lightStyles.values]);
       assert.equal(typeof old.isSolidLeaf, 'undefined');

@@ -67,7 +67,10 @@ describe('parseSidecar: format and version', () => {
   it('parses the fixture into zero-copy views', () => {
     const s = parseSidecar(good.manifest, good.stored);
     assert.ok(s instanceof AmbientSidecar);
-    assert.deepEqual({ ...s.counts }, { planes: 3, nodes: 3, leafs: 4, samples: 3, lights: 0, clusters: 0, visibleLights: 0 });
+    assert.deepEqual({ ...s.counts }, {
+      planes: 3, nodes: 3, leafs: 4, samples: 3, lights: 0, clusters: 0, visibleLights: 0,
+      staticProps: 0, bakedMeshes: 0, bakedVertices: 0,
+    });
     assert.equal(s.lightCount, 0);
     assert.equal(s.hasLights, false);
     assert.equal(s.formatVersion, '1.0');
@@ -947,7 +950,7 @@ describe('the format declaration', async () => {
       [{ ...FORMAT, version: 'one' }, /version must be "MAJOR\.MINOR"/],
       [{ ...FORMAT, alignment: 3 }, /alignment must be a power of two/],
       [{ ...FORMAT, arrays: [{ ...DUMMY, dtype: 'float64' }, ...FORMAT.arrays] }, /dtype "float64" is not one of/],
-      [{ ...FORMAT, arrays: [{ ...DUMMY, shape: ['Q', 1] }, ...FORMAT.arrays] }, /shape term "Q" is not/],
+      [{ ...FORMAT, arrays: [{ ...DUMMY, shape: ['Z', 1] }, ...FORMAT.arrays] }, /shape term "Z" is not/],
       [{ ...FORMAT, arrays: [{ ...DUMMY, shape: ['K', 1], since: '1.0' }, ...FORMAT.arrays] }, /uses count K, which is newer/],
       [{ ...FORMAT, arrays: [{ ...DUMMY, name: 'planes' }, ...FORMAT.arrays] }, /name planes is declared twice/],
       [{ ...FORMAT, counts: [...FORMAT.counts, { ...FORMAT.counts[0], key: 'other' }] }, /symbol P is declared twice/],

@@ -156,6 +156,8 @@ export async function buildSidecar(tree = TREE, options = {}) {
   // The arrays of the version, in the declaration's (buffer) order; the counts are the rows of the arrays whose
   // first dimension is a count ("C+1": the rows minus one).
   const specs = format.arrays.filter((a) => atMost(a.since, formatVersion));
+  // An array the tree does not hold has zero rows (e.g. 1.2's static props for a tree without props).
+  tree = { ...Object.fromEntries(specs.map((s) => [s.name, []])), ...tree };
   const bySymbol = {};
   for (const spec of specs) {
     const { symbol, add } = shapeTerm(spec.shape[0]);

@@ -136,7 +136,8 @@ def _claim_counts(data: dict[str, Any], key: str, rows: int) -> None:
 @pytest.mark.parametrize(
     ("key", "rows"),
     [("nodes", 2**31), ("planes", 2**40), ("samples", 10**7), ("leafs", 2**62), ("lights", 2**40),
-     ("clusters", 2**33), ("visibleLights", 2**34)],
+     ("clusters", 2**33), ("visibleLights", 2**34), ("staticProps", 2**35), ("bakedMeshes", 2**33),
+     ("bakedVertices", 2**34)],
 )  # fmt: skip
 def test_absurd_counts_are_refused_before_anything_is_read(sidecar: Path, key: str, rows: int) -> None:
     _edit(sidecar, lambda d: _claim_counts(d, key, rows))
@@ -148,6 +149,7 @@ def test_absurd_counts_are_refused_before_anything_is_read(sidecar: Path, key: s
 
 def test_every_count_is_tried() -> None:
     tried = {"nodes", "planes", "samples", "leafs", "lights", "clusters", "visibleLights"}
+    tried |= {"staticProps", "bakedMeshes", "bakedVertices"}
     assert tried == {c.key for c in FORMAT.counts}
 
 

@@ -38,8 +38,8 @@ CLIENT = ROOT / "client"
 # The dummy array of the next minor version: a count of its own, laid out first.
 NEWEST = FORMAT.version
 NEXT = f"{FORMAT.major}.{int(NEWEST.split('.')[1]) + 1}"
-DUMMY = ArraySpec("dummyProps", "float32", ("Q", 3), NEXT, "a test's array")
-DUMMY_COUNT = CountSpec("Q", "dummies", NEXT, "Q dummies.")
+DUMMY = ArraySpec("dummyProps", "float32", ("X", 3), NEXT, "a test's array")
+DUMMY_COUNT = CountSpec("X", "dummies", NEXT, "X dummies.")
 
 
 @pytest.mark.parametrize("path", [JS_PATH, SCHEMA_PATH, README_PATH], ids=str)
@@ -70,7 +70,7 @@ def test_the_client_reads_the_same_declaration() -> None:
         (lambda s: s.with_array(ArraySpec("odd", "int8", (3, "L"), NEWEST, "x")), "first dimension"),
         (lambda s: s.with_array(ArraySpec("odd", "float64", ("L",), NEWEST, "x")), "dtype"),
         (lambda s: s.with_array(ArraySpec("planes", "int8", ("L",), NEWEST, "x")), "declared twice"),
-        (lambda s: s.with_array(ArraySpec("odd", "int8", ("Q",), NEWEST, "x"), counts=(DUMMY_COUNT,)), "after"),
+        (lambda s: s.with_array(ArraySpec("odd", "int8", ("X",), NEWEST, "x"), counts=(DUMMY_COUNT,)), "after"),
         (lambda s: s.with_array(ArraySpec("late", "int8", ("L",), "1.1", "x")), "newer version's arrays"),
         (lambda s: s.with_array(ArraySpec("odd", "int8", ("L",), "2.0", "x")), "is not a 2.x"),
     ],
@@ -81,10 +81,11 @@ def test_the_declaration_refuses_what_would_break_readers(change: Any, words: st
 
 
 def test_the_buffer_order_is_kept() -> None:
-    # 1.2's leafContents first, then bit for bit what 1.1 sidecars hold: the lighting arrays, then 1.0's seven
-    # in their order (what the 1.0 and 1.1 readers check the buffer's end against).
+    # 1.2's static props and leafContents first, then bit for bit what 1.1 sidecars hold: the lighting arrays,
+    # then 1.0's seven in their order (what the 1.0 and 1.1 readers check the buffer's end against).
     assert [a.name for a in FORMAT.arrays] == [
-        "leafContents",
+        "propOrigins", "propAngles", "propScales", "propFades", "propInfo", "propLightingOrigins", "propBaked",
+        "bakedMeshes", "bakedColors", "leafContents",
         "leafVis", "lightParams", "lightInfo", "clusterLights", "visibleLights",
         "planes", "nodes", "leafBounds", "leafAmbient", "samplePositions", "sampleColors", "sampleExponents",
     ]  # fmt: skip
@@ -94,8 +95,9 @@ def test_versions_arrays_and_counts_by_version() -> None:
     assert FORMAT.versions == ("1.0", "1.1", "1.2")
     assert [a.name for a in FORMAT.arrays_of("1.0")][-1] == "sampleExponents"
     assert len(FORMAT.arrays_of("1.0")) == 7 and len(FORMAT.arrays_of("1.1")) == 12
-    assert len(FORMAT.arrays_of("1.2")) == 13 and FORMAT.arrays_of("1.2")[0].name == "leafContents"
-    assert FORMAT.counts_of("1.2") == FORMAT.counts_of("1.1")  # 1.2 adds an array of L rows, no count
+    assert len(FORMAT.arrays_of("1.2")) == 22 and FORMAT.arrays_of("1.2")[9].name == "leafContents"
+    new_counts = FORMAT.counts_of("1.2")[len(FORMAT.counts_of("1.1")) :]
+    assert [c.key for c in new_counts] == ["staticProps", "bakedMeshes", "bakedVertices"]  # R, Q, V
     assert FORMAT.arrays_of("1.9") == FORMAT.arrays  # a newer minor: every known array
     assert [c.key for c in FORMAT.counts_of("1.0")] == ["planes", "nodes", "leafs", "samples"]
     assert FORMAT.array("clusterLights").dims({"C": 5}) == (6, 2)
@@ -184,4 +186,4 @@ def test_js_module_and_readme_table_come_from_the_declaration() -> None:
     spec = FORMAT.with_array(DUMMY, counts=(DUMMY_COUNT,))
     assert '"dummyProps"' in js_module(spec) and '"dummyProps"' not in js_module()
     readme = (ROOT / README_PATH).read_text()
-    assert f"| `dummyProps` | float32 [Q, 3] | {NEXT} |" in readme_with_table(readme, spec)
+    assert f"| `dummyProps` | float32 [X, 3] | {NEXT} |" in readme_with_table(readme, spec)

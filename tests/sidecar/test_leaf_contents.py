@@ -127,7 +127,8 @@ def test_leaf_contents_round_trip_from_every_leaf_layout(variant: str, tmp_path:
     back = read_sidecar(tmp_path / "sidecar")
     assert back.manifest.format_version == "1.2" and back.manifest.counts["leafs"] == len(truth)
     assert back.arrays.leafContents.dtype == np.int32 and back.arrays.leafContents.tolist() == truth
-    assert next(iter(back.manifest.arrays)) == "leafContents"  # laid out first
+    ahead = len(FORMAT.arrays_of("1.2")) - len(FORMAT.arrays_of("1.1"))
+    assert list(back.manifest.arrays)[ahead - 1] == "leafContents"  # the last 1.2 array, before 1.1's
     assert solid_leaves(back.arrays).tolist() == [bool(c & CONTENTS_SOLID) for c in truth]
 
 
@@ -239,7 +240,11 @@ def test_an_older_reader_reads_a_1_2_sidecar_unchanged(tmp_path: Path) -> None:
     bsp = write_map(tmp_path, built, "shell.bsp")
     result = build(bsp, tmp_path / "sidecar", compression="zstd")
     older = dataclasses.replace(
-        FORMAT, version="1.1", arrays=tuple(a for a in FORMAT.arrays if a.name != "leafContents")
+        FORMAT,
+        version="1.1",
+        arrays=tuple(a for a in FORMAT.arrays if a.since != "1.2"),
+        counts=tuple(c for c in FORMAT.counts if c.since != "1.2"),
+        keys=tuple(k for k in FORMAT.keys if k.since != "1.2"),
     )
     back = read_sidecar(tmp_path / "sidecar", spec=older)
     assert back.manifest.format_version == "1.2" and not hasattr(back.arrays, "leafContents")

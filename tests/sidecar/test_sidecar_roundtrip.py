@@ -210,6 +210,9 @@ def test_manifest_validates_and_arrays_are_aligned_views(layout: str, compress: 
         "lights": 0,
         "clusters": 0,
         "visibleLights": 0,
+        "staticProps": 0,
+        "bakedMeshes": 0,
+        "bakedVertices": 0,
     }
 
 

@@ -4,7 +4,8 @@ Format version 1.2
 ==================
 
 1.2 adds every leaf's contents, so that a lookup can say when a point is in solid (outside the map
-or inside a wall; see "Leaf contents"); 1.1 added world lights (the direct light the engine adds on
+or inside a wall; see "Leaf contents"), and the map's static props with the point each is lit at and
+their baked per-vertex lighting (see "Static props"); 1.1 added world lights (the direct light the engine adds on
 top of the cube). Everything of 1.0 and 1.1 is unchanged: a reader of an older minor reads a newer
 sidecar as the older sidecar it contains, and a newer reader gives an older sidecar's missing
 arrays as zeros, which mean what the older sidecar means (no world lights, no leaf in solid).
@@ -73,6 +74,62 @@ the map and VRAD samples them (``MASK_SOLID`` and ``MASK_PLAYERSOLID`` are masks
 brushes, which the sidecar does not carry; the engine's own point-contents code is not public).
 Clients may apply another mask to the raw value. Sidecars before 1.2 have no ``leafContents``; a
 reader gives them zeros (CONTENTS_EMPTY): no leaf is solid, as no 1.1 client reports one.
+
+Static props (format 1.2; R props, Q baked meshes, V baked vertices)
+--------------------------------------------------------------------
+The ``sprp`` game lump's records (lump 35; ``source-static-props.md``), one row per prop in lump
+order (the prop index is the row, as in the ``sp_N.vhv`` file names). R is 0 when the map has no
+``sprp`` lump or its layout is not decoded (``staticProps.reason`` says why; the map still builds).
+
+``propOrigins``     float32 [R, 3]  origin x, y, z (Source units).
+``propAngles``      float32 [R, 3]  pitch, yaw, roll in degrees, as stored.
+``propScales``      float32 [R]     uniform scale (v11, v12; v13's x scale, its three floats are
+                                    applied to the lighting origin); 1 where the layout has none.
+``propFades``       float32 [R, 2]  fadeMinDist, fadeMaxDist as stored.
+``propInfo``        int32   [R, 4]  model (index into ``staticProps.models``), skin, flags (the
+                                    STATIC_PROP_* bits as stored: the byte at 31 before v10, the
+                                    uint32 at 64 from v10), lighting origin source (0 the stored
+                                    ``lightingOrigin``, 1 the MDL's ``illumposition``, 2 the fallback).
+``propLightingOrigins`` float32 [R, 3]  the point every consumer lights the prop at (Source units).
+``propBaked``       int32   [R, 2]  first row in ``bakedMeshes`` and row count (0, 0: not baked).
+``bakedMeshes``     int32   [Q, 3]  lod, first row in ``bakedColors``, vertex count: the ``.vhv``
+                                    file's mesh headers in file order.
+``bakedColors``     uint8   [V, 4]  r, g, b, a as the ``.vhv`` stores them (its BGRA reordered);
+                                    a channel's linear value is ``(2 * c / 255) ** 2.2``.
+
+The lighting origin, in the engine's order (Source SDK 2013 ``staticpropmgr.cpp`` /
+``vradstaticprops.cpp``), computed in float64 and stored as float32:
+
+0. flag 0x2 (STATIC_PROP_USE_LIGHTING_ORIGIN): the record's ``lightingOrigin`` (vbsp resolved the
+   named ``info_lighting``). Without 0x2 that field is garbage and never read.
+1. else, when the prop's MDL is found (the map's pakfile first, then ``--game-dir``) and its header
+   reads: ``M * illumposition + origin``, ``M`` = Source's ``AngleMatrix(pitch, yaw, roll)`` (columns
+   forward, left, up; ``illumposition`` scaled by the uniform scale first where the layout stores
+   one). An MDL whose ``illumpositionattachmentindex`` is > 0 (illumposition relative to an
+   attachment) is not resolved: the prop gets the fallback and ``modelFiles[m].problem`` says so.
+2. else the fallback (``staticProps.fallback`` says it in words): when the MDL's header was read
+   (the attachment case), ``M * (scale * (hull_min + hull_max) / 2) + origin``; otherwise
+   ``M * (0, 0, 16 * scale) + origin``, the origin raised 16 units along the prop's up axis (its
+   measured error is in the README's "Static props"). Never the bare origin: a prop's origin is on
+   the floor and often in its solid leaf.
+
+``M * p + o`` is summed as mathlib's VectorTransform: ``p.x * M[i][0] + p.y * M[i][1] + p.z *
+M[i][2] + o[i]`` for row i, with ``M`` from float64 sines and cosines of the angles in radians.
+
+The manifest gains ``staticProps``: ``lumpVersion``, ``recordSize``, ``compressed``, ``reason``,
+``models`` (the dictionary, paths as stored), ``modelFiles`` (per model: ``foundIn`` "pakfile" /
+"gameDir" / null, ``illumPosition`` in model space or null, ``problem``), ``lightingOriginSources``
+(``stored``, ``illumposition``, ``fallback``: how many props got each), ``fallback`` and ``baked``
+(``flavour`` "hdr" for ``sp_hdr_N.vhv``, "ldr" for ``sp_N.vhv``, the sidecar's lighting flavour;
+``props`` baked; ``refused``: ``prop``, ``file``, ``reason`` for every file not used, e.g. a checksum
+that is not the MDL's; ``missing``: props that would be baked but have no file; ``reason`` when none
+is baked; which props are baked is :mod:`leafcube.model.baked`'s rule). It also gains ``lightingOrigins``: every
+entity with a ``lightingorigin`` keyvalue, in entity-lump order, with its ``targetname`` and
+``classname`` (null when absent), ``infoLighting`` (the keyvalue) and that info_lighting's
+``origin``, or null and ``problem`` (no such entity, several, or no well-formed origin).
+
+The prop arrays come first in the buffer, before ``leafContents``; an older sidecar's reader gives
+them zero rows (no props).
 
 Lookup (the engine's semantics; the reference for every client)
 ----------------------------------------------------------------

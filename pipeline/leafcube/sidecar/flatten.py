@@ -8,7 +8,7 @@ arrays, element for element.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
@@ -38,7 +38,15 @@ from leafcube.sidecar.format import (
     MAX_LIGHTS,
     MAX_STYLE,
 )
-from leafcube.sidecar.manifest import Lighting, LightStyle, SourceBsp, WorldLights
+from leafcube.sidecar.manifest import (
+    EntityLightingOrigin,
+    Lighting,
+    LightStyle,
+    SourceBsp,
+    StaticPropsInfo,
+    WorldLights,
+)
+from leafcube.sidecar.props import PropsFlattened
 
 # A real tree is a few dozen levels deep; the bound stops a degenerate or hostile tree early.
 MAX_TREE_DEPTH: Final = 1024
@@ -82,8 +90,11 @@ def preorder_nodes(children: np.ndarray, head: int, leaf_count: int, where: str)
     return np.array(order, dtype=np.int64)
 
 
-def flatten(world: World) -> tuple[SidecarArrays, tuple[str, ...]]:
-    """The sidecar arrays for ``world`` and any warnings raised while resolving its ambient data."""
+def flatten(world: World, props: PropsFlattened | None = None) -> tuple[SidecarArrays, tuple[str, ...]]:
+    """The sidecar arrays for ``world`` and any warnings raised while resolving its ambient data.
+
+    ``props`` is the map's static props (:func:`leafcube.sidecar.props.flatten_props`, which needs the
+    open BSP and the model files); None gives a sidecar without props (R = Q = V = 0)."""
     name = world.file_name
     leaf_count = len(world.leaf_bounds)
     children = world.nodes["children"].astype(np.int64)
@@ -131,6 +142,7 @@ def flatten(world: World) -> tuple[SidecarArrays, tuple[str, ...]]:
         colors = np.ascontiguousarray(s["cube"]["color"]["rgb"], dtype=np.uint8)
         exponents = np.ascontiguousarray(s["cube"]["color"]["exponent"], dtype=np.int8)
     arrays = SidecarArrays(
+        **(props.arrays if props is not None else {}),
         leafContents=np.ascontiguousarray(world.leaf_contents, dtype=np.int32),
         **flatten_lights(world),
         planes=planes,
@@ -234,10 +246,12 @@ class SidecarMetadata:
     lighting: Lighting
     world_lights: WorldLights
     light_styles: tuple[LightStyle, ...]
+    static_props: StaticPropsInfo = field(default_factory=StaticPropsInfo)  # format 1.2
+    lighting_origins: tuple[EntityLightingOrigin, ...] = ()  # format 1.2
 
 
-def describe(world: World) -> SidecarMetadata:
-    """The manifest's description of a sidecar flattened from ``world``."""
+def describe(world: World, props: PropsFlattened | None = None) -> SidecarMetadata:
+    """The manifest's description of a sidecar flattened from ``world`` (and ``props``, as :func:`flatten`)."""
     side = world.ambient
     header = world.header
     return SidecarMetadata(
@@ -264,4 +278,6 @@ def describe(world: World) -> SidecarMetadata:
             dropped=len(world.lights) - len(runtime_lights(world)),
         ),
         light_styles=tuple(LightStyle(s.style, s.pattern, s.starts_on, s.targetnames) for s in world.light_styles),
+        static_props=props.info if props is not None else StaticPropsInfo(reason="static props were not read"),
+        lighting_origins=props.lighting_origins if props is not None else (),
     )

@@ -266,9 +266,52 @@ FORMAT: Final = FormatSpec(
         CountSpec("K", "lights", "1.1", "K world lights.", maximum=MAX_LIGHTS),
         CountSpec("C", "clusters", "1.1", "C visibility clusters; 0 without vis data."),
         CountSpec("M", "visibleLights", "1.1", "M entries of visibleLights."),
+        CountSpec("R", "staticProps", "1.2", "R static props (sprp records, lump order); 0 when none were decoded."),
+        CountSpec("Q", "bakedMeshes", "1.2", "Q baked-lighting meshes (.vhv mesh headers) of all baked props."),
+        CountSpec("V", "bakedVertices", "1.2", "V baked vertex colours of all baked meshes."),
     ),
     arrays=(
         # Newest first: a reader of an older minor checks that the buffer ends right after the arrays it knows.
+        ArraySpec("propOrigins", "float32", ("R", 3), "1.2", "origin x, y, z of each static prop (Source units)"),
+        ArraySpec("propAngles", "float32", ("R", 3), "1.2", "pitch, yaw, roll of each static prop (degrees)"),
+        ArraySpec("propScales", "float32", ("R",), "1.2", "uniform scale of each prop (1 where the layout has none)"),
+        ArraySpec("propFades", "float32", ("R", 2), "1.2", "fadeMinDist, fadeMaxDist of each prop (Source units)"),
+        ArraySpec(
+            "propInfo",
+            "int32",
+            ("R", 4),
+            "1.2",
+            "model (index into staticProps.models), skin, flags (STATIC_PROP_* as stored), lighting origin source "
+            "(0 stored lightingOrigin, 1 MDL illumposition, 2 fallback)",
+        ),
+        ArraySpec(
+            "propLightingOrigins",
+            "float32",
+            ("R", 3),
+            "1.2",
+            "the point each prop is lit at, x, y, z (Source units)",
+        ),
+        ArraySpec(
+            "propBaked",
+            "int32",
+            ("R", 2),
+            "1.2",
+            "first row in bakedMeshes and row count of each prop (0, 0: not baked)",
+        ),
+        ArraySpec(
+            "bakedMeshes",
+            "int32",
+            ("Q", 3),
+            "1.2",
+            "lod, first row in bakedColors, vertex count of each .vhv mesh (file order)",
+        ),
+        ArraySpec(
+            "bakedColors",
+            "uint8",
+            ("V", 4),
+            "1.2",
+            "r, g, b, a of each baked vertex as stored (the .vhv's BGRA reordered); linear = (2c/255)^2.2",
+        ),
         ArraySpec(
             "leafContents",
             "int32",
@@ -343,6 +386,8 @@ FORMAT: Final = FormatSpec(
         ),
         KeySpec("worldLights", "1.1"),
         KeySpec("lightStyles", "1.1"),
+        KeySpec("staticProps", "1.2"),
+        KeySpec("lightingOrigins", "1.2"),
     ),
     constants={
         "lightTypes": {"surface": LIGHT_SURFACE, "point": LIGHT_POINT, "spot": LIGHT_SPOT, "sky": LIGHT_SKY},

@@ -176,6 +176,212 @@ class WorldLights:
         }
 
 
+LIGHTING_ORIGIN_SOURCES: Final = ("stored", "illumposition", "fallback")  # propInfo[:, 3] 0, 1, 2 by name
+MODEL_FOUND_IN: Final = ("pakfile", "gameDir")
+
+
+def _optional_string(data: Any, key: str, path: str) -> str | None:
+    value = field(data, key, path)
+    if value is not None and not isinstance(value, str):
+        raise SidecarError(f"{path}.{key}: expected a string or null, found {value!r}")
+    return value
+
+
+def _optional_vector(data: Any, key: str, path: str) -> tuple[float, float, float] | None:
+    value = field(data, key, path)
+    if value is None:
+        return None
+    if (
+        not isinstance(value, list)
+        or len(value) != 3
+        or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)
+    ):
+        raise SidecarError(f"{path}.{key}: expected [x, y, z] or null, found {value!r}")
+    return (float(value[0]), float(value[1]), float(value[2]))
+
+
+def _list(data: Any, key: str, path: str) -> list[Any]:
+    value = field(data, key, path)
+    if not isinstance(value, list):
+        raise SidecarError(f"{path}.{key}: expected a list, found {type(value).__name__}")
+    return value
+
+
+@dataclass(frozen=True)
+class ModelFile:
+    """What was found for one entry of the static-prop model dictionary (format 1.2): where its MDL
+    was read from (``"pakfile"``, ``"gameDir"``; None: not found or refused), its ``illumposition``
+    in model space (Source units; None without a usable MDL) and, when there is none, why."""
+
+    found_in: str | None = None
+    illum_position: tuple[float, float, float] | None = None
+    problem: str | None = None
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str) -> ModelFile:
+        found = field(data, "foundIn", path)
+        if found is not None and found not in MODEL_FOUND_IN:
+            raise SidecarError(f'{path}.foundIn: expected "pakfile", "gameDir" or null, found {found!r}')
+        return cls(found, _optional_vector(data, "illumPosition", path), _optional_string(data, "problem", path))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "foundIn": self.found_in,
+            "illumPosition": None if self.illum_position is None else list(self.illum_position),
+            "problem": self.problem,
+        }
+
+
+@dataclass(frozen=True)
+class BakedRefusal:
+    """A prop whose baked lighting file exists but was not used, and why (format 1.2)."""
+
+    prop: int
+    file: str
+    reason: str
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str) -> BakedRefusal:
+        return cls(integer(data, "prop", path), string(data, "file", path), string(data, "reason", path))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"prop": self.prop, "file": self.file, "reason": self.reason}
+
+
+@dataclass(frozen=True)
+class BakedInfo:
+    """The props' baked per-vertex lighting (format 1.2): the flavour looked for (``"hdr"``:
+    ``sp_hdr_N.vhv``, ``"ldr"``: ``sp_N.vhv``; None: not looked for, e.g. an unlit sidecar), how many
+    props are baked (``propBaked`` rows with a count), the props whose file was refused and why, the
+    props that would be baked but have no file, and the reason none are baked (None when some are)."""
+
+    flavour: str | None = None
+    props: int = 0
+    refused: tuple[BakedRefusal, ...] = ()
+    missing: tuple[int, ...] = ()  # props that would be baked but have no file
+    reason: str | None = None
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str) -> BakedInfo:
+        flavour = field(data, "flavour", path)
+        if flavour not in ("hdr", "ldr", None):
+            raise SidecarError(f'{path}.flavour: expected "hdr", "ldr" or null, found {flavour!r}')
+        refused = _list(data, "refused", path)
+        missing = _list(data, "missing", path)
+        if any(isinstance(m, bool) or not isinstance(m, int) or m < 0 for m in missing):
+            raise SidecarError(f"{path}.missing: expected a list of prop indices, found {missing!r}")
+        return cls(
+            flavour,
+            integer(data, "props", path),
+            tuple(BakedRefusal.from_dict(r, f"{path}.refused[{i}]") for i, r in enumerate(refused)),
+            tuple(missing),
+            _optional_string(data, "reason", path),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "flavour": self.flavour,
+            "props": self.props,
+            "refused": [r.to_dict() for r in self.refused],
+            "missing": list(self.missing),
+            "reason": self.reason,
+        }
+
+
+@dataclass(frozen=True)
+class StaticPropsInfo:
+    """The map's static props (format 1.2; the arrays hold the records): the sprp lump read (version,
+    record size, whether LZMA-compressed; None: no lump or no records), why there are no props
+    (None when the records were decoded), the model dictionary as stored with what was found for
+    each entry, how many props got each lighting-origin source (``propInfo[:, 3]`` 0 stored, 1
+    illumposition, 2 fallback), the fallback rule in words, and the baked lighting."""
+
+    lump_version: int | None = None
+    record_size: int | None = None
+    compressed: bool = False
+    reason: str | None = "format before 1.2: no static props"
+    models: tuple[str, ...] = ()
+    model_files: tuple[ModelFile, ...] = ()
+    origin_sources: tuple[int, int, int] = (0, 0, 0)
+    fallback: str = ""
+    baked: BakedInfo = dataclass_field(default_factory=BakedInfo)
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str = "manifest.staticProps") -> StaticPropsInfo:
+        models = _list(data, "models", path)
+        if any(not isinstance(m, str) for m in models):
+            raise SidecarError(f"{path}.models: expected a list of strings, found {models!r}")
+        files = _list(data, "modelFiles", path)
+        if len(files) != len(models):
+            raise SidecarError(f"{path}.modelFiles: expected {len(models)} entries (one per model), found {len(files)}")
+        sources = field(data, "lightingOriginSources", path)
+        lump_version = field(data, "lumpVersion", path)
+        record_size = field(data, "recordSize", path)
+        for key, value in (("lumpVersion", lump_version), ("recordSize", record_size)):
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 0):
+                raise SidecarError(f"{path}.{key}: expected an integer >= 0 or null, found {value!r}")
+        return cls(
+            lump_version=lump_version,
+            record_size=record_size,
+            compressed=boolean(data, "compressed", path),
+            reason=_optional_string(data, "reason", path),
+            models=tuple(models),
+            model_files=tuple(ModelFile.from_dict(f, f"{path}.modelFiles[{i}]") for i, f in enumerate(files)),
+            origin_sources=(
+                integer(sources, "stored", f"{path}.lightingOriginSources"),
+                integer(sources, "illumposition", f"{path}.lightingOriginSources"),
+                integer(sources, "fallback", f"{path}.lightingOriginSources"),
+            ),
+            fallback=string(data, "fallback", path),
+            baked=BakedInfo.from_dict(field(data, "baked", path), f"{path}.baked"),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "lumpVersion": self.lump_version,
+            "recordSize": self.record_size,
+            "compressed": self.compressed,
+            "reason": self.reason,
+            "models": list(self.models),
+            "modelFiles": [f.to_dict() for f in self.model_files],
+            "lightingOriginSources": dict(zip(LIGHTING_ORIGIN_SOURCES, self.origin_sources, strict=True)),
+            "fallback": self.fallback,
+            "baked": self.baked.to_dict(),
+        }
+
+
+@dataclass(frozen=True)
+class EntityLightingOrigin:
+    """An entity with a ``lightingorigin`` keyvalue (format 1.2): its targetname and classname (None
+    when it has none), the info_lighting it names, and that entity's origin (Source units), or None
+    and why (no entity of that name, several, or no well-formed origin)."""
+
+    targetname: str | None
+    classname: str | None
+    info_lighting: str
+    origin: tuple[float, float, float] | None
+    problem: str | None = None
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str) -> EntityLightingOrigin:
+        return cls(
+            _optional_string(data, "targetname", path),
+            _optional_string(data, "classname", path),
+            string(data, "infoLighting", path),
+            _optional_vector(data, "origin", path),
+            _optional_string(data, "problem", path),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "targetname": self.targetname,
+            "classname": self.classname,
+            "infoLighting": self.info_lighting,
+            "origin": None if self.origin is None else list(self.origin),
+            "problem": self.problem,
+        }
+
+
 @dataclass(frozen=True)
 class BufferInfo:
     """The one binary file: its name, compression, and lengths and hashes stored and decoded."""
@@ -265,6 +471,8 @@ class Manifest:
     arrays: dict[str, ArrayInfo]
     world_lights: WorldLights = dataclass_field(default_factory=WorldLights)  # format 1.1
     light_styles: tuple[LightStyle, ...] = ()  # format 1.1
+    static_props: StaticPropsInfo = dataclass_field(default_factory=StaticPropsInfo)  # format 1.2
+    lighting_origins: tuple[EntityLightingOrigin, ...] = ()  # format 1.2
 
     @classmethod
     def from_dict(cls, data: Any, path: str = "manifest", spec: FormatSpec = FORMAT) -> Manifest:
@@ -305,6 +513,15 @@ class Manifest:
             light_styles=_light_styles(field(data, "lightStyles", path), f"{path}.lightStyles")
             if "lightStyles" in keys
             else (),
+            static_props=StaticPropsInfo.from_dict(field(data, "staticProps", path))
+            if "staticProps" in keys
+            else StaticPropsInfo(),
+            lighting_origins=tuple(
+                EntityLightingOrigin.from_dict(item, f"{path}.lightingOrigins[{i}]")
+                for i, item in enumerate(_list(data, "lightingOrigins", path))
+            )
+            if "lightingOrigins" in keys
+            else (),
         )
 
     def to_dict(self, spec: FormatSpec = FORMAT) -> dict[str, Any]:
@@ -328,6 +545,8 @@ class Manifest:
             "arrays": {name: info.to_dict() for name, info in self.arrays.items()},
             "worldLights": self.world_lights.to_dict(),
             "lightStyles": [entry.to_dict() for entry in self.light_styles],
+            "staticProps": self.static_props.to_dict(),
+            "lightingOrigins": [entry.to_dict() for entry in self.lighting_origins],
         }
         keys = {k.name for k in spec.keys_of(self.format_version)}
         return {k: v for k, v in out.items() if k in keys}

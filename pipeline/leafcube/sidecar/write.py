@@ -117,6 +117,8 @@ def encode_sidecar(
         arrays=infos,
         world_lights=metadata.world_lights,
         light_styles=metadata.light_styles,
+        static_props=metadata.static_props,
+        lighting_origins=metadata.lighting_origins,
     )
     files = {MANIFEST_NAME: manifest.to_json_bytes(arrays.spec), uri: stored}
     return SidecarFiles(manifest, files)

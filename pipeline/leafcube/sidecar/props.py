@@ -1,0 +1,459 @@
+"""Flatten a map's static props into the format-1.2 prop arrays and the manifest's ``staticProps``
+and ``lightingOrigins`` (the prose spec in :mod:`leafcube.sidecar`, "Static props").
+
+The lighting origin of each prop, in the engine's order (``source-static-props.md``):
+
+0. flag 0x2 (STATIC_PROP_USE_LIGHTING_ORIGIN): the stored ``lightingOrigin`` (garbage otherwise,
+   never read then);
+1. the MDL's ``illumposition`` through the prop's transform, ``AngleMatrix(pitch, yaw, roll)``
+   (:func:`angle_matrix`) times ``scale * illumposition`` plus the origin;
+2. otherwise :data:`FALLBACK_RULE`.
+
+Everything here is a pure function of the BSP bytes and the game folder's files: the same input
+gives the same arrays and manifest, byte for byte (the MDLs are read in dictionary order, once
+each). A model that is missing or refused is a warning naming it and the props that use it, never
+an error: the map still builds.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+
+from leafcube.bsp.entities import parse_entities
+from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.mapflags import MapFlags, read_map_flags
+from leafcube.bsp.pakfile import Pakfile, open_pakfile, pakfile_where
+from leafcube.bsp.staticprops import StaticProps, read_static_props
+from leafcube.bsp.structs import LUMP_ENTITIES, STATIC_PROP_USE_LIGHTING_ORIGIN
+from leafcube.errors import BspFormatError
+from leafcube.model.baked import collect_baked
+from leafcube.model.files import ModelFiles
+from leafcube.model.mdl import MdlHeader, parse_mdl_header
+from leafcube.sidecar.manifest import BakedInfo, BakedRefusal, EntityLightingOrigin, ModelFile, StaticPropsInfo
+
+# propInfo[:, 3]
+ORIGIN_STORED: Final = 0
+ORIGIN_ILLUMPOSITION: Final = 1
+ORIGIN_FALLBACK: Final = 2
+# The fallback's height above the prop's origin along the prop's own up axis (Source units): see
+# FALLBACK_RULE and the README's "Static props" for how it was chosen and what it costs.
+FALLBACK_HEIGHT: Final = 16.0
+FALLBACK_RULE: Final = (
+    "A prop without flag 0x2 whose MDL is absent, refused or has an attachment-relative illumposition is lit "
+    "at the centre of its MDL's hull box (hull_min..hull_max) through its transform when that header was "
+    f"read, else at its origin raised {FALLBACK_HEIGHT:g} units along its own up axis "
+    "(AngleMatrix(pitch, yaw, roll) x (0, 0, 16) + origin): the bare origin is often in the floor's solid leaf."
+)
+MAX_LISTED: Final = 5  # props named in one warning
+
+
+def angle_matrix(angles: np.ndarray) -> np.ndarray:
+    """float64 [R, 3, 3]: Source's ``AngleMatrix`` (mathlib) of each row of ``angles`` (pitch, yaw,
+    roll in degrees). Its columns are the prop's forward, left and up axes in world space, so a
+    model-space point ``p`` is at ``M @ p + origin``."""
+    a = np.radians(np.asarray(angles, dtype=np.float64).reshape(-1, 3))
+    sp, sy, sr = np.sin(a[:, 0]), np.sin(a[:, 1]), np.sin(a[:, 2])
+    cp, cy, cr = np.cos(a[:, 0]), np.cos(a[:, 1]), np.cos(a[:, 2])
+    m = np.empty((len(a), 3, 3), dtype=np.float64)
+    m[:, 0, 0] = cp * cy
+    m[:, 1, 0] = cp * sy
+    m[:, 2, 0] = -sp
+    m[:, 0, 1] = sp * sr * cy - cr * sy
+    m[:, 1, 1] = sp * sr * sy + cr * cy
+    m[:, 2, 1] = sr * cp
+    m[:, 0, 2] = sp * cr * cy + sr * sy
+    m[:, 1, 2] = sp * cr * sy - sr * cy
+    m[:, 2, 2] = cr * cp
+    return m
+
+
+def transform_points(angles: np.ndarray, origins: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """float64 [R, 3]: each model-space ``points`` row through its prop's AngleMatrix, plus its origin,
+    summed in mathlib's VectorTransform order: ``p.x * M[i][0] + p.y * M[i][1] + p.z * M[i][2] + o[i]``."""
+    m = angle_matrix(angles)
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+    out: np.ndarray = p[:, 0:1] * m[:, :, 0] + p[:, 1:2] * m[:, :, 1] + p[:, 2:3] * m[:, :, 2] + o
+    return out
+
+
+@dataclass(frozen=True)
+class ModelLookup:
+    """One dictionary entry's MDL: the header when read, where it was found, and why not."""
+
+    header: MdlHeader | None
+    file: ModelFile
+
+
+def look_up_models(models: tuple[str, ...], files: ModelFiles) -> tuple[list[ModelLookup], list[str]]:
+    """Each model's MDL header (dictionary order) and a warning for every one missing or refused."""
+    out: list[ModelLookup] = []
+    warnings: list[str] = []
+    for path in models:
+        found = files.find(path)
+        if found is None:
+            searched = " and ".join(
+                name
+                for name, present in (("the pakfile", files.pakfile is not None), ("--game-dir", files.game_dir))
+                if present
+            )
+            missing = f"not found in {searched or 'nothing (no pakfile, no --game-dir)'}"
+            out.append(ModelLookup(None, ModelFile(None, None, missing)))
+            continue
+        try:
+            data = files.read_found(found)
+            header = parse_mdl_header(data, where=found.where)
+        except BspFormatError as exc:  # the props that use it say so (lighting_origins)
+            out.append(ModelLookup(None, ModelFile(None, None, f"refused: {exc}")))
+            continue
+        illum = tuple(float(v) for v in header.illum_position)
+        problem = None
+        if header.illum_attachment > 0:
+            problem = (
+                f"illumposition is relative to attachment {header.illum_attachment - 1} "
+                "(studiohdr2_t.illumpositionattachmentindex), which is not resolved: the fallback is used"
+            )
+        out.append(ModelLookup(header, ModelFile(found.found_in, (illum[0], illum[1], illum[2]), problem)))
+    return out, warnings
+
+
+@dataclass(frozen=True)
+class PropsFlattened:
+    """The prop arrays (propOrigins ... propBaked; the baked rows come from :mod:`leafcube.model.baked`),
+    the manifest's description and the warnings."""
+
+    arrays: dict[str, np.ndarray]
+    info: StaticPropsInfo
+    lighting_origins: tuple[EntityLightingOrigin, ...]
+    warnings: tuple[str, ...]
+    props: StaticProps | None
+    models: tuple[ModelLookup, ...]
+
+
+def prop_arrays(sp: StaticProps) -> dict[str, np.ndarray]:
+    """propOrigins, propAngles, propScales, propFades and propInfo (its source column 0) of the records."""
+    p = sp.props
+    count = len(p) if sp.decoded else 0
+    names = p.dtype.names or ()
+    if "uniformScale" in names:
+        scales = p["uniformScale"].astype(np.float32)
+    elif "scale" in names:
+        scales = p["scale"][:, 0].astype(np.float32)
+    else:
+        scales = np.ones(count, dtype=np.float32)
+    info = np.zeros((count, 4), dtype=np.int32)
+    info[:, 0] = p["propType"]
+    info[:, 1] = p["skin"]
+    info[:, 2] = sp.flags.astype(np.uint32).view(np.int32)  # the uint32 bits as stored
+    return {
+        "propOrigins": np.ascontiguousarray(p["origin"], dtype=np.float32).reshape(count, 3),
+        "propAngles": np.ascontiguousarray(p["angles"], dtype=np.float32).reshape(count, 3),
+        "propScales": np.ascontiguousarray(scales.reshape(count)),
+        "propFades": np.column_stack([p["fadeMinDist"], p["fadeMaxDist"]]).astype(np.float32).reshape(count, 2),
+        "propInfo": info,
+    }
+
+
+def _props(indices: np.ndarray) -> str:
+    """``prop 3 is`` / ``props 3, 4 are`` / ``120 props (0, 1, ... and 115 more) are``."""
+    if len(indices) == 1:
+        return f"prop {int(indices[0])} is"
+    if len(indices) <= MAX_LISTED:
+        return f"props {_listed(indices)} are"
+    return f"{len(indices)} props ({_listed(indices)}) are"
+
+
+def _listed(indices: np.ndarray) -> str:
+    shown = ", ".join(str(int(i)) for i in indices[:MAX_LISTED])
+    return shown + (f" and {len(indices) - MAX_LISTED} more" if len(indices) > MAX_LISTED else "")
+
+
+def lighting_origins(
+    sp: StaticProps, models: list[ModelLookup], where: str
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """(float32 [R, 3] lighting origins, int32 [R] sources, warnings) in the engine's order (module docstring)."""
+    p = sp.props
+    count = len(p) if sp.decoded else 0
+    origins = p["origin"].astype(np.float64).reshape(count, 3)
+    angles = p["angles"].astype(np.float64).reshape(count, 3)
+    names = p.dtype.names or ()
+    if "uniformScale" in names:
+        scale = np.repeat(p["uniformScale"].astype(np.float64)[:, None], 3, axis=1)
+    elif "scale" in names:
+        scale = p["scale"].astype(np.float64)
+    else:
+        scale = np.ones((count, 3), dtype=np.float64)
+    warnings: list[str] = []
+    uneven = np.flatnonzero((scale != scale[:, :1]).any(axis=1))
+    if uneven.size:
+        warnings.append(
+            f"{where}: {_props(uneven)} scaled unevenly (sprp v{sp.version}'s three scale floats): propScales "
+            "holds the x scale; the lighting origin uses all three"
+        )
+    model_index = p["propType"].astype(np.int64)
+    known = model_index < len(models)
+    illum = np.zeros((count, 3), dtype=np.float64)
+    hull_centre = np.zeros((count, 3), dtype=np.float64)
+    has_illum = np.zeros(count, dtype=bool)
+    has_hull = np.zeros(count, dtype=bool)
+    for m, entry in enumerate(models):
+        rows = known & (model_index == m)
+        if entry.header is None or not rows.any():
+            continue
+        hull_centre[rows] = (entry.header.hull_min + entry.header.hull_max) / 2
+        has_hull[rows] = True
+        if entry.header.illum_attachment == 0:
+            illum[rows] = entry.header.illum_position
+            has_illum[rows] = True
+    from_mdl = transform_points(angles, origins, illum * scale)
+    from_hull = transform_points(angles, origins, hull_centre * scale)
+    raised = transform_points(angles, origins, np.tile([0.0, 0.0, FALLBACK_HEIGHT], (count, 1)) * scale)
+    out = np.where(has_illum[:, None], from_mdl, np.where(has_hull[:, None], from_hull, raised))
+    source = np.where(has_illum, ORIGIN_ILLUMPOSITION, ORIGIN_FALLBACK).astype(np.int32)
+
+    stored_flag = (sp.flags & STATIC_PROP_USE_LIGHTING_ORIGIN) != 0
+    flagged = np.flatnonzero(stored_flag)
+    stored = p["lightingOrigin"][flagged].reshape(-1, 3)  # only these rows: the others hold garbage
+    good = np.isfinite(stored).all(axis=1)
+    bad_stored = np.zeros(count, dtype=bool)
+    bad_stored[flagged[~good]] = True
+    out[flagged[good]] = stored[good].astype(np.float64)
+    source[flagged[good]] = ORIGIN_STORED
+    if bad_stored.any():
+        warnings.append(
+            f"{where}: {_props(np.flatnonzero(bad_stored))} flagged 0x2 (use lighting origin) with a NaN or "
+            "infinite lightingOrigin, which is not used: the MDL's illumposition or the fallback is"
+        )
+    fallback = source == ORIGIN_FALLBACK
+    missing: list[int] = []
+    for m in sorted({int(i) for i in model_index[fallback]}):
+        rows = np.flatnonzero(fallback & (model_index == m))
+        if (
+            m < len(models)
+            and models[m].file.found_in is None
+            and models[m].header is None
+            and not str(models[m].file.problem).startswith("refused")
+        ):
+            missing.append(m)  # not found: one warning for all of them, below
+            continue
+        if m >= len(models):
+            why = f"model {m} is outside the {len(models)}-entry dictionary"
+        else:
+            why = f"{sp.models[m]}: {models[m].file.problem}"
+        warnings.append(f"{where}: {_props(rows)} lit at the fallback point ({why})")
+    if missing:
+        rows = np.flatnonzero(fallback & np.isin(model_index, missing))
+        shown = ", ".join(sp.models[m] for m in missing[:MAX_LISTED])
+        more = f" and {len(missing) - MAX_LISTED} more" if len(missing) > MAX_LISTED else ""
+        warnings.append(
+            f"{where}: {len(missing)} of {len(models)} models {models[missing[0]].file.problem} ({shown}{more}): "
+            f"{_props(rows)} lit at the fallback point"
+        )
+    bad = ~np.isfinite(out).all(axis=1)
+    if bad.any():
+        # A NaN or infinite origin or angle in the record: nothing to light at; the origin as stored is kept.
+        warnings.append(f"{where}: {_props(np.flatnonzero(bad))} stored with a NaN or infinite origin or angle")
+    return out.astype(np.float32), source, warnings
+
+
+def entity_lighting_origins(entities: list[dict[str, str]]) -> tuple[EntityLightingOrigin, ...]:
+    """Every entity with a ``lightingorigin`` keyvalue, in entity-lump order, resolved to the origin of
+    the entity it names (the first in lump order, as the server's FindEntityByName; names compare
+    case-insensitively, as entity names do)."""
+    by_name: dict[str, list[dict[str, str]]] = {}
+    for entity in entities:
+        name = _key(entity, "targetname")
+        if name:
+            by_name.setdefault(name.lower(), []).append(entity)
+    out: list[EntityLightingOrigin] = []
+    for entity in entities:
+        target = _key(entity, "lightingorigin")
+        if target is None:
+            continue
+        named = by_name.get(target.lower(), []) if target else []
+        origin: tuple[float, float, float] | None = None
+        problem = None
+        if not target:
+            problem = "the lightingorigin keyvalue is empty"
+        elif not named:
+            problem = f"no entity is named {target!r}"
+        else:
+            first = named[0]
+            origin = _origin(first)
+            kind = _key(first, "classname")
+            if origin is None:
+                problem = f"{target!r} ({kind}) has no well-formed origin"
+            elif len(named) > 1:
+                problem = f"{len(named)} entities are named {target!r}; the first in the entity lump is used"
+            elif kind != "info_lighting":
+                problem = f"{target!r} is a {kind}, not an info_lighting; its origin is used"
+        out.append(EntityLightingOrigin(_key(entity, "targetname"), _key(entity, "classname"), target, origin, problem))
+    return tuple(out)
+
+
+def _key(entity: dict[str, str], key: str) -> str | None:
+    """A keyvalue by case-insensitive key (entity keys are case-insensitive), None when absent."""
+    if key in entity:
+        return entity[key]
+    for k, v in entity.items():
+        if k.lower() == key:
+            return v
+    return None
+
+
+def _origin(entity: dict[str, str]) -> tuple[float, float, float] | None:
+    parts = (_key(entity, "origin") or "").split()
+    if len(parts) != 3:
+        return None
+    try:
+        x, y, z = (float(v) for v in parts)
+    except ValueError:
+        return None
+    if not all(np.isfinite((x, y, z))):
+        return None
+    return (x, y, z)
+
+
+def flatten_props(
+    bsp: BspFile,
+    *,
+    game_dir: str | os.PathLike[str] | None = None,
+    files: ModelFiles | None = None,
+    flavour: str | None = None,
+) -> PropsFlattened:
+    """The static props of the open map ``bsp``: records, lighting origins, entity lighting origins.
+
+    MDLs are looked up in ``files`` (default: the map's pakfile, then ``game_dir``). ``flavour`` is the
+    sidecar's lighting flavour ("hdr", "ldr", None: unlit), which picks the baked files. A static-prop
+    lump that is not decoded (unknown or ambiguous layout, a lying directory or count) gives no
+    props, ``staticProps.reason`` and a warning; the rest of the map is unaffected.
+    """
+    warnings: list[str] = []
+    where = f"{bsp.name}: static props"
+    sp: StaticProps | None
+    try:
+        sp = read_static_props(bsp)
+        reason = sp.reason
+        if sp.reason is not None and sp.version is not None:
+            warnings.append(f"{where}: built without props: {sp.reason}")
+    except BspFormatError as exc:
+        sp = None
+        reason = f"the sprp game lump was refused: {exc}"
+        warnings.append(f"{where}: built without props: {reason}")
+    try:
+        entity_origins = entity_lighting_origins(parse_entities(bsp.lump_bytes(LUMP_ENTITIES)))
+    except BspFormatError as exc:  # only the lightingorigin list needs it here: the map still builds
+        warnings.append(f"{exc}; no entity lighting origins listed")
+        entity_origins = ()
+    if sp is None or not sp.decoded or len(sp.props) == 0:
+        if sp is not None:
+            warnings.extend(sp.warnings)
+        arrays = _no_prop_arrays()
+        unused = "not looked up: no prop record was decoded" if reason else "not looked up: no prop uses it"
+        models_stored = () if sp is None else sp.models
+        info = StaticPropsInfo(
+            lump_version=None if sp is None else sp.version,
+            record_size=None if sp is None else sp.record_size,
+            compressed=False if sp is None else sp.compressed,
+            reason=reason,
+            models=models_stored,
+            model_files=tuple(ModelFile(None, None, unused) for _ in models_stored),
+            fallback=FALLBACK_RULE,
+            baked=BakedInfo(reason="the map has no static props"),
+        )
+        return PropsFlattened(arrays, info, entity_origins, tuple(warnings), sp, ())
+    warnings.extend(sp.warnings)
+    pak = _pakfile(bsp, warnings)
+    if files is None:
+        files = ModelFiles(pak if len(pak) else None, game_dir)
+    models, model_warnings = look_up_models(sp.models, files)
+    warnings.extend(f"{where}: {w}" for w in model_warnings)
+    arrays = prop_arrays(sp)
+    origins, source, origin_warnings = lighting_origins(sp, models, where)
+    warnings.extend(origin_warnings)
+    warnings.extend(files.warnings)
+    arrays["propInfo"][:, 3] = source
+    arrays["propLightingOrigins"] = origins
+    baked_info = _baked(bsp, sp, pak, files, flavour, arrays, warnings)
+    counts = np.bincount(source, minlength=3)
+    info = StaticPropsInfo(
+        lump_version=sp.version,
+        record_size=sp.record_size,
+        compressed=sp.compressed,
+        reason=None,
+        models=sp.models,
+        model_files=tuple(m.file for m in models),
+        origin_sources=(int(counts[0]), int(counts[1]), int(counts[2])),
+        fallback=FALLBACK_RULE,
+        baked=baked_info,
+    )
+    return PropsFlattened(arrays, info, entity_origins, tuple(warnings), sp, tuple(models))
+
+
+def _baked(
+    bsp: BspFile,
+    sp: StaticProps,
+    pak: Pakfile,
+    files: ModelFiles,
+    flavour: str | None,
+    arrays: dict[str, np.ndarray],
+    warnings: list[str],
+) -> BakedInfo:
+    """Fill propBaked, bakedMeshes and bakedColors from the sidecar flavour's ``.vhv`` files
+    (:func:`leafcube.model.baked.collect_baked`); an unlit sidecar looks for none."""
+    if flavour not in ("hdr", "ldr"):
+        return BakedInfo(reason="the sidecar has no lighting flavour (unlit): no baked files are looked for")
+    try:
+        map_flags = read_map_flags(bsp)
+    except BspFormatError as exc:
+        warnings.append(f"{exc}; taken as no flags set (no prop is baked)")
+        map_flags = MapFlags(0, False)
+    warnings.extend(map_flags.warnings)
+    baked = collect_baked(
+        flags=sp.flags,
+        prop_models=sp.props["propType"],
+        models=sp.models,
+        pakfile=pak,
+        map_flags=map_flags,
+        flavour="hdr" if flavour == "hdr" else "ldr",
+        read_model_file=files.read,
+        where=bsp.name,
+    )
+    warnings.extend(baked.warnings)
+    arrays["propBaked"] = np.ascontiguousarray(baked.prop_baked, dtype=np.int32).reshape(-1, 2)
+    arrays["bakedMeshes"] = np.ascontiguousarray(baked.meshes, dtype=np.int32).reshape(-1, 3)
+    arrays["bakedColors"] = np.ascontiguousarray(baked.colors, dtype=np.uint8).reshape(-1, 4)
+    return BakedInfo(
+        flavour=baked.flavour,
+        props=baked.props_baked,
+        refused=tuple(BakedRefusal(r.prop, r.file, r.reason) for r in baked.refused),
+        missing=tuple(int(i) for i in baked.missing),
+        reason=baked.reason,
+    )
+
+
+def _no_prop_arrays() -> dict[str, np.ndarray]:
+    return {
+        "propOrigins": np.zeros((0, 3), dtype=np.float32),
+        "propAngles": np.zeros((0, 3), dtype=np.float32),
+        "propScales": np.zeros(0, dtype=np.float32),
+        "propFades": np.zeros((0, 2), dtype=np.float32),
+        "propInfo": np.zeros((0, 4), dtype=np.int32),
+        "propLightingOrigins": np.zeros((0, 3), dtype=np.float32),
+    }
+
+
+def _pakfile(bsp: BspFile, warnings: list[str]) -> Pakfile:
+    """The map's pakfile; a damaged one is a warning and taken as empty (models are then looked up in
+    --game-dir only, and no prop is baked)."""
+    try:
+        pak = open_pakfile(bsp)
+    except BspFormatError as exc:
+        warnings.append(f"{exc}; taken as empty: models are looked up in --game-dir only, no prop is baked")
+        return Pakfile(None, 0, pakfile_where(bsp))
+    warnings.extend(pak.warnings)
+    return pak
