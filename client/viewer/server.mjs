@@ -6,7 +6,10 @@
  * (a sidecar) at its prefix, e.g. `/sidecar/` -> `build/view/leafcube_sample/`. GET and HEAD only; paths are
  * resolved inside their root (no `..`, no symlink escapes checked beyond `realpath`); no directory listings.
  *
- *     node client/viewer/server.mjs --sidecar DIR [--port 8000] [--page /viewer/] [--port-hint TEXT]
+ *     node client/viewer/server.mjs --sidecar DIR [--world FILE.glb] [--port 8000] [--page /viewer/] [--port-hint TEXT]
+ *
+ * `--world` (the map's `leafcube preview`, beside the sidecar) is served from its folder at `/world/` and the page
+ * opened with `?world=/world/NAME.glb`, which the viewer draws around the samples.
  *
  * A port already in use ends it with one line naming the port and another to pick (a free one of the next 20): "e.g.
  * --port 8001", or `--port-hint` with {port} replaced (`make view` passes "make view PORT={port}"); exit 1.
@@ -17,7 +20,7 @@
 import { createReadStream, promises as fs } from 'node:fs';
 import { createServer } from 'node:http';
 import { createServer as createNetServer } from 'node:net';
-import { dirname, extname, join, resolve, sep } from 'node:path';
+import { basename, dirname, extname, join, resolve, sep } from 'node:path';
 import { fileURLToPath } from 'node:url';
 
 const PREFIX = 'leafcube server: ';
@@ -34,6 +37,7 @@ const TYPES = {
   '.map': 'application/json; charset=utf-8',
   '.png': 'image/png',
   '.wasm': 'application/wasm',
+  '.glb': 'model/gltf-binary',
 };
 
 /**
@@ -176,17 +180,26 @@ async function main(argv) {
   for (let i = 0; i < argv.length; i++) {
     const a = argv[i];
     if (a === '--help' || a === '-h') {
-      console.log('usage: server.mjs --sidecar DIR [--port 8000] [--page /viewer/] [--port-hint "make view PORT={port}"]');
+      console.log('usage: server.mjs --sidecar DIR [--world FILE.glb] [--port 8000] [--page /viewer/] ' +
+        '[--port-hint "make view PORT={port}"]');
       return;
     }
     if (!a.startsWith('--') || i + 1 >= argv.length) throw new Error(`${PREFIX}bad argument ${a}`);
     args[a.slice(2)] = argv[++i];
   }
+  /** @type {Record<string, string>} */
   const mounts = args.sidecar ? { '/sidecar/': args.sidecar } : {};
   if (args.sidecar) {
     await fs.stat(join(args.sidecar, 'manifest.json')).catch(() => {
       throw new Error(`${PREFIX}${args.sidecar} has no manifest.json`);
     });
+  }
+  if (args.world) {
+    if (!(await fs.stat(args.world).catch(() => null))?.isFile()) throw new Error(`${PREFIX}--world ${args.world}: no such file`);
+    mounts['/world/'] = dirname(resolve(args.world));
+    const page = new URL(args.page, 'http://127.0.0.1/');
+    page.searchParams.set('world', `/world/${encodeURIComponent(basename(args.world))}`);
+    args.page = `${page.pathname}${page.search}`;
   }
   const port = Number(args.port);
   if (!/^\d+$/.test(args.port) || port > 65535) {

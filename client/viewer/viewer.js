@@ -1,5 +1,6 @@
 /**
- * The leafcube viewer (`make view MAP=...`): a map's ambient samples as small spheres, each lit by its own cube
+ * The leafcube viewer (`make view MAP=...`): the map's world faces lit by their own lightmaps (the `leafcube preview`
+ * GLB beside the sidecar, `?world=`), its ambient samples as small spheres, each lit by its own cube
  * (one InstancedMesh, a cube per instance), and a test object lit live by the client (an AmbientCubeEntity) with
  * its leaf, whether that leaf is solid ("in solid": outside the map or inside a wall, format 1.2), lit flag and cube
  * on screen. With a format 1.1 sidecar that has world lights, the test object is lit by
@@ -8,16 +9,28 @@
  * type, colour, score); light styles can be animated (L) and the selected one switched (K, [ ]). The scene is in
  * metres: every position goes through `threeToSourcePosition(..., SOURCE_UNITS_PER_METRE)` before a lookup.
  *
- * URL parameters: `sidecar` (the sidecar folder URL, default /sidecar/), `exposure` (default 1: no tone mapping, the
- * exact linear -> sRGB values), `animate=0` to start with the light styles still.
+ * The world is drawn unlit with its lightmap colours (the GLB's `_LIGHTMAP` attribute: linear light, not clamped)
+ * and the same tone mapping as the entities, so the exposure control (+/-, the slider) changes both alike and their
+ * brightness can be compared. With a format 1.2 sidecar that has static props, each prop is a small lit marker
+ * (StaticPropInstances: lit at its lighting origin).
  *
- * `main` puts the parts together in this order: the view (renderer, scene, camera), the samples, the probe, the
- * lights display, the start position (and the orbit controls), the probe's moves, the HUD, the key and pointer
- * bindings, and the frame loop. `window.leafcubeViewer` (`state`) is what the browser test reads.
+ * Controls: a fly camera (WASD, Q/E down/up, shift faster, drag to look); the probe moves with the arrow keys and
+ * PageUp/PageDown, a click on a surface puts it just above the point (16 units along the surface's normal), a click
+ * on a sample jumps to it; toggles (panel or keys 1-4) for the world, the samples, wireframe and the props.
+ *
+ * URL parameters: `sidecar` (the sidecar folder URL, default /sidecar/), `world` (the preview GLB's URL; none: no
+ * world), `exposure` (default 1: no tone mapping, the exact linear -> sRGB values), `animate=0` to start with the
+ * light styles still.
+ *
+ * `main` puts the parts together in this order: the view (renderer, scene, camera), the world, the samples, the
+ * probe, the lights display, the props, the start position (and the fly camera), the probe's moves, the HUD, the
+ * panel, the key and pointer bindings, and the frame loop. `window.leafcubeViewer` (`state`) is what the browser
+ * test reads and drives.
  */
 
 import * as THREE from 'three';
-import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+import * as client from 'leafcube-client';
 import {
   AmbientCubeEntity,
   AmbientSidecarLoader,
@@ -28,12 +41,14 @@ import {
   setupInstanceCubes,
   sourceToThreeDirection,
   sourceToThreePosition,
+  threeToSourcePosition,
 } from 'leafcube-client';
 
 /** @typedef {import('leafcube-client').AmbientSidecar} AmbientSidecar */
 
 const SCALE = SOURCE_UNITS_PER_METRE; // Source units per scene unit (metres)
 const FACE_NAMES = ['+X', '-X', '+Y', '-Y', '+Z', '-Z'];
+const BACKGROUND = 0x161616;
 const params = new URLSearchParams(location.search);
 const hud = /** @type {HTMLElement} */ (document.getElementById('hud'));
 
@@ -54,8 +69,29 @@ const state = {
   /** Whether the test object's leaf is solid (sidecar.isSolidLeaf; never before format 1.2). */
   solid: false,
   animateStyles: params.get('animate') !== '0',
+  /** The world preview: its URL, triangles drawn, and why it is missing (null when drawn or not asked for). */
+  world: { url: /** @type {string | null} */ (params.get('world')), triangles: 0, error: /** @type {string | null} */ (null) },
+  /** Static props drawn as markers (0 without format 1.2 prop arrays). */
+  props: 0,
+  /** Why the props are not drawn (null when they are, or the sidecar has none). */
+  propsError: /** @type {string | null} */ (null),
+  /** What the toggles show. */
+  show: { world: true, samples: true, wireframe: false, props: true },
+  exposure: 1,
   /** @type {(x: number, y: number, z: number) => void} */
   moveToSource: () => {},
+  /** Puts the probe above the surface under the canvas pixel (x, y) (CSS pixels); whether a surface was hit. */
+  placeAt: /** @type {(x: number, y: number) => boolean} */ (() => false),
+  /** The last click on the world: the surface point and its normal (Source). */
+  lastPlacement: /** @type {{ hit: number[], normal: number[] } | null} */ (null),
+  /** Points the camera at the probe from `distance` metres along the Source direction (dx, dy, dz). */
+  lookAtProbe: /** @type {(dx: number, dy: number, dz: number, distance: number) => void} */ (() => {}),
+  /** Sets a toggle (world, samples, wireframe, props) or the exposure. */
+  set: /** @type {(name: string, value: boolean | number) => void} */ (() => {}),
+  /** Renders a frame now and returns the canvas pixels' mean sRGB (0..255) in a box, and its non-background share. */
+  readPixels: /** @type {(x: number, y: number, w: number, h: number) => { mean: number[], drawn: number }} */ (() => ({ mean: [0, 0, 0], drawn: 0 })),
+  /** The probe's centre on the canvas (CSS pixels). */
+  probeOnScreen: /** @type {() => { x: number, y: number }} */ (() => ({ x: 0, y: 0 })),
 };
 /** @type {any} */ (window).leafcubeViewer = state;
 
@@ -73,11 +109,13 @@ async function main() {
   state.sidecar = sidecar;
 
   const view = setUpView();
+  const world = await addWorld(view.scene, state.world.url);
   const samples = addSamples(view.scene, sidecar);
   state.sampleCount = samples.count;
   const probe = addProbe(view.scene);
   state.entity = probe.entity;
   const lights = addLightsDisplay(view.scene, sidecar);
+  const props = addProps(view.scene, sidecar);
   const controls = placeAtStart(sidecar, view, probe, samples);
   /** The UI's state: the style K switches. */
   const ui = { selectedStyle: 0 };
@@ -95,9 +133,11 @@ async function main() {
       showHud();
     }
   };
-  const keys = bindKeys(sidecar, view, probe, lights, ui, showHud, relightForStyles);
-  bindPointer(view, samples);
+  const toggles = setUpToggles(view, world, samples, props, showHud);
+  const keys = bindKeys(sidecar, view, probe, lights, ui, showHud, relightForStyles, toggles);
+  bindPointer(view, controls, world, samples, probe);
   bindResize(view);
+  exposeForTests(view, controls, probe, toggles);
   startFrameLoop(sidecar, view, controls, lights, keys, moves, relightForStyles);
 
   moves.moved();
@@ -120,19 +160,62 @@ function setUpView() {
     scene: new THREE.Scene(),
     camera: new THREE.PerspectiveCamera(60, window.innerWidth / window.innerHeight, 0.01, 2000),
     exposure: Number(params.get('exposure') ?? 1) || 1,
-    /** Applies `exposure`: linear tone mapping times it, or none at 1 (exact). */
+    /**
+     * Applies `exposure`: linear tone mapping times it, or none at 1 (exact). The renderer's tone mapping applies to
+     * every material that is tone mapped, the world's unlit one and the entities' alike.
+     */
     applyExposure() {
       renderer.toneMapping = view.exposure === 1 ? THREE.NoToneMapping : THREE.LinearToneMapping;
       renderer.toneMappingExposure = view.exposure;
+      state.exposure = view.exposure;
     },
   };
   view.applyExposure();
   document.body.appendChild(renderer.domElement);
-  view.scene.background = new THREE.Color(0x161616);
+  view.scene.background = new THREE.Color(BACKGROUND);
   return view;
 }
 
 /** @typedef {ReturnType<typeof setUpView>} View */
+
+// --- the world: the preview GLB's faces, unlit, coloured by their lightmaps -----------------------------------------
+
+/**
+ * Loads the world preview (`leafcube preview`, in metres) and draws it with its lightmap colours: the `_lightmap`
+ * attribute (linear light as VRAD stored it, not clamped) as the vertex colour of an unlit material, tone mapped like
+ * the entities. A missing or broken file leaves the world out, saying why in the HUD.
+ * @param {THREE.Scene} scene
+ * @param {string | null} url
+ */
+async function addWorld(scene, url) {
+  const material = new THREE.MeshBasicMaterial({ vertexColors: true, side: THREE.FrontSide });
+  const group = new THREE.Group();
+  group.name = 'world';
+  scene.add(group);
+  /** @type {THREE.Mesh[]} */
+  const meshes = [];
+  if (url) {
+    try {
+      const gltf = await new GLTFLoader().loadAsync(url);
+      if (gltf.asset?.extras?.units !== 'metres') throw new Error(`${url}: not in metres (leafcube preview --scale metres)`);
+      gltf.scene.traverse((o) => {
+        if (!(o instanceof THREE.Mesh)) return;
+        const g = /** @type {THREE.BufferGeometry} */ (o.geometry);
+        const light = g.getAttribute('_lightmap');
+        if (light) g.setAttribute('color', light); // COLOR_0 is clamped to 0..1 for other viewers
+        o.material = material;
+        meshes.push(o);
+        state.world.triangles += (g.index ? g.index.count : g.getAttribute('position').count) / 3;
+      });
+      group.add(gltf.scene);
+    } catch (e) {
+      state.world.error = e instanceof Error ? e.message : String(e);
+    }
+  }
+  return { group, meshes, material };
+}
+
+/** @typedef {Awaited<ReturnType<typeof addWorld>>} World */
 
 // --- the samples: one sphere per ambient sample, its own decoded cube -------------------------------------------------
 
@@ -299,6 +382,35 @@ function addLightsDisplay(scene, sidecar) {
 
 /** @typedef {ReturnType<typeof addLightsDisplay>} LightsDisplay */
 
+// --- static props (format 1.2): a small lit marker per prop, lit at its lighting origin -----------------------------
+
+/**
+ * The sidecar's static props as small octahedra, one InstancedMesh lit per instance at each prop's lighting origin
+ * (the client's StaticPropInstances); nothing before format 1.2 or when the map's props were not decoded.
+ * @param {THREE.Scene} scene
+ * @param {AmbientSidecar} sidecar
+ */
+function addProps(scene, sidecar) {
+  const group = new THREE.Group();
+  scene.add(group);
+  const Instances = /** @type {any} */ (client).StaticPropInstances;
+  const count = /** @type {any} */ (sidecar).staticProps?.count ?? 0;
+  if (!Instances || count === 0) return { group, instances: null };
+  const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }));
+  try {
+    const instances = new Instances(sidecar, { geometry: () => new THREE.OctahedronGeometry(8 / SCALE), material, scale: SCALE });
+    group.add(instances.group);
+    state.props = count;
+    return { group, instances };
+  } catch (e) {
+    // The props are an extra: a failure to draw them leaves the rest of the viewer working, and says why.
+    state.propsError = e instanceof Error ? e.message : String(e);
+    return { group, instances: null };
+  }
+}
+
+/** @typedef {ReturnType<typeof addProps>} Props */
+
 // --- the start position and the probe's moves -----------------------------------------------------------------------
 
 /**
@@ -339,7 +451,38 @@ function startPosition(sidecar, samples) {
 }
 
 /**
- * Puts the probe at {@link startPosition} and the camera near it, and creates the orbit controls around it.
+ * A fly camera: yaw and pitch (radians, three.js axes; yaw 0 looks down -Z), applied to the camera's rotation.
+ * @param {THREE.PerspectiveCamera} camera
+ */
+function createFlyCamera(camera) {
+  const fly = {
+    yaw: 0,
+    pitch: 0,
+    /** Turns the camera to look at `target`. @param {THREE.Vector3} target */
+    lookAt(target) {
+      const d = target.clone().sub(camera.position);
+      fly.yaw = Math.atan2(-d.x, -d.z);
+      fly.pitch = Math.atan2(d.y, Math.hypot(d.x, d.z));
+      fly.apply();
+    },
+    /** Turns by a mouse drag of (dx, dy) CSS pixels. */
+    turn(/** @type {number} */ dx, /** @type {number} */ dy) {
+      fly.yaw -= dx * 0.004;
+      fly.pitch = Math.min(Math.max(fly.pitch - dy * 0.004, -1.55), 1.55);
+      fly.apply();
+    },
+    apply() {
+      camera.rotation.set(fly.pitch, fly.yaw, 0, 'YXZ');
+      camera.updateMatrixWorld();
+    },
+  };
+  return fly;
+}
+
+/** @typedef {ReturnType<typeof createFlyCamera>} FlyCamera */
+
+/**
+ * Puts the probe at {@link startPosition} and the camera 1.5 m behind and above it, looking at it.
  * @param {AmbientSidecar} sidecar
  * @param {View} view
  * @param {Probe} probe
@@ -349,19 +492,18 @@ function placeAtStart(sidecar, view, probe, samples) {
   const start = new THREE.Vector3();
   sourceToThreePosition(...startPosition(sidecar, samples), start, SCALE);
   probe.group.position.copy(start);
-  view.camera.position.copy(start).add(new THREE.Vector3(1.2, 0.8, 1.6));
-  const controls = new OrbitControls(view.camera, view.renderer.domElement);
-  controls.target.copy(start);
-  controls.update();
-  return controls;
+  view.camera.position.copy(start).add(new THREE.Vector3(0.9, 0.5, 1.2));
+  const fly = createFlyCamera(view.camera);
+  fly.lookAt(start);
+  return fly;
 }
 
 /**
  * The probe's moves: `moved` looks it up again (and shows its leaf's box, then calls `onMoved`), `moveBy` moves it
- * (scene metres) with the camera, and `state.moveToSource` moves it to a Source position.
+ * (scene metres; the camera stays), and `state.moveToSource` moves it to a Source position.
  * @param {AmbientSidecar} sidecar
  * @param {View} view
- * @param {OrbitControls} controls
+ * @param {FlyCamera} controls
  * @param {Probe} probe
  * @param {() => void} onMoved
  */
@@ -382,8 +524,6 @@ function setUpMoves(sidecar, view, controls, probe, onMoved) {
   /** @param {THREE.Vector3} d */
   const moveBy = (d) => {
     probe.group.position.add(d);
-    view.camera.position.add(d);
-    controls.target.add(d);
     moved();
   };
   const delta = new THREE.Vector3();
@@ -391,6 +531,8 @@ function setUpMoves(sidecar, view, controls, probe, onMoved) {
     sourceToThreePosition(x, y, z, delta, SCALE).sub(probe.group.position);
     moveBy(delta);
   };
+  void view;
+  void controls;
   return { moved, moveBy };
 }
 
@@ -399,8 +541,8 @@ function setUpMoves(sidecar, view, controls, probe, onMoved) {
 // --- the UI panel (HUD) ---------------------------------------------------------------------------------------------
 
 /**
- * Writes the HUD: the map, the probe's position, leaf ("in solid" when the leaf is solid), lit flag, material and
- * cube, and with lights its local lights, the styles it touched and the style K switches.
+ * Writes the HUD: the map, the world preview, the probe's position, leaf ("IN SOLID" when the leaf is solid), lit
+ * flag, material and cube, and with lights its local lights, the styles it touched and the style K switches.
  * @param {AmbientSidecar} sidecar
  * @param {string} url
  * @param {View} view
@@ -418,16 +560,23 @@ function renderHud(sidecar, url, view, samples, probe, lights, ui) {
     return Math.round(255 * (c <= 0.0031308 ? 12.92 * c : 1.055 * c ** (1 / 2.4) - 0.055));
   };
   const p = entity.sourceOrigin;
+  const w = state.world;
+  const worldLine = w.url === null ? 'none (make view builds one: leafcube preview)'
+    : w.error !== null ? `not drawn: ${w.error}` : `${w.triangles} triangles, lit by its lightmaps`;
+  const solid = sidecar.isSolidLeaf(entity.leaf);
   const lines = [
     `map      ${sidecar.manifest?.source?.fileName ?? url}`,
-    `samples  ${samples.count}   leafs ${sidecar.counts.leafs}   flavour ${sidecar.manifest?.lighting?.flavour ?? '-'}`,
+    `world    ${worldLine}`,
+    `samples  ${samples.count}   leafs ${sidecar.counts.leafs}   flavour ${sidecar.manifest?.lighting?.flavour ?? '-'}` +
+      (state.props > 0 ? `   props ${state.props}` : '') + (state.propsError ? `   props not drawn: ${state.propsError}` : ''),
     `origin   Source (${p.x.toFixed(1)}, ${p.y.toFixed(1)}, ${p.z.toFixed(1)})`,
-    `leaf     ${entity.leaf}   ${sidecar.isSolidLeaf(entity.leaf) ? 'in solid   ' : ''}lit ${entity.lit}`,
+    `leaf     ${entity.leaf}   ${solid ? 'in solid   ' : ''}lit ${entity.lit}`,
     `material ${probe.isLambert() ? 'MeshLambertMaterial' : 'MeshStandardMaterial (roughness 1)'}` +
-      `   tone mapping ${exposure === 1 ? 'none (exact)' : `linear x${exposure}`}`,
+      `   tone mapping ${exposure === 1 ? 'none (exact)' : `linear x${exposure}`} (world and entities)`,
     `cube (linear, Source faces${lights.hasLights ? ', ambient + folded lights' : ''}):`,
   ];
   let html = lines.map(escapeHtml).join('\n');
+  if (solid) html += '\n<b class="solid">PROBE IN SOLID: inside a wall or outside the map (the engine lights it with this leaf)</b>';
   for (let f = 0; f < 6; f++) {
     const r = entity.cube[3 * f];
     const g = entity.cube[3 * f + 1];
@@ -467,11 +616,77 @@ function lightsHud(sidecar, entity, lights, ui) {
   return html;
 }
 
+// --- the toggles panel ----------------------------------------------------------------------------------------------
+
+/**
+ * The panel's toggles (world, samples, wireframe, props: checkboxes and keys 1-4) and the exposure slider.
+ * @param {View} view
+ * @param {World} world
+ * @param {Samples} samples
+ * @param {Props} props
+ * @param {() => void} showHud
+ */
+function setUpToggles(view, world, samples, props, showHud) {
+  const panel = /** @type {HTMLElement} */ (document.getElementById('panel'));
+  /** @type {Record<string, (on: boolean) => void>} */
+  const apply = {
+    world: (on) => { world.group.visible = on; },
+    samples: (on) => { samples.mesh.visible = on; },
+    wireframe: (on) => { world.material.wireframe = on; },
+    props: (on) => { props.group.visible = on; },
+  };
+  /** @type {Record<string, HTMLInputElement>} */
+  const boxes = {};
+  for (const name of Object.keys(apply)) {
+    const label = document.createElement('label');
+    const box = document.createElement('input');
+    box.type = 'checkbox';
+    box.checked = /** @type {any} */ (state.show)[name];
+    box.addEventListener('change', () => set(name, box.checked));
+    label.append(box, ` ${name}`);
+    panel.append(label);
+    boxes[name] = box;
+  }
+  const slider = document.createElement('input');
+  slider.type = 'range';
+  slider.min = '-4';
+  slider.max = '6';
+  slider.step = '0.5';
+  slider.value = String(Math.log2(view.exposure));
+  slider.title = 'exposure (world and entities alike)';
+  slider.addEventListener('input', () => set('exposure', 2 ** Number(slider.value)));
+  const label = document.createElement('label');
+  label.append('exposure ', slider);
+  panel.append(label);
+  /**
+   * @param {string} name a toggle or "exposure"
+   * @param {boolean | number} value
+   */
+  function set(name, value) {
+    if (name === 'exposure') {
+      view.exposure = Number(value);
+      view.applyExposure();
+      slider.value = String(Math.log2(view.exposure));
+    } else if (name in apply) {
+      /** @type {any} */ (state.show)[name] = Boolean(value);
+      boxes[name].checked = Boolean(value);
+      apply[name](Boolean(value));
+    } else {
+      throw new Error(`no toggle ${name}`);
+    }
+    showHud();
+  }
+  for (const name of Object.keys(apply)) apply[name](/** @type {any} */ (state.show)[name]);
+  return { set, names: Object.keys(apply) };
+}
+
+/** @typedef {ReturnType<typeof setUpToggles>} Toggles */
+
 // --- input: keys, the pointer, the window size ----------------------------------------------------------------------
 
 /**
- * The key bindings (M, +/-, B, L, [ ], K); returns the set of keys held down (for WASD / R / F and shift, read by
- * the frame loop).
+ * The key bindings (M, +/-, B, L, [ ], K, 1-4 toggles); returns the set of keys held down (WASD / Q / E, the arrows,
+ * PageUp / PageDown and shift, read by the frame loop).
  * @param {AmbientSidecar} sidecar
  * @param {View} view
  * @param {Probe} probe
@@ -479,24 +694,26 @@ function lightsHud(sidecar, entity, lights, ui) {
  * @param {{ selectedStyle: number }} ui
  * @param {() => void} showHud
  * @param {() => void} relightForStyles
+ * @param {Toggles} toggles
  * @returns {Set<string>}
  */
-function bindKeys(sidecar, view, probe, lights, ui, showHud, relightForStyles) {
+function bindKeys(sidecar, view, probe, lights, ui, showHud, relightForStyles, toggles) {
   const keys = new Set();
   const { styleEntries } = lights;
   window.addEventListener('keydown', (e) => {
+    if (e.target instanceof HTMLInputElement && e.target.type === 'range') return;
     keys.add(e.code);
-    if (e.code === 'KeyM') {
+    const digit = /^Digit([1-4])$/.exec(e.code);
+    if (digit) {
+      const name = toggles.names[Number(digit[1]) - 1];
+      toggles.set(name, !(/** @type {any} */ (state.show)[name]));
+    } else if (e.code === 'KeyM') {
       probe.switchMaterial();
       showHud();
     } else if (e.code === 'Equal' || e.code === 'NumpadAdd') {
-      view.exposure *= 2;
-      view.applyExposure();
-      showHud();
+      toggles.set('exposure', Math.min(view.exposure * 2, 64));
     } else if (e.code === 'Minus' || e.code === 'NumpadSubtract') {
-      view.exposure = Math.max(1, view.exposure / 2);
-      view.applyExposure();
-      showHud();
+      toggles.set('exposure', Math.max(view.exposure / 2, 1 / 16));
     } else if (e.code === 'KeyB') {
       probe.leafHelper.visible = !probe.leafHelper.visible;
     } else if (e.code === 'KeyL' && lights.hasLights) {
@@ -517,27 +734,111 @@ function bindKeys(sidecar, view, probe, lights, ui, showHud, relightForStyles) {
 }
 
 /**
- * A click (not a drag, which orbits) on a sample moves the probe just above it.
+ * Puts the probe 16 Source units above the visible world surface under the canvas pixel (x, y), or on the sample
+ * there (16 units above it); a drag turns the fly camera instead.
  * @param {View} view
+ * @param {World} world
  * @param {Samples} samples
+ * @param {number} x CSS pixels
+ * @param {number} y
+ * @returns {boolean} whether something was hit
  */
-function bindPointer(view, samples) {
-  const { renderer, camera } = view;
+function placeProbeAt(view, world, samples, x, y) {
+  const rect = view.renderer.domElement.getBoundingClientRect();
+  const pointer = new THREE.Vector2(((x - rect.left) / rect.width) * 2 - 1, -((y - rect.top) / rect.height) * 2 + 1);
   const raycaster = new THREE.Raycaster();
-  const pointer = new THREE.Vector2();
+  raycaster.setFromCamera(pointer, view.camera);
+  /** @type {THREE.Object3D[]} */
+  const targets = [];
+  if (state.show.samples) targets.push(samples.mesh);
+  if (state.show.world) targets.push(...world.meshes);
+  const hit = raycaster.intersectObjects(targets, false)[0];
+  if (!hit) return false;
+  if (hit.object === samples.mesh && hit.instanceId !== undefined) {
+    const s = hit.instanceId;
+    state.moveToSource(samples.source[3 * s], samples.source[3 * s + 1], samples.source[3 * s + 2] + 16);
+    return true;
+  }
+  const normal = hit.face ? hit.face.normal.clone().transformDirection(hit.object.matrixWorld) : new THREE.Vector3(0, 1, 0);
+  const at = hit.point.clone().addScaledVector(normal, 16 / SCALE); // just above the surface: 16 Source units
+  const src = threeToSourcePosition(at.x, at.y, at.z, { x: 0, y: 0, z: 0 }, SCALE);
+  const point = threeToSourcePosition(hit.point.x, hit.point.y, hit.point.z, { x: 0, y: 0, z: 0 }, SCALE);
+  state.lastPlacement = { hit: [point.x, point.y, point.z], normal: [normal.x, -normal.z, normal.y] };
+  state.moveToSource(src.x, src.y, src.z);
+  return true;
+}
+
+/**
+ * A click (not a drag) places the probe ({@link placeProbeAt}); a drag turns the fly camera.
+ * @param {View} view
+ * @param {FlyCamera} fly
+ * @param {World} world
+ * @param {Samples} samples
+ * @param {Probe} probe
+ */
+function bindPointer(view, fly, world, samples, probe) {
+  const canvas = view.renderer.domElement;
   /** @type {number[] | null} */
   let downAt = null;
-  renderer.domElement.addEventListener('pointerdown', (e) => { downAt = [e.clientX, e.clientY]; });
-  renderer.domElement.addEventListener('pointerup', (e) => {
-    if (!downAt || Math.hypot(e.clientX - downAt[0], e.clientY - downAt[1]) > 4) return; // a drag orbits
-    pointer.set((e.clientX / window.innerWidth) * 2 - 1, -(e.clientY / window.innerHeight) * 2 + 1);
-    raycaster.setFromCamera(pointer, camera);
-    const hit = raycaster.intersectObject(samples.mesh, false)[0];
-    if (hit && hit.instanceId !== undefined) {
-      const s = hit.instanceId;
-      state.moveToSource(samples.source[3 * s], samples.source[3 * s + 1], samples.source[3 * s + 2] + 16);
-    }
+  /** @type {number[] | null} */
+  let last = null;
+  canvas.addEventListener('pointerdown', (e) => {
+    downAt = [e.clientX, e.clientY];
+    last = [e.clientX, e.clientY];
   });
+  canvas.addEventListener('pointermove', (e) => {
+    if (!last) return;
+    fly.turn(e.clientX - last[0], e.clientY - last[1]);
+    last = [e.clientX, e.clientY];
+  });
+  canvas.addEventListener('pointerup', (e) => {
+    const click = downAt && Math.hypot(e.clientX - downAt[0], e.clientY - downAt[1]) <= 4;
+    downAt = last = null;
+    if (click) placeProbeAt(view, world, samples, e.clientX, e.clientY);
+  });
+  state.placeAt = (x, y) => placeProbeAt(view, world, samples, x, y);
+  void probe;
+}
+
+/**
+ * What the browser test drives: the camera aimed at the probe, toggles, and the canvas' pixels after a render.
+ * @param {View} view
+ * @param {FlyCamera} fly
+ * @param {Probe} probe
+ * @param {Toggles} toggles
+ */
+function exposeForTests(view, fly, probe, toggles) {
+  const { renderer, scene, camera } = view;
+  state.set = (name, value) => toggles.set(name, value);
+  state.lookAtProbe = (dx, dy, dz, distance) => {
+    const d = sourceToThreeDirection(dx, dy, dz, new THREE.Vector3()).normalize();
+    camera.position.copy(probe.group.position).addScaledVector(d, distance);
+    fly.lookAt(probe.group.position);
+  };
+  state.probeOnScreen = () => {
+    const v = probe.group.position.clone().project(camera);
+    const rect = renderer.domElement.getBoundingClientRect();
+    return { x: rect.left + ((v.x + 1) / 2) * rect.width, y: rect.top + ((1 - v.y) / 2) * rect.height };
+  };
+  const bg = [(BACKGROUND >> 16) & 255, (BACKGROUND >> 8) & 255, BACKGROUND & 255]; // sRGB bytes as drawn
+  state.readPixels = (x, y, w, h) => {
+    renderer.render(scene, camera);
+    const gl = renderer.getContext();
+    const ratio = renderer.getPixelRatio();
+    const px = Math.round(x * ratio);
+    const py = Math.round(renderer.domElement.height - (y + h) * ratio);
+    const pw = Math.max(1, Math.round(w * ratio));
+    const ph = Math.max(1, Math.round(h * ratio));
+    const out = new Uint8Array(4 * pw * ph);
+    gl.readPixels(px, py, pw, ph, gl.RGBA, gl.UNSIGNED_BYTE, out);
+    const mean = [0, 0, 0];
+    let drawn = 0;
+    for (let i = 0; i < pw * ph; i++) {
+      for (let k = 0; k < 3; k++) mean[k] += out[4 * i + k] / (pw * ph);
+      if (Math.abs(out[4 * i] - bg[0]) + Math.abs(out[4 * i + 1] - bg[1]) + Math.abs(out[4 * i + 2] - bg[2]) > 6) drawn++;
+    }
+    return { mean, drawn: drawn / (pw * ph) };
+  };
 }
 
 /** @param {View} view */
@@ -553,21 +854,23 @@ function bindResize(view) {
 
 /**
  * Every frame: advances the light styles when animated (re-lighting the probe when a style it touched changed),
- * moves the probe with the keys held (WASD in the camera's horizontal plane, R / F up and down, shift faster; a
- * lookup only when it moves), and renders.
+ * flies the camera with the keys held (WASD along the view, Q / E down and up, shift faster), moves the probe with
+ * the arrows (in the camera's horizontal plane) and PageUp / PageDown (a lookup only when it moves), and renders.
  * @param {AmbientSidecar} sidecar
  * @param {View} view
- * @param {OrbitControls} controls
+ * @param {FlyCamera} fly
  * @param {LightsDisplay} lights
  * @param {Set<string>} keys
  * @param {Moves} moves
  * @param {() => void} relightForStyles
  */
-function startFrameLoop(sidecar, view, controls, lights, keys, moves, relightForStyles) {
+function startFrameLoop(sidecar, view, fly, lights, keys, moves, relightForStyles) {
   const { renderer, scene, camera } = view;
   const forward = new THREE.Vector3();
+  const flat = new THREE.Vector3();
   const right = new THREE.Vector3();
   const delta = new THREE.Vector3();
+  const up = new THREE.Vector3(0, 1, 0);
   let last = performance.now();
   const start0 = last;
   renderer.setAnimationLoop((now) => {
@@ -576,19 +879,27 @@ function startFrameLoop(sidecar, view, controls, lights, keys, moves, relightFor
     last = now;
     const speed = (keys.has('ShiftLeft') || keys.has('ShiftRight') ? 8 : 2) * dt; // metres per second
     camera.getWorldDirection(forward);
-    forward.y = 0;
-    if (forward.lengthSq() < 1e-8) forward.set(0, 0, -1);
-    forward.normalize();
-    right.crossVectors(forward, camera.up).normalize();
+    flat.copy(forward).setY(0);
+    if (flat.lengthSq() < 1e-8) flat.set(0, 0, -1);
+    flat.normalize();
+    right.crossVectors(flat, up).normalize();
     delta.set(0, 0, 0);
     if (keys.has('KeyW')) delta.addScaledVector(forward, speed);
     if (keys.has('KeyS')) delta.addScaledVector(forward, -speed);
     if (keys.has('KeyD')) delta.addScaledVector(right, speed);
     if (keys.has('KeyA')) delta.addScaledVector(right, -speed);
-    if (keys.has('KeyR')) delta.y += speed;
-    if (keys.has('KeyF')) delta.y -= speed;
+    if (keys.has('KeyE')) delta.y += speed;
+    if (keys.has('KeyQ')) delta.y -= speed;
+    if (delta.lengthSq() > 0) camera.position.add(delta);
+    delta.set(0, 0, 0);
+    if (keys.has('ArrowUp')) delta.addScaledVector(flat, speed);
+    if (keys.has('ArrowDown')) delta.addScaledVector(flat, -speed);
+    if (keys.has('ArrowRight')) delta.addScaledVector(right, speed);
+    if (keys.has('ArrowLeft')) delta.addScaledVector(right, -speed);
+    if (keys.has('PageUp')) delta.y += speed;
+    if (keys.has('PageDown')) delta.y -= speed;
     if (delta.lengthSq() > 0) moves.moveBy(delta); // the lookup runs only when the probe moves
-    controls.update();
+    fly.apply();
     renderer.render(scene, camera);
   });
 }

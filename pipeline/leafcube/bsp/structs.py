@@ -23,12 +23,14 @@ LUMP_LEAFS: Final = 10
 LUMP_MODELS: Final = 14
 LUMP_WORLDLIGHTS: Final = 15
 LUMP_GAME_LUMP: Final = 35  # the game lump directory (static props and others): leafcube.bsp.gamelump
+LUMP_PAKFILE: Final = 40  # a zip of files packed into the map: leafcube.bsp.pakfile
 LUMP_LEAF_AMBIENT_INDEX_HDR: Final = 51
 LUMP_LEAF_AMBIENT_INDEX: Final = 52
 LUMP_LIGHTING_HDR: Final = 53
 LUMP_WORLDLIGHTS_HDR: Final = 54
 LUMP_LEAF_AMBIENT_LIGHTING_HDR: Final = 55
 LUMP_LEAF_AMBIENT_LIGHTING: Final = 56
+LUMP_MAP_FLAGS: Final = 59  # dflagslump_t (VRAD's LVLFLAGS_BAKED_STATIC_PROP_LIGHTING_*): leafcube.bsp.mapflags
 
 LUMP_NAMES: Final[dict[int, str]] = {
     LUMP_ENTITIES: "entities",
@@ -40,12 +42,14 @@ LUMP_NAMES: Final[dict[int, str]] = {
     LUMP_MODELS: "models",
     LUMP_WORLDLIGHTS: "worldlights",
     LUMP_GAME_LUMP: "game_lump",
+    LUMP_PAKFILE: "pakfile",
     LUMP_LEAF_AMBIENT_INDEX_HDR: "leaf_ambient_index_hdr",
     LUMP_LEAF_AMBIENT_INDEX: "leaf_ambient_index",
     LUMP_LIGHTING_HDR: "lighting_hdr",
     LUMP_WORLDLIGHTS_HDR: "worldlights_hdr",
     LUMP_LEAF_AMBIENT_LIGHTING_HDR: "leaf_ambient_lighting_hdr",
     LUMP_LEAF_AMBIENT_LIGHTING: "leaf_ambient_lighting",
+    LUMP_MAP_FLAGS: "map_flags",
 }
 
 
@@ -282,4 +286,133 @@ _EXPECTED_SIZES: Final = {
     **{f"StaticPropLump_t ({v}/{size})": (dtype, size) for (v, size), dtype in STATIC_PROP_LAYOUTS.items()},
 }
 for _name, (_dtype, _size) in _EXPECTED_SIZES.items():
+    assert _dtype.itemsize == _size, f"{_name} is {_dtype.itemsize} bytes, expected {_size}"
+
+
+# --- world faces, lightmaps and displacements (leafcube.bsp.faces; source-faces-lightmaps.md) -------------------------
+
+LUMP_TEXDATA: Final = 2
+LUMP_VERTEXES: Final = 3
+LUMP_TEXINFO: Final = 6
+LUMP_FACES: Final = 7
+LUMP_EDGES: Final = 12
+LUMP_SURFEDGES: Final = 13
+LUMP_DISPINFO: Final = 26
+LUMP_DISP_VERTS: Final = 33
+LUMP_PRIMITIVES: Final = 37
+LUMP_PRIMINDICES: Final = 39
+LUMP_TEXDATA_STRING_DATA: Final = 43
+LUMP_TEXDATA_STRING_TABLE: Final = 44
+LUMP_FACES_HDR: Final = 58
+LUMP_NAMES.update(
+    {
+        LUMP_TEXDATA: "texdata",
+        LUMP_VERTEXES: "vertexes",
+        LUMP_TEXINFO: "texinfo",
+        LUMP_FACES: "faces",
+        LUMP_EDGES: "edges",
+        LUMP_SURFEDGES: "surfedges",
+        LUMP_DISPINFO: "dispinfo",
+        LUMP_DISP_VERTS: "disp_verts",
+        LUMP_PRIMITIVES: "primitives",
+        LUMP_PRIMINDICES: "primindices",
+        LUMP_TEXDATA_STRING_DATA: "texdata_string_data",
+        LUMP_TEXDATA_STRING_TABLE: "texdata_string_table",
+        LUMP_FACES_HDR: "faces_hdr",
+    }
+)
+
+DVERTEX_T: Final = np.dtype([("point", "<f4", (3,))])  # 12 bytes
+DEDGE_T: Final = np.dtype([("v", "<u2", (2,))])  # 4 bytes
+SURFEDGE_T: Final = np.dtype([("edge", "<i4")])  # 4 bytes: negative = the edge walked backwards
+DFACE_T: Final = np.dtype(
+    [
+        ("planenum", "<u2"),
+        ("side", "u1"),
+        ("onNode", "u1"),
+        ("firstedge", "<i4"),
+        ("numedges", "<i2"),
+        ("texinfo", "<i2"),
+        ("dispinfo", "<i2"),  # -1: not a displacement
+        ("surfaceFogVolumeID", "<i2"),
+        ("styles", "u1", (4,)),  # 255 = unused slot
+        ("lightofs", "<i4"),  # byte offset into the lighting lump, -1 = none
+        ("area", "<f4"),
+        ("LightmapTextureMinsInLuxels", "<i4", (2,)),
+        ("LightmapTextureSizeInLuxels", "<i4", (2,)),
+        ("origFace", "<i4"),
+        ("numPrims", "<u2"),  # low 15 bits; bit 15 = dynamic shadows off
+        ("firstPrimID", "<u2"),
+        ("smoothingGroups", "<u4"),
+    ]
+)  # 56 bytes
+TEXINFO_T: Final = np.dtype(
+    [("textureVecs", "<f4", (2, 4)), ("lightmapVecs", "<f4", (2, 4)), ("flags", "<i4"), ("texdata", "<i4")]
+)  # 72 bytes
+DTEXDATA_T: Final = np.dtype(
+    [
+        ("reflectivity", "<f4", (3,)),
+        ("nameStringTableID", "<i4"),
+        ("width", "<i4"),
+        ("height", "<i4"),
+        ("view_width", "<i4"),
+        ("view_height", "<i4"),
+    ]
+)  # 32 bytes
+STRING_TABLE_T: Final = np.dtype([("offset", "<i4")])  # 4 bytes: into lump 43
+DPRIMITIVE_T: Final = np.dtype(
+    [
+        ("type", "u1"),  # 0: triangle list, 1: strip
+        ("pad", "u1"),
+        ("firstIndex", "<u2"),
+        ("indexCount", "<u2"),
+        ("firstVert", "<u2"),
+        ("vertCount", "<u2"),
+    ]
+)  # 10 bytes
+PRIMINDEX_T: Final = np.dtype([("index", "<u2")])  # 2 bytes
+DDISPINFO_T: Final = np.dtype(
+    [
+        ("startPosition", "<f4", (3,)),
+        ("DispVertStart", "<i4"),
+        ("DispTriStart", "<i4"),
+        ("power", "<i4"),
+        ("minTess", "<i4"),
+        ("smoothingAngle", "<f4"),
+        ("contents", "<i4"),
+        ("MapFace", "<u2"),
+        ("pad", "<u2"),  # garbage in some maps
+        ("LightmapAlphaStart", "<i4"),
+        ("LightmapSamplePositionStart", "<i4"),
+        ("edgeNeighbors", "u1", (48,)),  # [4][2] x 6 bytes, not decoded here
+        ("cornerNeighbors", "u1", (40,)),  # [4] x 10 bytes
+        ("allowedVerts", "<u4", (10,)),
+    ]
+)  # 176 bytes
+DDISPVERT_T: Final = np.dtype([("vector", "<f4", (3,)), ("dist", "<f4"), ("alpha", "<f4")])  # 20 bytes
+
+# texinfo.flags (bspflags.h SURF_*).
+SURF_LIGHT: Final = 0x1
+SURF_SKY2D: Final = 0x2
+SURF_SKY: Final = 0x4
+SURF_WARP: Final = 0x8
+SURF_TRANS: Final = 0x10
+SURF_NOPORTAL: Final = 0x20
+SURF_TRIGGER: Final = 0x40
+SURF_NODRAW: Final = 0x80
+SURF_HINT: Final = 0x100
+SURF_SKIP: Final = 0x200
+SURF_NOLIGHT: Final = 0x400
+SURF_BUMPLIGHT: Final = 0x800
+
+for _name, (_dtype, _size) in {
+    "dvertex_t": (DVERTEX_T, 12),
+    "dedge_t": (DEDGE_T, 4),
+    "dface_t": (DFACE_T, 56),
+    "texinfo_t": (TEXINFO_T, 72),
+    "dtexdata_t": (DTEXDATA_T, 32),
+    "dprimitive_t": (DPRIMITIVE_T, 10),
+    "ddispinfo_t": (DDISPINFO_T, 176),
+    "CDispVert": (DDISPVERT_T, 20),
+}.items():
     assert _dtype.itemsize == _size, f"{_name} is {_dtype.itemsize} bytes, expected {_size}"

@@ -1,0 +1,303 @@
+/**
+ * The viewer (`make view`) in headless Chromium, on the built-in sample map with walls (its rooms' walls lit by
+ * their own cubes: leafcube.testing.faces) and on a real shared map (itemtest, with displacements): each is built
+ * (`leafcube build`) and previewed (`leafcube preview`), and the viewer loads the sidecar with the world beside it.
+ *
+ * Checked per map: the world is loaded and its pixels are drawn (with the world on, most of the canvas is not the
+ * background; with it off, most is); the exposure brightens world and probe alike; the probe moved from the darkest
+ * to the brightest lit place among the map's ambient samples (chosen with the Node client) gets brighter on screen; a
+ * click on a surface puts the probe just above it, in an open leaf; the keys move the probe (one lookup a move); the
+ * HUD shows the world, the probe's leaf and cube, and with a 1.1 sidecar its local lights (L animates the styles).
+ *
+ * Screenshots in build/browser/: viewer-<map>.png, viewer-<map>-dark.png, viewer-<map>-bright.png,
+ * viewer-<map>-placed.png (and viewer-<map>-lights.png with world lights).
+ *
+ *     node --test client/test/browser/viewer.test.mjs      (or: make test-browser)
+ *
+ * Needs /usr/bin/chromium (LEAFCUBE_CHROMIUM overrides), .venv (leafcube and its Python) and the shared maps
+ * (../shared/maps, LEAFCUBE_SHARED_MAPS overrides; CI=true makes their absence a failure, else the real map skips).
+ */
+
+import assert from 'node:assert/strict';
+import { execFileSync } from 'node:child_process';
+import { existsSync, mkdirSync, readFileSync } from 'node:fs';
+import { dirname, join, resolve } from 'node:path';
+import { after, before, describe, it } from 'node:test';
+import { fileURLToPath } from 'node:url';
+
+import { LightingResult, parseSidecar } from '../../src/core.js';
+import { startServer } from '../../viewer/server.mjs';
+import { buildSidecar, launchChromium, runLeafcube, sourceAmbient, sourceLocalLights } from './harness.mjs';
+
+const HERE = dirname(fileURLToPath(import.meta.url));
+const CLIENT = resolve(HERE, '../..');
+const REPO = resolve(CLIENT, '..');
+const OUT = join(REPO, 'build', 'browser');
+const LEAFCUBE = join(REPO, '.venv', 'bin', 'leafcube');
+const PYTHON = join(REPO, '.venv', 'bin', 'python');
+const SHARED_MAPS = process.env.LEAFCUBE_SHARED_MAPS ?? join(REPO, '..', 'shared', 'maps');
+const MAP_NAME = 'itemtest';
+const MAP_BSP = join(SHARED_MAPS, `${MAP_NAME}.bsp`);
+const IN_CI = (process.env.CI ?? '').toLowerCase() === 'true';
+const WIDTH = 960;
+const HEIGHT = 600;
+
+/** @type {Record<string, { sidecar: any, query: string } | null>} */
+const maps = { sample: null, [MAP_NAME]: null };
+let mapSkipReason = null;
+let browser;
+let server;
+
+/** Builds the map's sidecar and preview into OUT/viewer/<name>/ and returns the parsed sidecar. */
+function prepare(name, bsp) {
+  const dir = join(OUT, 'viewer', name);
+  mkdirSync(dir, { recursive: true });
+  buildSidecar(LEAFCUBE, bsp, join(dir, 'sidecar'));
+  runLeafcube(LEAFCUBE, ['preview', bsp, '-o', join(dir, `${name}.glb`), '-q']);
+  return parseSidecar(readFileSync(join(dir, 'sidecar', 'manifest.json')), readFileSync(join(dir, 'sidecar', 'arrays.bin')));
+}
+
+before(async () => {
+  const sampleBsp = join(OUT, 'viewer', 'leafcube_sample_walls.bsp');
+  mkdirSync(dirname(sampleBsp), { recursive: true });
+  execFileSync(PYTHON, ['-m', 'leafcube.testing.faces', sampleBsp], { stdio: ['ignore', 'ignore', 'inherit'] });
+  const mounts = { '/sample/': join(OUT, 'viewer', 'sample', 'sidecar'), '/world/sample/': join(OUT, 'viewer', 'sample') };
+  maps.sample = { sidecar: prepare('sample', sampleBsp), query: '?sidecar=/sample/&world=/world/sample/sample.glb&animate=0' };
+  if (existsSync(MAP_BSP)) {
+    maps[MAP_NAME] = {
+      sidecar: prepare(MAP_NAME, MAP_BSP),
+      query: `?sidecar=/map/&world=/world/map/${MAP_NAME}.glb&animate=0`,
+    };
+    mounts['/map/'] = join(OUT, 'viewer', MAP_NAME, 'sidecar');
+    mounts['/world/map/'] = join(OUT, 'viewer', MAP_NAME);
+  } else if (IN_CI) {
+    throw new Error(`viewer test: ${MAP_BSP} not found: CI must run the real map`);
+  } else {
+    mapSkipReason = `${MAP_BSP} not found`;
+  }
+  server = await startServer({ root: CLIENT, mounts });
+  browser = await launchChromium();
+});
+
+after(async () => {
+  await browser?.close();
+  await server?.close();
+});
+
+/** The direction (Source) the probe is looked at from: the pixel at the sphere's centre on screen has this normal. */
+const VIEW_FROM = [0.3, 0.2, 0.25];
+const PROBE_RADIUS = 12; // Source units (viewer.js)
+
+/**
+ * The linear colour of the probe's pixel facing VIEW_FROM at `p`, by the harness's CPU reference of the Source
+ * formula (written independently of the client): the cube with the folded lights along the normal, plus each local
+ * light's term at the sphere's surface point. The lookup (which lights, their colours) is the Node client's.
+ */
+function predictedProbe(sidecar, p, cube, result) {
+  const len = Math.hypot(...VIEW_FROM);
+  const n = VIEW_FROM.map((x) => x / len);
+  if (!sidecar.hasLights) return sourceAmbient(cube, [n[0], n[2], -n[1]]);
+  sidecar.computeLighting(p[0], p[1], p[2], result);
+  const ambient = sourceAmbient(result.cube, [n[0], n[2], -n[1]]);
+  const surface = p.map((x, k) => x + PROBE_RADIUS * n[k]);
+  const local = sourceLocalLights(result, surface, n);
+  return local === null ? null : ambient.map((x, k) => x + local[k]);
+}
+
+/**
+ * Every ambient sample's position lifted 8 units (Source) in an open leaf and lit: the darkest and brightest by the
+ * predicted colour of the probe's centre pixel there (mean of r, g, b), its largest channel, and the point with the
+ * most local lights (1.1).
+ */
+function pickPoints(sidecar) {
+  const { leafAmbient, leafBounds, samplePositions } = sidecar.arrays;
+  const cube = new Float32Array(18);
+  const result = new LightingResult();
+  const points = [];
+  for (let leaf = 0; leaf < sidecar.counts.leafs; leaf++) {
+    if (leafAmbient[3 * leaf] !== leaf) continue;
+    for (let s = leafAmbient[3 * leaf + 1]; s < leafAmbient[3 * leaf + 1] + leafAmbient[3 * leaf + 2]; s++) {
+      const p = [0, 1, 2].map((a) => {
+        const lo = leafBounds[6 * leaf + a];
+        return lo + (samplePositions[3 * s + a] / 255) * (leafBounds[6 * leaf + 3 + a] - lo) + (a === 2 ? 8 : 0);
+      });
+      const at = sidecar.findLeaf(p[0], p[1], p[2]);
+      if (sidecar.isSolidLeaf(at) || !sidecar.sampleAmbientCube(p[0], p[1], p[2], cube)) continue;
+      let local = 0;
+      const rgb = predictedProbe(sidecar, p, cube, result);
+      if (rgb === null) continue; // on a light's radius cut-off: either side may be drawn
+      if (sidecar.hasLights) local = result.count;
+      const mean = (rgb[0] + rgb[1] + rgb[2]) / 3;
+      if (mean > 0) points.push({ p, mean, peak: Math.max(...rgb), local });
+    }
+  }
+  assert.ok(points.length >= 2, `${points.length} lit open sample points`);
+  let lights = points[0];
+  for (const q of points) if (q.local > lights.local) lights = q;
+  points.sort((a, b) => a.mean - b.mean);
+  return { dark: points[0], bright: points[points.length - 1], lights };
+}
+
+const viewerState = () => {
+  const s = window.leafcubeViewer;
+  return {
+    ready: s.ready, error: s.error, world: s.world, samples: s.sampleCount, moves: s.moves, solid: s.solid,
+    lit: s.entity?.lit, cube: Array.from(s.entity?.cube ?? []), exposure: s.exposure, props: s.props, propsError: s.propsError,
+    origin: s.entity ? { ...s.entity.sourceOrigin } : null,
+  };
+};
+
+/** The probe's on-screen brightness: the mean sRGB of an 8 x 8 px box at its centre (world and samples hidden). */
+async function probePixels(viewer) {
+  return viewer.evaluate(() => {
+    const s = window.leafcubeViewer;
+    const c = s.probeOnScreen();
+    return s.readPixels(c.x - 4, c.y - 4, 8, 8).mean;
+  });
+}
+
+const mean3 = (v) => (v[0] + v[1] + v[2]) / 3;
+
+describe('the viewer (make view) with the world preview', () => {
+  for (const which of ['sample', MAP_NAME]) {
+    it(`${which}: draws the lit world, the probe gets brighter where the map is brighter, clicks place it`, async (t) => {
+      const map = maps[which];
+      if (!map) {
+        t.skip(mapSkipReason);
+        return;
+      }
+      const viewer = await browser.context.newPage();
+      const problems = [];
+      viewer.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
+      viewer.on('console', (m) => {
+        if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
+        if (m.type() === 'error' || m.type() === 'warning') problems.push(`${m.type()}: ${m.text()}`);
+      });
+      viewer.on('response', (r) => {
+        if (r.status() >= 400) problems.push(`http ${r.status()}: ${r.url()}`);
+      });
+      try {
+        await viewer.setViewportSize({ width: WIDTH, height: HEIGHT });
+        await viewer.goto(new URL(`viewer/${map.query}`, server.url).href);
+        await viewer.waitForFunction(() => window.leafcubeViewer?.ready === true || window.leafcubeViewer?.error,
+          null, { timeout: 60_000 });
+        const first = await viewer.evaluate(viewerState);
+        assert.equal(first.error, null);
+        assert.equal(first.world.error, null);
+        assert.ok(first.world.triangles > 100, `world triangles ${first.world.triangles}`);
+        assert.ok(first.samples > 0);
+        let hud = await viewer.locator('#hud').innerText();
+        assert.match(hud, new RegExp(`world +${first.world.triangles} triangles, lit by its lightmaps`));
+        assert.match(hud, /leaf +\d+ +(in solid +)?lit (true|false)/);
+        assert.match(hud, /\+Z +\d+\.\d{4} \d+\.\d{4} \d+\.\d{4}/);
+        await viewer.screenshot({ path: join(OUT, `viewer-${which}.png`) });
+        // Static props (format 1.2) as lit markers, when the sidecar has any.
+        const propCount = map.sidecar.counts.staticProps ?? 0;
+        assert.equal(first.propsError, null);
+        assert.equal(first.props, propCount);
+        if (propCount > 0) assert.match(hud, new RegExp(`props ${propCount}`));
+        // Wireframe: the world's triangles as lines (fewer pixels drawn), and back.
+        const solidWorld = await viewer.evaluate(() => window.leafcubeViewer.readPixels(0, 0, 960, 600));
+        await viewer.evaluate(() => window.leafcubeViewer.set('wireframe', true));
+        const wire = await viewer.evaluate(() => window.leafcubeViewer.readPixels(0, 0, 960, 600));
+        await viewer.screenshot({ path: join(OUT, `viewer-${which}-wireframe.png`) });
+        await viewer.evaluate(() => window.leafcubeViewer.set('wireframe', false));
+        assert.ok(wire.drawn < solidWorld.drawn - 0.1, `wireframe drew ${wire.drawn}, solid ${solidWorld.drawn}`);
+
+        // The world's pixels: seen from inside the map, most of the canvas is world; without it, most is background.
+        const { dark, bright, lights } = pickPoints(map.sidecar);
+        await viewer.evaluate((p) => window.leafcubeViewer.moveToSource(p[0], p[1], p[2]), bright.p);
+        await viewer.evaluate(() => {
+          window.leafcubeViewer.set('samples', false);
+          window.leafcubeViewer.lookAtProbe(0.3, 0.2, 0.25, 2.5);
+        });
+        const withWorld = await viewer.evaluate(() => window.leafcubeViewer.readPixels(0, 0, 960, 600));
+        await viewer.evaluate(() => window.leafcubeViewer.set('exposure', 2));
+        const brighter = await viewer.evaluate(() => window.leafcubeViewer.readPixels(0, 0, 960, 600));
+        await viewer.evaluate(() => window.leafcubeViewer.set('exposure', 1));
+        await viewer.evaluate(() => window.leafcubeViewer.set('world', false));
+        const withoutWorld = await viewer.evaluate(() => window.leafcubeViewer.readPixels(0, 0, 960, 600));
+        assert.ok(withWorld.drawn > 0.5, `world drawn on ${withWorld.drawn} of the canvas`);
+        assert.ok(withoutWorld.drawn < withWorld.drawn - 0.3, `without the world ${withoutWorld.drawn}, with ${withWorld.drawn}`);
+        assert.ok(mean3(brighter.mean) > mean3(withWorld.mean) + 5, `exposure 2: ${brighter.mean} vs ${withWorld.mean}`);
+
+        // Dark -> bright: the probe's pixels (world hidden, so no wall stands between camera and probe), at an
+        // exposure low enough that the bright place does not saturate.
+        const exposure = 2 ** Math.floor(Math.log2(0.8 / bright.peak));
+        await viewer.evaluate((e) => window.leafcubeViewer.set('exposure', e), Math.min(1, exposure));
+        const shots = {};
+        for (const [name, point] of [['dark', dark], ['bright', bright]]) {
+          await viewer.evaluate(([p, view]) => {
+            window.leafcubeViewer.moveToSource(p[0], p[1], p[2]);
+            window.leafcubeViewer.lookAtProbe(...view, 0.9);
+          }, [point.p, VIEW_FROM]);
+          shots[name] = { pixels: await probePixels(viewer), state: await viewer.evaluate(viewerState) };
+          await viewer.screenshot({ path: join(OUT, `viewer-${which}-${name}.png`) });
+        }
+        assert.ok(bright.mean > dark.mean * 1.5, `cube means ${dark.mean} -> ${bright.mean}: not a dark and a bright place`);
+        assert.ok(mean3(shots.bright.pixels) > mean3(shots.dark.pixels) + 10,
+          `probe pixels ${shots.dark.pixels} (dark, cube mean ${dark.mean}) -> ${shots.bright.pixels} (bright, ${bright.mean})`);
+        assert.equal(shots.bright.state.solid, false);
+        await viewer.evaluate(() => window.leafcubeViewer.set('exposure', 1));
+
+        // A click on the floor (the world seen from straight above the probe) puts the probe 16 units above it.
+        await viewer.evaluate(() => {
+          window.leafcubeViewer.set('world', true);
+          window.leafcubeViewer.lookAtProbe(0, 0, 1, 1.2);
+        });
+        const beforeClick = await viewer.evaluate(viewerState);
+        const centre = await viewer.evaluate(() => window.leafcubeViewer.probeOnScreen());
+        await viewer.mouse.click(centre.x, centre.y);
+        const placed = await viewer.evaluate(viewerState);
+        assert.equal(placed.moves, beforeClick.moves + 1, 'one click, one move');
+        // Straight down from the probe: an upward-facing surface below it, the probe 16 units above, in the open.
+        const o = placed.origin;
+        const { hit, normal } = await viewer.evaluate(() => window.leafcubeViewer.lastPlacement);
+        const where = `placed at ${JSON.stringify(o)} from ${JSON.stringify(beforeClick.origin)}, hit ${hit} normal ${normal}`;
+        assert.ok(Math.hypot(hit[0] - beforeClick.origin.x, hit[1] - beforeClick.origin.y) < 0.5, where);
+        assert.ok(hit[2] < beforeClick.origin.z && normal[2] > 0.7, where);
+        for (let k = 0; k < 3; k++) assert.ok(Math.abs([o.x, o.y, o.z][k] - (hit[k] + 16 * normal[k])) < 0.01, where);
+        assert.equal(placed.solid, false, `the probe is placed in the open: ${where}`);
+        await viewer.screenshot({ path: join(OUT, `viewer-${which}-placed.png`) });
+
+        // Keys move the probe (arrows), one lookup a move; the fly camera moves without a lookup.
+        await viewer.keyboard.down('ArrowUp');
+        await viewer.waitForTimeout(300);
+        await viewer.keyboard.up('ArrowUp');
+        const moved = await viewer.evaluate(() => window.leafcubeViewer.moves);
+        assert.ok(moved > placed.moves, `moves ${placed.moves} -> ${moved}`);
+        await viewer.keyboard.down('KeyW');
+        await viewer.waitForTimeout(200);
+        await viewer.keyboard.up('KeyW');
+        assert.equal(await viewer.evaluate(() => window.leafcubeViewer.moves), moved);
+
+        if (map.sidecar.hasLights) {
+          // A 1.1 sidecar: the HUD lists the probe's local lights where it has some; L animates the styles.
+          await viewer.evaluate((p) => window.leafcubeViewer.moveToSource(p[0], p[1], p[2]), lights.p);
+          hud = await viewer.locator('#hud').innerText();
+          const local = await viewer.evaluate(() => window.leafcubeViewer.localLights);
+          assert.match(hud, /local +\d of \d+ candidates \(folded \d+\), \d+ lights in the map/);
+          const listed = hud.split('\n').filter((l) => /^\s*#\d+ (surface|point|spot|sun) rgb /.test(l)).length;
+          assert.equal(listed, local, hud);
+          assert.match(hud, /styles +still \(L\)/);
+          await viewer.keyboard.press('KeyL');
+          await viewer.waitForTimeout(600);
+          assert.equal(await viewer.evaluate(() => window.leafcubeViewer.animateStyles), true);
+          await viewer.keyboard.press('KeyL');
+          await viewer.evaluate(() => window.leafcubeViewer.set('world', true));
+          await viewer.screenshot({ path: join(OUT, `viewer-${which}-lights.png`) });
+        }
+        // The solid-leaf warning: the probe put far below the map (in solid) says so.
+        await viewer.evaluate((p) => window.leafcubeViewer.moveToSource(p[0], p[1], p[2] - 100000), dark.p);
+        const inSolid = await viewer.evaluate(viewerState);
+        assert.equal(inSolid.solid, map.sidecar.isSolidLeaf(map.sidecar.findLeaf(dark.p[0], dark.p[1], dark.p[2] - 100000)));
+        assert.equal(inSolid.solid, true, 'far below the map is solid');
+        assert.match(await viewer.locator('#hud').innerText(), /PROBE IN SOLID/);
+        assert.doesNotMatch(hud, /PROBE IN SOLID/); // the HUD read in the open said nothing of the kind
+        assert.deepEqual(problems, []);
+      } finally {
+        await viewer.close();
+      }
+    });
+  }
+});
