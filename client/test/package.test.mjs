@@ -3,7 +3,8 @@
  * index.d.ts, src/**, bin/**, README.md, LICENSE, package.json: no tests, fixtures, viewer or configuration);
  * package.json is publishable (not private, a version, MIT, engines) with three an optional peer whose range is the
  * one the tests run (the installed three satisfies it, and the README names it); the entry points without three.js
- * import no three at run time, and no entry point but leafcube-client/node imports a Node built-in.
+ * import no three at run time, only leafcube-client/webgpu imports three's node system (three/webgpu, three/tsl),
+ * and no entry point but leafcube-client/node imports a Node built-in.
  */
 
 import assert from 'node:assert/strict';
@@ -145,15 +146,21 @@ describe('the npm package', () => {
   });
 
   it('entry points without three.js import no three, and only leafcube-client/node imports Node built-ins', () => {
-    const withThree = new Set(['.', './loader', './three']);
+    const withThree = new Set(['.', './loader', './three', './webgpu']);
+    // three's node system (three/webgpu, three/tsl): leafcube-client/webgpu only, so WebGL users never load it.
+    const NODE_SYSTEM = ['three/webgpu', 'three/tsl'];
+    const withNodes = new Set(['./webgpu']);
     for (const [subpath, target] of Object.entries(pkg.exports)) {
       if (typeof target === 'string') continue;
       const { bare } = runtimeImports(resolve(ROOT, target.default));
       const packages = [...bare].filter((b) => !b.startsWith('node:'));
       for (const b of packages) {
-        assert.ok(b === 'three' || b in pkg.dependencies, `${subpath} imports ${b}, which is not a dependency`);
+        assert.ok(b === 'three' || (NODE_SYSTEM.includes(b) && withNodes.has(subpath)) || b in pkg.dependencies,
+          `${subpath} imports ${b}, which is not a dependency`);
       }
       assert.equal(packages.includes('three'), withThree.has(subpath), `${subpath} ${withThree.has(subpath) ? 'needs' : 'must not import'} three`);
+      assert.equal(packages.some((b) => NODE_SYSTEM.includes(b)), withNodes.has(subpath),
+        `${subpath} ${withNodes.has(subpath) ? 'needs' : 'must not import'} three's node system`);
       const builtins = [...bare].filter((b) => b.startsWith('node:'));
       if (subpath === './node') assert.ok(builtins.length > 0);
       else assert.deepEqual(builtins, [], `${subpath} runs in browsers: no Node built-ins`);

@@ -23,8 +23,16 @@ import {
   evaluateAmbientCube,
   evaluateLocalLights,
   getBoundAmbientCube,
+  LEAFCUBE_CHUNKS,
+  LEAFCUBE_FUNCTIONS,
+  MIN_THREE_REVISION,
+  checkThreeRevision,
+  findBoundAmbientCube,
   getFallbackAmbientCube,
   getInstanceLights,
+  getLeafcubeShaderFallback,
+  isLeafcubeShader,
+  patchLeafcubeShader,
   isAmbientCubeMaterial,
   packLocalLights,
   patchAmbientCubeMaterial,
@@ -38,6 +46,7 @@ import {
   updateInstanceCubes,
 } from '../src/three/index.js';
 import * as all from '../index.js';
+import * as webgpu from '../src/webgpu/index.js';
 import { buildSidecar, light, lightTree } from './fixture.mjs';
 
 const plain = await buildSidecar();
@@ -84,14 +93,23 @@ describe('patchAmbientCubeMaterial', () => {
       const m = patchAmbientCubeMaterial(new Ctor());
       const s = compile(m, lib);
       assert.match(s.fragmentShader, new RegExp(`uniform ${AMBIENT_CUBE_BLOCK_NAME} \\{`));
-      const inject = s.fragmentShader.indexOf(
-        'irradiance = PI * ( leafcubeAmbient( leafcubeNormal ) + leafcubeLocalLights( leafcubePosition, leafcubeNormal ) );');
+      const inject = s.fragmentShader.indexOf('irradiance = PI * leafcubeLighting( leafcubePosition, leafcubeNormal );');
       assert.ok(inject > s.fragmentShader.indexOf('#include <lights_fragment_begin>'), lib);
       assert.ok(inject > 0 && inject < s.fragmentShader.indexOf('#include <lights_fragment_maps>'), lib);
       assert.ok(!s.fragmentShader.includes('#define LEAFCUBE_INSTANCED'));
       const inst = compile(m, lib, { instancing: true });
       assert.ok(inst.fragmentShader.includes('#define LEAFCUBE_INSTANCED'));
       assert.ok(inst.vertexShader.includes('vLeafcubeCube5 = leafcubeCube5;'));
+    }
+  });
+
+  it('refuses a three.js older than r187 (a block swapped per draw draws wrong cubes there), and runs on this one', () => {
+    assert.equal(MIN_THREE_REVISION, 187);
+    assert.equal(THREE.REVISION, '187');
+    checkThreeRevision();
+    checkThreeRevision('188');
+    for (const old of ['186', 160, 'dev']) {
+      assert.throws(() => checkThreeRevision(old), new RegExp(`^Error: AmbientCubeMaterial: three r${old} is older than r187`));
     }
   });
 
@@ -106,9 +124,15 @@ describe('patchAmbientCubeMaterial', () => {
     m.customProgramCacheKey = () => 'own-key';
     m.onBeforeRender = () => seen.push('render');
     patchAmbientCubeMaterial(m, { fallbackCube: CUBE });
-    assert.equal(m.customProgramCacheKey(), 'leafcube-ambient-cube/3|own-key');
+    assert.equal(m.customProgramCacheKey(), 'leafcube-ambient-cube/4|own-key');
+    const spec = patchAmbientCubeMaterial(new THREE.MeshPhongMaterial(), { localLightSpecular: true });
+    assert.equal(spec.customProgramCacheKey(), 'leafcube-ambient-cube/4+specular', 'its own program');
+    const sf = compile(spec, 'phong').fragmentShader;
+    assert.ok(sf.includes('#define LEAFCUBE_LOCAL_SPECULAR') && sf.includes('RE_Direct( leafcubeLight,'));
+    assert.ok(!compile(patchAmbientCubeMaterial(new THREE.MeshPhongMaterial()), 'phong').fragmentShader.includes('#define LEAFCUBE_LOCAL_SPECULAR'));
+    assert.equal(spec.clone().customProgramCacheKey(), 'leafcube-ambient-cube/4+specular', 'a clone keeps it');
     const s = compile(m, 'standard');
-    assert.ok(s.fragmentShader.startsWith('// own') && s.fragmentShader.includes('leafcubeAmbient('));
+    assert.ok(s.fragmentShader.startsWith('// own') && s.fragmentShader.includes('leafcubeAmbientCube('));
     m.onBeforeRender(null, null, null, new THREE.BufferGeometry(), new THREE.Mesh());
     assert.deepEqual(seen, ['compile', 'render']);
 
@@ -120,7 +144,7 @@ describe('patchAmbientCubeMaterial', () => {
     assert.deepEqual(getFallbackAmbientCube(c).get(new Float32Array(18)), CUBE);
     assert.notEqual(getFallbackAmbientCube(c), getFallbackAmbientCube(m), 'the clone has its own fallback block');
     assert.ok(isAmbientCubeMaterial(c.clone()), 'a clone of a clone');
-    assert.ok(compile(c, 'standard').fragmentShader.includes('leafcubeAmbient('));
+    assert.ok(compile(c, 'standard').fragmentShader.includes('leafcubeAmbientCube('));
   });
 
   it('swaps the drawn object\'s uniform block in material.onBeforeRender (nearest bound ancestor, else fallback)', () => {
@@ -434,10 +458,10 @@ describe('local lights: the shader program', () => {
     for (const [Ctor, lib] of MATERIALS) {
       const m = patchAmbientCubeMaterial(new Ctor());
       const inst = compile(m, lib, { instancing: true });
-      assert.ok(inst.vertexShader.includes('flat varying int vLeafcubeInstance;'));
+      assert.ok(inst.vertexShader.includes('flat out int vLeafcubeInstance;'));
       assert.ok(inst.vertexShader.includes('vLeafcubeInstance = gl_InstanceID;'));
       assert.ok(inst.fragmentShader.includes(`uniform highp sampler2D ${INSTANCE_LIGHTS_UNIFORM};`));
-      assert.ok(inst.fragmentShader.includes('flat varying int vLeafcubeInstance;'));
+      assert.ok(inst.fragmentShader.includes('flat in int vLeafcubeInstance;'));
       assert.ok(inst.uniforms[INSTANCE_LIGHTS_UNIFORM]?.value?.isDataTexture, `${lib}: the sampler uniform`);
       assert.equal(compile(m, lib).uniforms[INSTANCE_LIGHTS_UNIFORM], undefined, 'not in the plain program');
     }
@@ -858,5 +882,133 @@ describe('AmbientCubeEntity on a real 1.1 sidecar', () => {
       assert.deepEqual(Array.from(face0.subarray(3 * i, 3 * i + 3)), Array.from(want.cube.subarray(0, 3)));
       assert.deepEqual(Array.from(lights.styleMask.subarray(2 * i, 2 * i + 2)), Array.from(want.styleMask));
     });
+  });
+});
+
+describe('leafcube GLSL chunks and users\' shaders (patchLeafcubeShader)', () => {
+  /** A user's shader pair that includes the chunks. */
+  const shaders = {
+    vertexShader: '#include <leafcube_pars_vertex>\nvoid main() {\n#include <leafcube_vertex>\n}',
+    fragmentShader: '#include <leafcube_pars_fragment>\nvoid main() { vec3 l = leafcubeLighting( vec3( 0.0 ), vec3( 0.0, 1.0, 0.0 ) ); }',
+  };
+
+  it('registers the chunks in THREE.ShaderChunk under prefixed names, and the built-in patch injects the same GLSL', () => {
+    for (const [name, text] of Object.entries(LEAFCUBE_CHUNKS)) {
+      assert.match(name, /^leafcube_/);
+      assert.equal(THREE.ShaderChunk[name], text);
+    }
+    const f = compile(patchAmbientCubeMaterial(new THREE.MeshLambertMaterial()), 'lambert').fragmentShader;
+    assert.ok(f.includes(LEAFCUBE_FUNCTIONS), 'declared once: the patch injects the chunk text itself');
+  });
+
+  it('does not depend on three\'s <common> (a RawShaderMaterial can include it): no PI, saturate, includes', () => {
+    for (const [name, text] of Object.entries(LEAFCUBE_CHUNKS)) {
+      const code = text.replace(/\/\/[^\n]*/g, '');
+      for (const word of ['PI', 'RECIPROCAL_PI', 'saturate', 'pow2', 'EPSILON', 'inverseTransformDirection', 'varying', 'attribute']) {
+        assert.ok(!new RegExp(`\\b${word}\\b`).test(code), `${name} uses ${word}`);
+      }
+      assert.ok(!code.includes('#include'), `${name} includes nothing`);
+    }
+    const f = LEAFCUBE_CHUNKS.leafcube_pars_fragment;
+    assert.ok(f.includes('vec3 leafcubeAmbientCube( const in vec3 threeWorldNormal )'));
+    assert.ok(f.includes('vec3 leafcubeLocalLights( const in vec3 P, const in vec3 N )'));
+    assert.ok(f.includes('bool leafcubeLocalLight( const in int i, const in vec3 P, out vec3 D, out vec3 color, out float weight )'));
+    assert.match(f, /#if defined\( LEAFCUBE_PLAIN_UNIFORMS \)\nuniform vec4 leafcubeCube\[ 6 \];\nuniform vec4 leafcubeLightInfo;/);
+    assert.match(f, /#else\nlayout\(std140\) uniform LeafcubeAmbientCube \{/);
+  });
+
+  it('binds the drawn object\'s block (default) or points plain uniforms at its vectors, with uniformsNeedUpdate', () => {
+    const geometry = new THREE.SphereGeometry(1);
+    for (const declarations of ['block', 'uniforms']) {
+      const m = patchLeafcubeShader(new THREE.ShaderMaterial(shaders), { declarations, fallbackCube: CUBE });
+      assert.ok(isLeafcubeShader(m));
+      assert.equal('LEAFCUBE_PLAIN_UNIFORMS' in m.defines, declarations === 'uniforms');
+      const a = new THREE.Mesh(geometry, m);
+      const group = new THREE.Group().add(new THREE.Mesh(geometry, m));
+      const entity = new AmbientCubeEntity(a).setCube(CUBE.map((v) => v / 2));
+      const groupEntity = new AmbientCubeEntity(group);
+      assert.equal(findBoundAmbientCube(group.children[0]), groupEntity.uniforms);
+      for (const [object, want] of [[a, entity.uniforms], [group.children[0], groupEntity.uniforms],
+        [new THREE.Mesh(geometry, m), getLeafcubeShaderFallback(m)]]) {
+        m.uniformsNeedUpdate = false;
+        m.onBeforeRender(null, null, null, geometry, object, null);
+        if (declarations === 'block') {
+          assert.equal(m.uniformsGroups[0], want.group);
+        } else {
+          assert.equal(m.uniforms.leafcubeCube.value, want.faces);
+          assert.equal(m.uniforms.leafcubeLightInfo.value, want.lightInfo);
+          assert.equal(m.uniforms.leafcubeLights.value, want.lights);
+          assert.equal(m.uniformsNeedUpdate, true, 'three uploads a ShaderMaterial\'s uniforms between draws only with the flag');
+        }
+      }
+      assert.deepEqual(getLeafcubeShaderFallback(m).get(new Float32Array(18)), CUBE);
+      const c = m.clone();
+      assert.ok(isLeafcubeShader(c), 'a clone stays patched');
+      assert.notEqual(getLeafcubeShaderFallback(c), getLeafcubeShaderFallback(m));
+      assert.deepEqual(getLeafcubeShaderFallback(c).get(new Float32Array(18)), CUBE);
+      assert.deepEqual(c.defines, m.defines);
+    }
+  });
+
+  it('keeps the material\'s own onBeforeRender (after), and re-patching only changes the fallback cube', () => {
+    const seen = [];
+    const m = new THREE.ShaderMaterial(shaders);
+    m.onBeforeRender = () => seen.push('own');
+    patchLeafcubeShader(m);
+    m.onBeforeRender(null, null, null, new THREE.BufferGeometry(), new THREE.Mesh());
+    assert.deepEqual(seen, ['own']);
+    assert.equal(patchLeafcubeShader(m, { fallbackCube: CUBE }), m);
+    assert.deepEqual(getLeafcubeShaderFallback(m).get(new Float32Array(18)), CUBE);
+  });
+
+  it('instanced: the sampler follows the drawn InstancedMesh\'s lights texture; wrong objects and options throw', () => {
+    const m = patchLeafcubeShader(new THREE.RawShaderMaterial({ ...shaders, glslVersion: THREE.GLSL3 }), { instanced: true });
+    assert.equal(m.defines.LEAFCUBE_INSTANCED, '');
+    const a = new THREE.InstancedMesh(new THREE.SphereGeometry(1), m, 2);
+    const b = new THREE.InstancedMesh(new THREE.SphereGeometry(1), m, 2);
+    a.name = 'a';
+    assert.throws(() => m.onBeforeRender(null, null, null, a.geometry, a), /^Error: LeafcubeShader: InstancedMesh "a" has no per-instance cube attributes/);
+    const la = setupInstanceLights(a);
+    const lb = setupInstanceLights(b);
+    m.onBeforeRender(null, null, null, a.geometry, a);
+    assert.equal(m.uniforms[INSTANCE_LIGHTS_UNIFORM].value, la.texture);
+    m.uniformsNeedUpdate = false;
+    m.onBeforeRender(null, null, null, b.geometry, b);
+    assert.equal(m.uniforms[INSTANCE_LIGHTS_UNIFORM].value, lb.texture);
+    assert.equal(m.uniformsNeedUpdate, true);
+    assert.throws(() => m.onBeforeRender(null, null, null, a.geometry, new THREE.Mesh(a.geometry, m)),
+      /LeafcubeShader: object "" drawn with a material patched with instanced: true/);
+    assert.throws(() => patchLeafcubeShader(new THREE.RawShaderMaterial(shaders)), /^TypeError: LeafcubeShader: a RawShaderMaterial needs glslVersion: THREE.GLSL3/);
+    assert.throws(() => patchLeafcubeShader(/** @type {any} */ (new THREE.MeshBasicMaterial())), /^TypeError: LeafcubeShader: patchLeafcubeShader needs a ShaderMaterial/);
+    assert.throws(() => patchLeafcubeShader(new THREE.ShaderMaterial(shaders), /** @type {any} */ ({ declarations: 'ubo' })),
+      /^TypeError: LeafcubeShader: declarations must be 'block' or 'uniforms'/);
+  });
+});
+
+describe('leafcube-client/webgpu node materials (structure; pixels: test/browser/webgpu.test.mjs)', () => {
+  const kinds = [
+    [webgpu.LeafcubeLambertNodeMaterial, 'LeafcubeLambertNodeMaterial', 'isMeshLambertNodeMaterial'],
+    [webgpu.LeafcubePhongNodeMaterial, 'LeafcubePhongNodeMaterial', 'isMeshPhongNodeMaterial'],
+    [webgpu.LeafcubeStandardNodeMaterial, 'LeafcubeStandardNodeMaterial', 'isMeshStandardNodeMaterial'],
+    [webgpu.LeafcubePhysicalNodeMaterial, 'LeafcubePhysicalNodeMaterial', 'isMeshPhysicalNodeMaterial'],
+  ];
+
+  it('subclasses three\'s node materials with a type of their own and a Node-valued property', () => {
+    for (const [Ctor, type, flag] of kinds) {
+      const m = new Ctor({ color: 0x808080, fallbackCube: CUBE });
+      assert.equal(Ctor.type, type, 'its own program cache type');
+      assert.equal(m.type, type);
+      assert.equal(m[flag], true);
+      assert.ok(webgpu.isLeafcubeNodeMaterial(m));
+      assert.equal(m.leafcubeValuesNode.isNode, true, 'a Node property: three refreshes static objects each frame');
+      assert.equal(m.color.getHex(), 0x808080, 'the base parameters still apply');
+      assert.deepEqual(m.leafcubeFallback.get(new Float32Array(18)), CUBE);
+      const c = m.clone();
+      assert.ok(webgpu.isLeafcubeNodeMaterial(c) && c.type === type);
+      assert.notEqual(c.leafcubeFallback, m.leafcubeFallback);
+      assert.deepEqual(c.leafcubeFallback.get(new Float32Array(18)), CUBE);
+    }
+    assert.equal(webgpu.NODE_VALUES_VEC4S, 27);
+    assert.equal(webgpu.isLeafcubeNodeMaterial(new THREE.MeshLambertMaterial()), false);
   });
 });

@@ -8,3 +8,5 @@
 export * from './lights.js';
 export * from './material.js';
 export * from './entity.js';
+export * from './glsl.js';
+export * from './shader.js';

@@ -27,15 +27,11 @@ export type CubeValues = ArrayLike<number>;
 /** Materials the patch supports (MeshPhysicalMaterial is a MeshStandardMaterial). */
 export type AmbientCubeCapableMaterial = MeshLambertMaterial | MeshPhongMaterial | MeshToonMaterial | MeshStandardMaterial;
 
-/**
- * The std140 uniform block name: "LeafcubeAmbientCube"
- * (`vec4 leafcubeCube[6]; vec4 leafcubeLightInfo; vec4 leafcubeLights[20];`, 432 bytes).
- */
-export declare const AMBIENT_CUBE_BLOCK_NAME: 'LeafcubeAmbientCube';
-/** The per-instance vec3 attributes of an InstancedMesh, one per Source face: leafcubeCube0 .. leafcubeCube5. */
-export declare const INSTANCE_CUBE_ATTRIBUTES: readonly string[];
-/** The sampler uniform of the per-instance lights texture: "leafcubeInstanceLights". */
-export declare const INSTANCE_LIGHTS_UNIFORM: 'leafcubeInstanceLights';
+export { AMBIENT_CUBE_BLOCK_NAME, INSTANCE_CUBE_ATTRIBUTES, INSTANCE_LIGHTS_UNIFORM } from './glsl.js';
+/** The oldest three.js release supported: 187 (r160-r186 draw wrong cubes with a block swapped per draw). */
+export declare const MIN_THREE_REVISION: 187;
+/** Throws "AmbientCubeMaterial: three rN is older than r187, ..." for an older release (default: the imported one). */
+export declare function checkThreeRevision(revision?: string | number): void;
 /** Instances per row of an InstanceLights texture: 64. */
 export declare const INSTANCE_LIGHTS_PER_ROW: 64;
 
@@ -90,13 +86,22 @@ export declare class InstanceLights {
  * customProgramCacheKey, onBeforeRender and clone (a clone stays patched); the material's own hooks are kept.
  * @throws TypeError for another material; Error when three's shader source lacks the chunks the patch needs
  */
-export declare function patchAmbientCubeMaterial<M extends Material>(material: M, options?: { fallbackCube?: CubeValues }): M;
+export declare function patchAmbientCubeMaterial<M extends Material>(
+  material: M,
+  options?: {
+    fallbackCube?: CubeValues;
+    /** The local lights go through three's direct-light BRDF (Phong, Standard, Physical highlights); default false. */
+    localLightSpecular?: boolean;
+  },
+): M;
 /** Whether a material was patched (or cloned from a patched one). */
 export declare function isAmbientCubeMaterial(material: Material): boolean;
 /** The cube of meshes drawn with no binding. */
 export declare function getFallbackAmbientCube(material: Material): AmbientCubeUniforms;
 /** Binds a cube to an object and the patched meshes below it (WeakMap; clones are not bound). null unbinds. */
 export declare function bindAmbientCube(object: Object3D, uniforms: AmbientCubeUniforms | null): void;
+/** The cube the object is drawn with: its own binding or its nearest bound ancestor's, if any. */
+export declare function findBoundAmbientCube(object: Object3D): AmbientCubeUniforms | undefined;
 /** The cube bound to the object itself, if any. */
 export declare function getBoundAmbientCube(object: Object3D): AmbientCubeUniforms | undefined;
 /** Adds the six per-instance cube attributes (zeros) to an InstancedMesh's geometry. */

@@ -16,7 +16,10 @@
  * where that is > 0.01 and 0 elsewhere (`FORMAT.constants.surfaceEmitterMin`, the engine's cut for a face seen
  * edge-on: a threshold, not its cone parameters' ramp). They are diffuse (Lambert) light added to the cube's
  * irradiance, as the spec ("Lighting at a point", pipeline/leafcube/sidecar/__init__.py) specifies: no specular
- * highlight. With no local light (count 0, a 1.0 sidecar) the result is the cube alone, bit for bit as before.
+ * highlight. With `localLightSpecular: true` they go through three's direct-light BRDF instead (`RE_Direct`, light
+ * colour PI x color x dist x cone, view space): Phong, Standard and Physical then show highlights, as the engine's
+ * phong-lit models get from their local lights. With no local light (count 0, a 1.0 sidecar) the result is the cube
+ * alone, bit for bit as before.
  *
  * The value replaces three's AmbientLight, HemisphereLight, LightProbe and light-probe-grid terms; three's direct
  * lights (point, spot, directional) still add on top. Lightmaps and environment maps (`envMap`,
@@ -55,6 +58,7 @@ import {
   FloatType,
   InstancedBufferAttribute,
   NearestFilter,
+  REVISION,
   RGBAFormat,
   ShaderChunk,
   ShaderLib,
@@ -63,48 +67,26 @@ import {
   Vector4,
 } from 'three';
 
-import { FORMAT } from '../format.js';
+import {
+  AMBIENT_CUBE_BLOCK_NAME,
+  INSTANCE_CUBE_ATTRIBUTES,
+  INSTANCE_LIGHTS_UNIFORM,
+  LEAFCUBE_DECLARATIONS,
+  LEAFCUBE_FUNCTIONS,
+  LEAFCUBE_VERTEX_COPY,
+  LEAFCUBE_VERTEX_DECLARATIONS,
+} from './glsl.js';
 import { MAX_LOCAL_LIGHTS, PACKED_LIGHTS_FLOATS, PACKED_LIGHTS_VEC4S, packLocalLights, packLocalLightsAt } from './lights.js';
 
 const PREFIX = 'AmbientCubeMaterial: ';
 
-/**
- * The name of the std140 uniform block the patched shaders declare:
- * `uniform LeafcubeAmbientCube { vec4 leafcubeCube[6]; vec4 leafcubeLightInfo; vec4 leafcubeLights[20]; }`
- * (the cube, then the packed local lights: see {@link module:leafcube-client/three/lights}).
- */
-export const AMBIENT_CUBE_BLOCK_NAME = 'LeafcubeAmbientCube';
+export { AMBIENT_CUBE_BLOCK_NAME, INSTANCE_CUBE_ATTRIBUTES, INSTANCE_LIGHTS_UNIFORM } from './glsl.js';
 
-/**
- * The per-instance vec3 attributes an InstancedMesh needs, one per cube face in Source order
- * (+X, -X, +Y, -Y, +Z, -Z), linear RGB.
- */
-export const INSTANCE_CUBE_ATTRIBUTES = Object.freeze([
-  'leafcubeCube0',
-  'leafcubeCube1',
-  'leafcubeCube2',
-  'leafcubeCube3',
-  'leafcubeCube4',
-  'leafcubeCube5',
-]);
-
-/** The sampler uniform of an InstancedMesh's per-instance local lights (a {@link InstanceLights} texture). */
-export const INSTANCE_LIGHTS_UNIFORM = 'leafcubeInstanceLights';
 /** Instances per texture row of an {@link InstanceLights} texture (each takes 21 RGBA32F texels). */
 export const INSTANCE_LIGHTS_PER_ROW = 64;
 
 /** The program cache key part of the patch; bump when the injected GLSL changes. */
-const CACHE_KEY = 'leafcube-ambient-cube/3';
-
-/**
- * A number as a GLSL ES 3.00 float literal (always with a decimal point or an exponent: GLSL does not convert an
- * int literal to float).
- * @param {number} value finite
- */
-function glslFloat(value) {
-  const text = String(value);
-  return /[.e]/.test(text) ? text : `${text}.0`;
-}
+const CACHE_KEY = 'leafcube-ambient-cube/4';
 
 /** What the patch looks for in three's shaders, and where. */
 const FRAGMENT_COMMON = '#include <common>';
@@ -125,104 +107,8 @@ const SHADER_LIB_OF = /** @type {const} */ ([
   ['isMeshToonMaterial', 'toon'],
 ]);
 
-const FRAGMENT_DECLARATIONS = /* glsl */ `
-// leafcube: Source leaf ambient cube, faces +X, -X, +Y, -Y, +Z, -Z (Source axes), linear RGB, and up to
-// ${MAX_LOCAL_LIGHTS} local lights (three world space, scene units; distances in Source units: x scale)
-#ifdef LEAFCUBE_INSTANCED
-varying vec3 vLeafcubeCube0;
-varying vec3 vLeafcubeCube1;
-varying vec3 vLeafcubeCube2;
-varying vec3 vLeafcubeCube3;
-varying vec3 vLeafcubeCube4;
-varying vec3 vLeafcubeCube5;
-#define LEAFCUBE_FACE0 vLeafcubeCube0
-#define LEAFCUBE_FACE1 vLeafcubeCube1
-#define LEAFCUBE_FACE2 vLeafcubeCube2
-#define LEAFCUBE_FACE3 vLeafcubeCube3
-#define LEAFCUBE_FACE4 vLeafcubeCube4
-#define LEAFCUBE_FACE5 vLeafcubeCube5
-// per instance ${PACKED_LIGHTS_VEC4S} RGBA32F texels (count, scale, 0, 0; then 5 per light), ${INSTANCE_LIGHTS_PER_ROW} instances a row
-flat varying int vLeafcubeInstance;
-uniform highp sampler2D ${INSTANCE_LIGHTS_UNIFORM};
-#define LEAFCUBE_LIGHT( i, k ) texelFetch( ${INSTANCE_LIGHTS_UNIFORM}, leafcubeBase + ivec2( 1 + 5 * ( i ) + ( k ), 0 ), 0 )
-#else
-layout(std140) uniform ${AMBIENT_CUBE_BLOCK_NAME} {
-	vec4 leafcubeCube[ 6 ];
-	vec4 leafcubeLightInfo; // count, scale (Source units per scene unit), 0, 0
-	vec4 leafcubeLights[ ${MAX_LOCAL_LIGHTS * 5} ]; // 5 per light
-};
-#define LEAFCUBE_FACE0 leafcubeCube[ 0 ].rgb
-#define LEAFCUBE_FACE1 leafcubeCube[ 1 ].rgb
-#define LEAFCUBE_FACE2 leafcubeCube[ 2 ].rgb
-#define LEAFCUBE_FACE3 leafcubeCube[ 3 ].rgb
-#define LEAFCUBE_FACE4 leafcubeCube[ 4 ].rgb
-#define LEAFCUBE_FACE5 leafcubeCube[ 5 ].rgb
-#define LEAFCUBE_LIGHT( i, k ) leafcubeLights[ 5 * ( i ) + ( k ) ]
-#endif
-// The Source shader's evaluation (common_vs_fxc.h AmbientLight): w = n * n, one face per axis by sign.
-vec3 leafcubeAmbient( const in vec3 threeWorldNormal ) {
-	vec3 n = vec3( threeWorldNormal.x, - threeWorldNormal.z, threeWorldNormal.y ); // three -> Source axes
-	vec3 w = n * n;
-	return w.x * ( n.x < 0.0 ? LEAFCUBE_FACE1 : LEAFCUBE_FACE0 )
-		+ w.y * ( n.y < 0.0 ? LEAFCUBE_FACE3 : LEAFCUBE_FACE2 )
-		+ w.z * ( n.z < 0.0 ? LEAFCUBE_FACE5 : LEAFCUBE_FACE4 );
-}
-// A surface light's emitter term is its cosine -D.direction where that is > this, else 0 (the spec's surface cut,
-// ON_EPSILON / 10 as in the engine's Engine_WorldLightAngle; float32(0.01) here decides as the engine's float vs double).
-const float leafcubeSurfaceEmitterMin = ${glslFloat(FORMAT.constants.surfaceEmitterMin)};
-// The local lights (the spec's per-pixel terms): color * dist * cone * max(0, N.D) each; P world position, N world normal.
-// Per light: position, type | direction, radius | color | constant, linear, quadratic | stopdot, stopdot2, exponent.
-vec3 leafcubeLocalLights( const in vec3 P, const in vec3 N ) {
-	vec3 sum = vec3( 0.0 );
-#ifdef LEAFCUBE_INSTANCED
-	ivec2 leafcubeSize = textureSize( ${INSTANCE_LIGHTS_UNIFORM}, 0 );
-	int leafcubePerRow = leafcubeSize.x / ${PACKED_LIGHTS_VEC4S};
-	if ( leafcubePerRow == 0 ) return sum; // no lights texture (the 1x1 default)
-	ivec2 leafcubeBase = ivec2( ( vLeafcubeInstance % leafcubePerRow ) * ${PACKED_LIGHTS_VEC4S}, vLeafcubeInstance / leafcubePerRow );
-	if ( leafcubeBase.y >= leafcubeSize.y ) return sum;
-	vec4 info = texelFetch( ${INSTANCE_LIGHTS_UNIFORM}, leafcubeBase, 0 );
-#else
-	vec4 info = leafcubeLightInfo;
-#endif
-	int count = int( info.x );
-	float scale = info.y;
-	for ( int i = 0; i < ${MAX_LOCAL_LIGHTS}; i ++ ) {
-		if ( i >= count ) break;
-		vec4 lp = LEAFCUBE_LIGHT( i, 0 );
-		vec4 ld = LEAFCUBE_LIGHT( i, 1 );
-		vec3 D;
-		float dist;
-		if ( lp.w > 2.5 ) { // sun: the light travels along direction
-			D = - ld.xyz;
-			dist = 1.0;
-		} else {
-			vec3 toLight = ( lp.xyz - P ) * scale; // Source units
-			float d2 = dot( toLight, toLight );
-			float d = sqrt( d2 );
-			D = d > 0.0 ? toLight / d : vec3( 0.0 );
-			if ( ld.w > 0.0 && d > ld.w ) {
-				dist = 0.0; // beyond the radius
-			} else if ( lp.w < 0.5 ) {
-				dist = 1.0 / max( 1.0, d2 ); // surface
-			} else {
-				vec4 la = LEAFCUBE_LIGHT( i, 3 );
-				float den = la.x + la.y * d + la.z * d2;
-				dist = den > 0.0 ? 1.0 / den : 0.0;
-			}
-		}
-		vec4 lc = LEAFCUBE_LIGHT( i, 4 );
-		float cosine = - dot( D, ld.xyz );
-		float cone;
-		if ( lp.w < 0.5 ) { // surface: the emitter cosine, 0 seen edge-on or from behind (a threshold, not a ramp)
-			cone = cosine > leafcubeSurfaceEmitterMin ? cosine : 0.0;
-		} else {
-			cone = cosine <= lc.y ? 0.0 : cosine >= lc.x ? 1.0 : pow( ( cosine - lc.y ) / ( lc.x - lc.y ), lc.z );
-		}
-		sum += LEAFCUBE_LIGHT( i, 2 ).rgb * ( dist * cone * max( 0.0, dot( N, D ) ) );
-	}
-	return sum;
-}
-`;
+/** The fragment declarations and functions, as users' shaders include them (three/glsl.js). */
+const FRAGMENT_DECLARATIONS = `${LEAFCUBE_DECLARATIONS}${LEAFCUBE_FUNCTIONS}`;
 
 const FRAGMENT_IRRADIANCE = /* glsl */ `
 #if defined( RE_IndirectDiffuse )
@@ -230,37 +116,31 @@ const FRAGMENT_IRRADIANCE = /* glsl */ `
 	// (x PI: three's BRDF divides by PI). World space: v * viewMatrix is the inverse (rigid) view transform.
 	vec3 leafcubeNormal = normalize( ( vec4( geometryNormal, 0.0 ) * viewMatrix ).xyz );
 	vec3 leafcubePosition = ( vec4( geometryPosition - viewMatrix[ 3 ].xyz, 0.0 ) * viewMatrix ).xyz;
-	irradiance = PI * ( leafcubeAmbient( leafcubeNormal ) + leafcubeLocalLights( leafcubePosition, leafcubeNormal ) );
+#ifdef LEAFCUBE_LOCAL_SPECULAR
+	// localLightSpecular: the cube alone here; the local lights go through three's direct-light BRDF (RE_Direct:
+	// its diffuse and specular; light colour x PI as for the irradiance), in view space.
+	irradiance = PI * leafcubeAmbientCube( leafcubeNormal );
+#if defined( STANDARD ) && ! ( NUM_SUN_LIGHTS > 0 || NUM_DIR_LIGHTS > 0 || NUM_POINT_LIGHTS > 0 || NUM_SPOT_LIGHTS > 0 )
+	// three sets the direct lights' multi-scattering compensation (lights_fragment_begin) only when the scene has
+	// direct lights: without it the local lights' specular would be 0. The same formula.
+	material.multiScatteringCompensation = 1.0 + material.specularColorBlended * ( 1.0 / ( material.dfg.x + material.dfg.y ) - 1.0 );
 #endif
-`;
-
-const VERTEX_DECLARATIONS = /* glsl */ `
-#ifdef LEAFCUBE_INSTANCED
-attribute vec3 leafcubeCube0;
-attribute vec3 leafcubeCube1;
-attribute vec3 leafcubeCube2;
-attribute vec3 leafcubeCube3;
-attribute vec3 leafcubeCube4;
-attribute vec3 leafcubeCube5;
-varying vec3 vLeafcubeCube0;
-varying vec3 vLeafcubeCube1;
-varying vec3 vLeafcubeCube2;
-varying vec3 vLeafcubeCube3;
-varying vec3 vLeafcubeCube4;
-varying vec3 vLeafcubeCube5;
-flat varying int vLeafcubeInstance;
+#if defined( RE_Direct )
+	for ( int leafcubeI = 0; leafcubeI < ${MAX_LOCAL_LIGHTS}; leafcubeI ++ ) {
+		vec3 leafcubeD;
+		vec3 leafcubeColor;
+		float leafcubeWeight;
+		if ( ! leafcubeLocalLight( leafcubeI, leafcubePosition, leafcubeD, leafcubeColor, leafcubeWeight ) ) break;
+		IncidentLight leafcubeLight;
+		leafcubeLight.direction = normalize( ( viewMatrix * vec4( leafcubeD, 0.0 ) ).xyz );
+		leafcubeLight.color = PI * leafcubeColor * leafcubeWeight;
+		leafcubeLight.visible = true;
+		RE_Direct( leafcubeLight, geometryPosition, geometryNormal, geometryViewDir, geometryClearcoatNormal, material, reflectedLight );
+	}
 #endif
-`;
-
-const VERTEX_COPY = /* glsl */ `
-#ifdef LEAFCUBE_INSTANCED
-	vLeafcubeCube0 = leafcubeCube0;
-	vLeafcubeCube1 = leafcubeCube1;
-	vLeafcubeCube2 = leafcubeCube2;
-	vLeafcubeCube3 = leafcubeCube3;
-	vLeafcubeCube4 = leafcubeCube4;
-	vLeafcubeCube5 = leafcubeCube5;
-	vLeafcubeInstance = gl_InstanceID;
+#else
+	irradiance = PI * leafcubeLighting( leafcubePosition, leafcubeNormal );
+#endif
 #endif
 `;
 
@@ -276,10 +156,31 @@ function requireAnchor(source, anchor, where) {
 }
 
 /**
+ * The oldest three.js release the per-entity path is right on: r160-r186 remember a uniform block's binding per
+ * program (a block swapped per draw on a shared material draws another entity's cube) and cannot build a Uniform
+ * of a Vector4 array. The package's peer range (^0.187.0) starts here.
+ */
+export const MIN_THREE_REVISION = 187;
+
+/**
+ * Refuses a three.js release older than {@link MIN_THREE_REVISION} (it would draw wrong cubes, not fail).
+ * @param {string | number} [revision] three's REVISION (default: the three.js this module imported)
+ * @throws {Error} "AmbientCubeMaterial: three r186 is older than r187, ..."
+ */
+export function checkThreeRevision(revision = REVISION) {
+  const r = Number.parseInt(String(revision), 10);
+  if (!(r >= MIN_THREE_REVISION)) {
+    throw new Error(`${PREFIX}three r${revision} is older than r${MIN_THREE_REVISION}, the oldest release whose ` +
+      'uniform blocks can be swapped per draw on a shared material (peer range ^0.187.0)');
+  }
+}
+
+/**
  * Checks that three's shader chunks still hold what the patch relies on (a few string searches, at every patch).
  * @param {string} lib a ShaderLib key
  */
 function checkShaderLib(lib) {
+  checkThreeRevision();
   const shader = ShaderLib[lib];
   if (shader === undefined) throw new Error(`${PREFIX}three.js has no ShaderLib.${lib}`);
   requireAnchor(shader.fragmentShader, FRAGMENT_COMMON, `ShaderLib.${lib} fragment shader`);
@@ -441,6 +342,7 @@ export class AmbientCubeUniforms {
  * @property {((shader: any, renderer: any) => void) | null} previousCompile the material's own onBeforeCompile
  * @property {string} previousKey the material's own program cache key part
  * @property {((...args: any[]) => void) | null} previousRender the material's own onBeforeRender
+ * @property {boolean} specular localLightSpecular: the local lights go through three's direct-light BRDF
  * @property {{ value: import('three').Texture }} instanceLights the sampler uniform of instanced draws: the drawn
  *   InstancedMesh's lights texture (set per draw), else a 1x1 texture that means no lights
  */
@@ -473,16 +375,17 @@ function onBeforeCompileAmbientCube(shader, renderer) {
   requireAnchor(shader.vertexShader, VERTEX_ANCHOR, 'the vertex shader');
   // three defines USE_INSTANCING in the vertex shader only; the program parameters say it for both stages.
   const instanced = /** @type {any} */ (shader).instancing === true ? '#define LEAFCUBE_INSTANCED\n' : '';
+  const specular = state?.specular === true ? '#define LEAFCUBE_LOCAL_SPECULAR\n' : '';
   if (instanced !== '' && state !== undefined) {
     /** @type {any} */ (shader).uniforms ??= {};
     /** @type {any} */ (shader).uniforms[INSTANCE_LIGHTS_UNIFORM] = state.instanceLights;
   }
   shader.fragmentShader = shader.fragmentShader
-    .replace(FRAGMENT_COMMON, `${FRAGMENT_COMMON}\n${instanced}${FRAGMENT_DECLARATIONS}`)
+    .replace(FRAGMENT_COMMON, `${FRAGMENT_COMMON}\n${instanced}${specular}${FRAGMENT_DECLARATIONS}`)
     .replace(FRAGMENT_ANCHOR, `${FRAGMENT_IRRADIANCE}\n${FRAGMENT_ANCHOR}`);
   shader.vertexShader = shader.vertexShader
-    .replace(VERTEX_COMMON, `${VERTEX_COMMON}\n${instanced}${VERTEX_DECLARATIONS}`)
-    .replace(VERTEX_ANCHOR, `${VERTEX_ANCHOR}\n${VERTEX_COPY}`);
+    .replace(VERTEX_COMMON, `${VERTEX_COMMON}\n${instanced}${LEAFCUBE_VERTEX_DECLARATIONS}`)
+    .replace(VERTEX_ANCHOR, `${VERTEX_ANCHOR}\n${LEAFCUBE_VERTEX_COPY}`);
 }
 
 /**
@@ -512,13 +415,7 @@ function onBeforeRenderAmbientCube(renderer, scene, camera, geometry, object, gr
       /** @type {any} */ (renderer)?.state?.useProgram(null);
     }
   } else {
-    /** @type {AmbientCubeUniforms | undefined} */
-    let bound;
-    for (let o = /** @type {import('three').Object3D | null} */ (object); o !== null; o = o.parent) {
-      bound = BINDINGS.get(o);
-      if (bound !== undefined) break;
-    }
-    /** @type {any} */ (this).uniformsGroups = (bound ?? state.fallback).groups;
+    /** @type {any} */ (this).uniformsGroups = (findBoundAmbientCube(object) ?? state.fallback).groups;
   }
   if (state.previousRender !== null) state.previousRender.call(this, renderer, scene, camera, geometry, object, group);
 }
@@ -530,7 +427,8 @@ function onBeforeRenderAmbientCube(renderer, scene, camera, geometry, object, gr
  */
 function programCacheKeyAmbientCube() {
   const state = PATCHED.get(this);
-  return state && state.previousKey ? `${CACHE_KEY}|${state.previousKey}` : CACHE_KEY;
+  const key = state?.specular === true ? `${CACHE_KEY}+specular` : CACHE_KEY;
+  return state && state.previousKey ? `${key}|${state.previousKey}` : key;
 }
 
 /**
@@ -544,7 +442,7 @@ function cloneAmbientCube() {
   const copy = new Ctor().copy(this);
   const cube = new Float32Array(18);
   state.fallback.get(cube);
-  return patchAmbientCubeMaterialWith(copy, cube, state.previousCompile, state.previousKey, state.previousRender);
+  return patchAmbientCubeMaterialWith(copy, cube, state.previousCompile, state.previousKey, state.previousRender, state.specular);
 }
 
 /**
@@ -553,8 +451,9 @@ function cloneAmbientCube() {
  * @param {PatchState['previousCompile']} previousCompile
  * @param {string} previousKey
  * @param {PatchState['previousRender']} previousRender
+ * @param {boolean} specular
  */
-function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, previousKey, previousRender) {
+function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, previousKey, previousRender, specular) {
   /** @type {any} */
   const m = material;
   const lib = SHADER_LIB_OF.find(([flag]) => m[flag] === true);
@@ -569,6 +468,7 @@ function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, p
     previousCompile,
     previousKey,
     previousRender,
+    specular,
     instanceLights: { value: NO_INSTANCE_LIGHTS },
   };
   PATCHED.set(m, state);
@@ -584,12 +484,16 @@ function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, p
 /**
  * Patches a built-in lit material in place so that its ambient term is a Source leaf ambient cube (see the module
  * description). A material's own onBeforeCompile / customProgramCacheKey / onBeforeRender set before patching are
- * kept and run first (onBeforeRender after). Patching a patched material only changes its fallback cube.
+ * kept and run first (onBeforeRender after). Patching a patched material only changes its fallback cube and, when
+ * given, localLightSpecular.
  * @template {import('three').Material} M
  * @param {M} material MeshLambertMaterial, MeshPhongMaterial, MeshToonMaterial, MeshStandardMaterial or
  *   MeshPhysicalMaterial
- * @param {{ fallbackCube?: ArrayLike<number> }} [options] `fallbackCube`: 18 linear values (Source face order) for
- *   meshes drawn with no binding (default zeros: black ambient)
+ * @param {{ fallbackCube?: ArrayLike<number>, localLightSpecular?: boolean }} [options] `fallbackCube`: 18 linear
+ *   values (Source face order) for meshes drawn with no binding (default zeros: black ambient);
+ *   `localLightSpecular` (default false): the four local lights go through three's direct-light BRDF instead of the
+ *   irradiance, so Phong, Standard and Physical show their highlights (diffuse then as three's own lights: Standard
+ *   times 1 - F); Lambert and Toon look the same either way
  * @returns {M} material
  * @throws {TypeError} "AmbientCubeMaterial: ..." for another kind of material
  * @throws {Error} "AmbientCubeMaterial: ..." when three's shader source lacks what the patch needs
@@ -602,6 +506,10 @@ export function patchAmbientCubeMaterial(material, options = {}) {
   const existing = PATCHED.get(material);
   if (existing !== undefined) {
     if (options.fallbackCube !== undefined) existing.fallback.set(options.fallbackCube);
+    if (options.localLightSpecular !== undefined && (options.localLightSpecular === true) !== existing.specular) {
+      existing.specular = options.localLightSpecular === true;
+      material.needsUpdate = true;
+    }
     return material;
   }
   /** @type {any} */
@@ -612,7 +520,8 @@ export function patchAmbientCubeMaterial(material, options = {}) {
     ? String(m.customProgramCacheKey())
     : '';
   const ownRender = m && m.onBeforeRender !== proto?.onBeforeRender ? m.onBeforeRender : null;
-  return /** @type {M} */ (patchAmbientCubeMaterialWith(m, options.fallbackCube, ownCompile, ownKey, ownRender));
+  return /** @type {M} */ (patchAmbientCubeMaterialWith(m, options.fallbackCube, ownCompile, ownKey, ownRender,
+    options.localLightSpecular === true));
 }
 
 /**
@@ -652,6 +561,20 @@ export function bindAmbientCube(object, uniforms) {
   } else {
     throw new TypeError(`${PREFIX}bindAmbientCube needs AmbientCubeUniforms or null`);
   }
+}
+
+/**
+ * The cube an object is drawn with: the binding of the object itself or of its nearest bound ancestor, if any (what
+ * a patched material, or a user's shader bound with patchLeafcubeShader, reads per draw). Allocates nothing.
+ * @param {import('three').Object3D} object
+ * @returns {AmbientCubeUniforms | undefined}
+ */
+export function findBoundAmbientCube(object) {
+  for (let o = /** @type {import('three').Object3D | null} */ (object); o !== null; o = o.parent) {
+    const bound = BINDINGS.get(o);
+    if (bound !== undefined) return bound;
+  }
+  return undefined;
 }
 
 /**

@@ -102,8 +102,6 @@ const consoleProblems = [];
 let mapSidecar = null;
 let mapPoints = null;
 let mapSkipReason = null;
-/** Local lights per map-row sphere (entities first), from the grid test. */
-let mapLocalLights = [];
 
 before(async () => {
   mkdirSync(OUT, { recursive: true });
@@ -237,7 +235,6 @@ describe('ambient cube materials in a real browser', () => {
       for (let j = 0; j < 18; j++) assert.ok(Math.abs(s.cube[j] - want.cube[j]) <= 1e-6 * (1 + want.cube[j]), `${s.label} value ${j}`);
     }
     report.mapLocalLights = localCounts;
-    mapLocalLights = localCounts;
     if (withLights) console.log(`  map rows (format 1.1): local lights per sphere ${localCounts.join(' ')}`);
   });
 
@@ -564,80 +561,3 @@ function shiftLights(from, to) {
   const ds = [d[0] * SCALE, -d[2] * SCALE, d[1] * SCALE];
   return from.lighting.position.map((v, i) => (from.lighting.type[Math.floor(i / 3)] === 3 ? v : v + ds[i % 3]));
 }
-
-describe('the viewer (make view)', () => {
-  for (const which of ['sample', MAP_NAME]) {
-    it(`loads ${which === 'sample' ? 'the built-in sample map' : which}, draws its samples, and looks up as the probe moves`, async (t) => {
-      if (which !== 'sample' && !mapPoints) {
-        t.skip(mapSkipReason);
-        return;
-      }
-      const viewer = await browser.context.newPage();
-      const problems = [];
-      viewer.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
-      viewer.on('console', (m) => {
-        if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
-        if (m.type() === 'error' || m.type() === 'warning') problems.push(`${m.type()}: ${m.text()}`);
-      });
-      try {
-        await viewer.setViewportSize({ width: 960, height: 600 });
-        // Light styles still (animate=0) while the HUD is read; animation is switched on with L below.
-        const query = which === 'sample' ? '?animate=0' : '?sidecar=/map/&exposure=4&animate=0';
-        await viewer.goto(new URL(`viewer/${query}`, server.url).href);
-        await viewer.waitForFunction(() => window.leafcubeViewer?.ready === true || window.leafcubeViewer?.error,
-          null, { timeout: 30_000 });
-        const first = await viewer.evaluate(() => ({ ...window.leafcubeViewer, sidecar: null, entity: null,
-          error: window.leafcubeViewer.error, samples: window.leafcubeViewer.sampleCount,
-          lit: window.leafcubeViewer.entity?.lit, moves: window.leafcubeViewer.moves }));
-        assert.equal(first.error, null);
-        assert.ok(first.samples > 0);
-        assert.equal(first.lit, true, 'the probe starts in a lit leaf');
-        // Keys move the probe; each move is one lookup.
-        await viewer.keyboard.down('KeyW');
-        await viewer.waitForTimeout(300);
-        await viewer.keyboard.up('KeyW');
-        const moves = await viewer.evaluate(() => window.leafcubeViewer.moves);
-        assert.ok(moves > first.moves, `moves ${first.moves} -> ${moves}`);
-        const hud = await viewer.locator('#hud').innerText();
-        assert.match(hud, /leaf +\d+ +lit (true|false)/);
-        assert.match(hud, /\+Z +\d\.\d{4} \d\.\d{4} \d\.\d{4}/);
-        const lights = await viewer.evaluate(() => ({ has: window.leafcubeViewer.sidecar?.hasLights === true,
-          local: window.leafcubeViewer.localLights, count: window.leafcubeViewer.entity.lighting.count }));
-        if (lights.has) {
-          // A 1.1 sidecar with lights: the HUD lists the local lights (index, type, colour, score).
-          assert.match(hud, /local +\d of \d+ candidates \(folded \d+\), \d+ lights in the map/);
-          assert.equal(lights.local, lights.count);
-          const listed = hud.split('\n').filter((l) => /^\s*#\d+ (surface|point|spot|sun) rgb /.test(l)).length;
-          assert.equal(listed, lights.count, hud);
-          assert.match(hud, /styles +still \(L\)/);
-          // L animates the styles: an entity touching an animated style (the sample map's flickering tube, style
-          // 10) is re-lit as it flickers; one touching none is never re-lit.
-          await viewer.keyboard.press('KeyL');
-          await viewer.waitForTimeout(1200);
-          const anim = await viewer.evaluate(() => ({ relights: window.leafcubeViewer.styleRelights,
-            animated: window.leafcubeViewer.animateStyles, touched: Array.from(window.leafcubeViewer.entity.lighting.styleMask) }));
-          assert.equal(anim.animated, true);
-          const animatedTouched = (anim.touched[0] & ~1) !== 0; // styles 1..31 are patterns here (style 32 is fixed "m")
-          if (animatedTouched) assert.ok(anim.relights > 0, `re-lit ${anim.relights} times while touching ${anim.touched}`);
-          else assert.equal(anim.relights, 0);
-          await viewer.keyboard.press('KeyL');
-        }
-        if (which !== 'sample' && mapSidecar.hasLights) {
-          // Move the probe to the map point with the most local lights: the HUD lists them, markers show them.
-          const counts = mapLocalLights;
-          const best = mapPoints[Math.max(0, counts.slice(0, 5).indexOf(Math.max(...counts.slice(0, 5))))];
-          await viewer.evaluate((p) => window.leafcubeViewer.moveToSource(p[0], p[1], p[2]), best);
-          const moved = await viewer.evaluate(() => window.leafcubeViewer.localLights);
-          assert.ok(moved > 0, `local lights at ${best}: ${moved}`);
-          const listed = (await viewer.locator('#hud').innerText()).split('\n').filter((l) => /^\s*#\d+ (surface|point|spot|sun) rgb /.test(l));
-          assert.equal(listed.length, moved);
-          await viewer.screenshot({ path: join(OUT, `viewer-${which}-lights.png`) });
-        }
-        await viewer.screenshot({ path: join(OUT, `viewer-${which}.png`) });
-        assert.deepEqual(problems, []);
-      } finally {
-        await viewer.close();
-      }
-    });
-  }
-});

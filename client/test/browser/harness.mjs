@@ -22,10 +22,17 @@ export const CHROMIUM_ARGS = [
 ];
 
 /**
+ * Flags that give WebGPU headless: a Dawn adapter on SwiftShader Vulkan (`isFallbackAdapter`). Canvas presentation
+ * stays broken headless: render into a RenderTarget and read it back.
+ */
+export const WEBGPU_ARGS = ['--enable-unsafe-webgpu'];
+
+/**
  * Launches headless Chromium with a fresh profile folder (removed by `close`).
+ * @param {string[]} [extraArgs] more flags, e.g. {@link WEBGPU_ARGS}
  * @returns {Promise<{ context: import('playwright-core').BrowserContext, close: () => Promise<void> }>}
  */
-export async function launchChromium() {
+export async function launchChromium(extraArgs = []) {
   if (!existsSync(CHROMIUM)) {
     throw new Error(`browser test: ${CHROMIUM} is missing: run \`make test-browser\` (it installs Debian's chromium) ` +
       'or `apt-get update && apt-get install -y chromium`');
@@ -35,7 +42,7 @@ export async function launchChromium() {
   const context = await chromium.launchPersistentContext(profile, {
     executablePath: CHROMIUM,
     headless: true,
-    args: CHROMIUM_ARGS,
+    args: [...CHROMIUM_ARGS, ...extraArgs],
     viewport: { width: 1024, height: 768 },
   });
   return {
@@ -203,7 +210,27 @@ export const EMITTER_BAND = 0.001;
  * @returns {number[] | null} linear rgb
  */
 export function sourceLocalLights(L, P, N, band = 0.5) {
+  const terms = sourceLocalLightTerms(L, P, band);
+  if (terms === null) return null;
   const out = [0, 0, 0];
+  for (const { D, weighted } of terms) {
+    const lambert = Math.max(0, N[0] * D[0] + N[1] * D[1] + N[2] * D[2]);
+    for (let k = 0; k < 3; k++) out[k] += weighted[k] * lambert;
+  }
+  return out;
+}
+
+/**
+ * The per-light terms of {@link sourceLocalLights} before the N.D factor: for each light, D (unit, Source space,
+ * towards the light) and `weighted` = color * dist * cone. Null at a discontinuity (as sourceLocalLights).
+ * @param {{ count: number, type: number[], position: number[], direction: number[], color: number[],
+ *   attenuation: number[], cone: number[] }} L
+ * @param {number[]} P Source units
+ * @param {number} [band=0.5]
+ * @returns {{ D: number[], weighted: number[] }[] | null}
+ */
+export function sourceLocalLightTerms(L, P, band = 0.5) {
+  const out = [];
   for (let i = 0; i < L.count; i++) {
     const pos = L.position.slice(3 * i, 3 * i + 3);
     const axis = L.direction.slice(3 * i, 3 * i + 3);
@@ -231,8 +258,99 @@ export function sourceLocalLights(L, P, N, band = 0.5) {
     } else if (cosine <= stopdot2) cone = 0;
     else if (cosine >= stopdot) cone = 1;
     else cone = Math.pow((cosine - stopdot2) / (stopdot - stopdot2), exponent);
-    const lambert = Math.max(0, N[0] * D[0] + N[1] * D[1] + N[2] * D[2]);
-    for (let k = 0; k < 3; k++) out[k] += L.color[3 * i + k] * dist * cone * lambert;
+    out.push({ D, weighted: [0, 1, 2].map((k) => L.color[3 * i + k] * dist * cone) });
+  }
+  return out;
+}
+
+/**
+ * The specular materials' parameters (localLightSpecular) the pages use and {@link specularLocalFor} assumes, by
+ * sphere kind: linear specular colour, shininess (Phong); roughness (Standard, Physical; metalness 0).
+ */
+export const SPECULAR = { phongSpecular: { specular: 0.3, shininess: 40 }, standardSpecular: { roughness: 0.35 },
+  physicalSpecular: { roughness: 0.35 } };
+
+const dot3 = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+const unit = (v) => {
+  const l = Math.hypot(...v);
+  return v.map((x) => x / l);
+};
+/** three's F_Schlick (the Epic exp2 form). */
+const schlick = (f0, f90, dotVH) => {
+  const fresnel = 2 ** ((-5.55473 * dotVH - 6.98316) * dotVH);
+  return f0 * (1 - fresnel) + f90 * fresnel;
+};
+
+/**
+ * The CPU reference of the local lights given to three's direct term (written from three's BRDFs, not from the
+ * client): per light, irradiance = max(0, N.L) x PI x color x dist x cone; Phong: diffuse irradiance / PI plus
+ * Blinn-Phong irradiance x F x 1/4 x (s/2 + 1)/PI x (N.H)^s; Standard/Physical (dielectric, f0 0.04, f90 1): diffuse
+ * irradiance / PI x (1 - F), GGX irradiance x F x V_SmithCorrelated x D (alpha = (roughness + three's geometry
+ * roughness)^2, the latter from the sphere's screen-space normal derivatives); the multi-scattering factor
+ * (1 + 0.04 (1/Ess - 1), under 1%) is left out.
+ */
+/**
+ * A `localOf` for {@link compareView}: the local lights through three's direct-light BRDFs, for a view of spheres
+ * (orthographic camera) whose kinds are keys of {@link SPECULAR}.
+ * @param {any} image a view (cameraMatrixWorld, ortho, pixels)
+ */
+export function specularLocalFor(image) {
+  const m = image.cameraMatrixWorld;
+  const right = [m[0], m[1], m[2]];
+  const up = [m[4], m[5], m[6]];
+  const pixel = (image.ortho.right - image.ortho.left) / image.pixels.width; // scene units per pixel
+  return (s, lights, P, normal, view) => specularLocal(s, lights, P, normal, view, (() => {
+    // three's geometry roughness (getGeometryRoughness: the largest |dFdx|, |dFdy| component of the view normal):
+    // on a sphere seen orthographically, d n / d pixel = pixel / R x (1, 0, -x / z) and (0, 1, -y / z).
+    const x = Math.abs(dot3(normal, right));
+    const y = Math.abs(dot3(normal, up));
+    const z = Math.max(1e-3, dot3(normal, view));
+    return (pixel / s.radius) * Math.max(1, x / z, y / z);
+  })());
+}
+
+/**
+ * @param {any} s
+ * @param {any} lights
+ * @param {number[]} P Source units
+ * @param {number[]} normal three world
+ * @param {number[]} view towards the camera, three world
+ * @param {number} geometryRoughness
+ * @returns {number[] | null}
+ */
+function specularLocal(s, lights, P, normal, view, geometryRoughness) {
+  const terms = sourceLocalLightTerms(lights, P);
+  if (terms === null) return null;
+  const p = SPECULAR[s.kind];
+  const N = normal;
+  const V = view;
+  const out = [0, 0, 0];
+  for (const { D, weighted } of terms) {
+    const L = [D[0], D[2], -D[1]]; // Source -> three
+    const dotNL = Math.max(0, Math.min(1, dot3(N, L)));
+    if (dotNL === 0) continue;
+    const H = unit([L[0] + V[0], L[1] + V[1], L[2] + V[2]]);
+    const dotNH = Math.max(0, Math.min(1, dot3(N, H)));
+    const dotVH = Math.max(0, Math.min(1, dot3(V, H)));
+    let diffuse;
+    let specular;
+    if (s.kind === 'phongSpecular') {
+      diffuse = 1 / Math.PI;
+      specular = schlick(p.specular, 1, dotVH) * 0.25 * ((p.shininess * 0.5 + 1) / Math.PI) * dotNH ** p.shininess;
+    } else {
+      const F = schlick(0.04, 1, dotVH);
+      const alpha = Math.min(1, Math.max(p.roughness, 0.045) + geometryRoughness) ** 2;
+      const a2 = alpha * alpha;
+      const dotNV = Math.max(0, Math.min(1, dot3(N, V)));
+      const gv = dotNL * Math.sqrt(a2 + (1 - a2) * dotNV * dotNV);
+      const gl = dotNV * Math.sqrt(a2 + (1 - a2) * dotNL * dotNL);
+      const vis = 0.5 / Math.max(gv + gl, 1e-6);
+      const denom = 1 - dotNH * dotNH * (1 - a2);
+      const d = a2 / (denom * denom) / Math.PI;
+      diffuse = (1 - F) / Math.PI;
+      specular = F * vis * d;
+    }
+    for (let k = 0; k < 3; k++) out[k] += dotNL * Math.PI * weighted[k] * (diffuse + specular);
   }
   return out;
 }
@@ -245,9 +363,11 @@ const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
  * sphere's centre (its silhouette edge is a polygon: left out).
  * @param {any} view a view of the page's renderGrid result, with `rgba` (readPixels order) decoded
  * @param {{ sun: { direction: number[], strength: number } | null, disc?: number, cubeOf: (s: any) => ArrayLike<number>,
- *   lightsOf?: (s: any) => any, scale?: number }} o `lightsOf`: the sphere's local lights (Source space) for
+ *   lightsOf?: (s: any) => any, scale?: number, localOf?: (s: any, lights: any, P: number[], normal: number[],
+ *   view: number[]) => number[] | null }} o `lightsOf`: the sphere's local lights (Source space) for
  *   {@link sourceLocalLights}, or null; `scale`: Source units per scene unit of the view (a sphere's own `scale`
- *   wins)
+ *   wins); `localOf`: another reference of the local lights' term (P in Source units; the normal and the direction
+ *   towards the (orthographic) camera in three world space), e.g. with specular
  */
 export function compareView(view, o) {
   const { width: W, height: H } = view.pixels;
@@ -292,7 +412,9 @@ export function compareView(view, o) {
       if (lights) {
         // The surface point of the sphere with this normal, in Source units; the normal in Source axes.
         const P = [0, 1, 2].map((k) => s.center[k] + R * normal[k]);
-        const local = sourceLocalLights(lights, [P[0] * scale, -P[2] * scale, P[1] * scale], [normal[0], -normal[2], normal[1]]);
+        const Ps = [P[0] * scale, -P[2] * scale, P[1] * scale];
+        const local = o.localOf ? o.localOf(s, lights, Ps, normal, back)
+          : sourceLocalLights(lights, Ps, [normal[0], -normal[2], normal[1]]);
         if (local === null) return null;
         for (let c = 0; c < 3; c++) lin[c] += local[c];
       }

@@ -628,3 +628,4 @@ window.leafcubeTest = {
   renderGrid, renderLights, renderStyleSwitch, timeLocalLights, naiveSharedUniform, instancedWithoutAttributesThrows, REVISION: THREE.REVISION,
 };
 window.leafcubeTestReady = true;
+export { handLighting, resultToJson, makeRenderer, readPixels, toBase64, RADIUS, CELL_PX };

@@ -1,0 +1,120 @@
+/**
+ * The page client/test/browser/props.test.mjs drives: a real map's static props drawn with the client's
+ * StaticPropInstances (one InstancedMesh per model, every model a box here) and one baked prop drawn with
+ * createBakedPropMesh (its createBakedColorAttribute colours on a grid of its vertices), each read back with one
+ * gl.readPixels. It computes no expected values: the Node side does, on the CPU.
+ */
+
+import * as THREE from 'three';
+import {
+  AmbientSidecarLoader,
+  StaticPropInstances,
+  createBakedPropMesh,
+  patchAmbientCubeMaterial,
+  staticPropsOf,
+} from 'leafcube-client';
+
+import { makeRenderer, readPixels, resultToJson } from './page.js';
+
+/**
+ * Each prop of `props` alone (the other instances and models hidden, its own lighting as StaticPropInstances
+ * uploaded it), a box of `box` Source units (scene units: scale 1) seen orthographically along `direction`.
+ * @param {{ url: string, props: number[], box: number, size: number, direction: number[] }} spec
+ */
+async function renderInstances(spec) {
+  const sidecar = await new AmbientSidecarLoader().loadAsync(spec.url);
+  const geometry = new THREE.BoxGeometry(spec.box, spec.box, spec.box);
+  const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }));
+  const instances = new StaticPropInstances(sidecar, { geometry: () => geometry, material, scale: 1 });
+  const scene = new THREE.Scene();
+  scene.add(instances.group);
+  for (const mesh of instances.meshes.values()) mesh.frustumCulled = false;
+  const renderer = makeRenderer(spec.size, spec.size);
+  const half = spec.box * 1.05;
+  const camera = new THREE.OrthographicCamera(-half, half, half, -half, 0.5, 8 * spec.box);
+  const direction = new THREE.Vector3(...spec.direction).normalize();
+  const matrix = new THREE.Matrix4();
+  const centre = new THREE.Vector3();
+  const zero = new THREE.Matrix4().makeScale(0, 0, 0);
+  const views = [];
+  for (const i of spec.props) {
+    const model = instances.props.model(i);
+    const mesh = instances.meshes.get(model);
+    const k = instances.instanceOf[i];
+    if (mesh === undefined || k < 0) throw new Error(`page: prop ${i} is not drawn`);
+    for (const m of instances.meshes.values()) m.visible = m === mesh;
+    const saved = mesh.instanceMatrix.array.slice();
+    mesh.getMatrixAt(k, matrix);
+    for (let j = 0; j < mesh.count; j++) if (j !== k) mesh.setMatrixAt(j, zero);
+    mesh.instanceMatrix.needsUpdate = true;
+    centre.setFromMatrixPosition(matrix);
+    camera.position.copy(centre).addScaledVector(direction, 4 * spec.box);
+    camera.lookAt(centre);
+    camera.updateMatrixWorld(true);
+    renderer.render(scene, camera);
+    views.push({
+      prop: i, model, instance: k, pixels: readPixels(renderer), cameraMatrixWorld: camera.matrixWorld.toArray(),
+      ortho: { left: camera.left, right: camera.right, top: camera.top, bottom: camera.bottom },
+      instanceMatrix: matrix.toArray(), half: spec.box / 2, lighting: resultToJson(instances.lighting.result(i)),
+      lit: instances.lighting.result(i).lit,
+    });
+    mesh.instanceMatrix.array.set(saved);
+    mesh.instanceMatrix.needsUpdate = true;
+  }
+  const gl = renderer.getContext();
+  const result = { views, count: instances.props.count, meshes: instances.meshes.size, glError: gl.getError() };
+  renderer.dispose();
+  renderer.domElement.remove();
+  return result;
+}
+
+/**
+ * Baked prop `prop` at LOD 0 as createBakedPropMesh makes it: a geometry of its N baked vertices (vertex v at the
+ * centre of pixel (v % width, v / width) of a width x rows grid in the model's x, y plane, triangles over every whole
+ * cell), MeshBasicMaterial with vertexColors, seen orthographically down the model's +z axis at one pixel a unit.
+ * @param {{ url: string, prop: number }} spec
+ */
+async function renderBaked(spec) {
+  const sidecar = await new AmbientSidecarLoader().loadAsync(spec.url);
+  const props = staticPropsOf(sidecar);
+  const n = props.bakedVertexCount(spec.prop, 0);
+  const width = Math.ceil(Math.sqrt(n));
+  const rows = Math.ceil(n / width);
+  const position = new Float32Array(3 * n);
+  for (let v = 0; v < n; v++) {
+    position[3 * v] = (v % width) + 0.5 - width / 2;
+    position[3 * v + 1] = rows / 2 - Math.floor(v / width) - 0.5;
+  }
+  const index = [];
+  for (let v = 0; v + width + 1 < n; v++) {
+    if (v % width === width - 1) continue;
+    index.push(v, v + width, v + 1, v + 1, v + width, v + width + 1);
+  }
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.BufferAttribute(position, 3));
+  geometry.setIndex(index);
+  const material = new THREE.MeshBasicMaterial({ vertexColors: true, side: THREE.DoubleSide });
+  const mesh = createBakedPropMesh(props, spec.prop, geometry, material);
+  const scene = new THREE.Scene();
+  scene.add(mesh);
+  // The camera rides with the prop (its matrix is the prop's placement): looking down the model's +z at the grid.
+  const camera = new THREE.OrthographicCamera(-width / 2, width / 2, rows / 2, -rows / 2, 0.5, 20);
+  camera.position.set(0, 0, 10);
+  mesh.add(camera);
+  mesh.frustumCulled = false;
+  scene.updateMatrixWorld(true);
+  const renderer = makeRenderer(width, rows);
+  renderer.render(scene, camera);
+  const color = mesh.geometry.getAttribute('color');
+  const result = {
+    prop: spec.prop, vertices: n, width, rows, pixels: readPixels(renderer),
+    colors: Array.from(/** @type {Float32Array} */ (color.array)), sharedPosition: mesh.geometry.getAttribute('position') === geometry.getAttribute('position'),
+    modelName: props.modelName(spec.prop), glError: renderer.getContext().getError(),
+  };
+  renderer.dispose();
+  renderer.domElement.remove();
+  return result;
+}
+
+window.leafcubeProps = { renderInstances, renderBaked, REVISION: THREE.REVISION };
+window.leafcubePropsReady = true;
