@@ -16,9 +16,11 @@ from leafcube.errors import BspFormatError
 from leafcube.reference.lookup import solid_leaves
 from leafcube.sidecar import MANIFEST_NAME
 from leafcube.sidecar.flatten import describe, flatten
-from leafcube.sidecar.read import read_sidecar
+from leafcube.sidecar.manifest import LIGHTING_ORIGIN_SOURCES
+from leafcube.sidecar.read import Sidecar, read_sidecar
 
 LIGHT_TYPE_NAMES = ("surface", "point", "spot", "skylight", "quakelight", "skyambient")
+MODELS_LISTED = 8  # model lines in the human summary of a sidecar (--json lists every model)
 
 
 def inspect_bsp(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -146,6 +148,39 @@ def inspect_sidecar(path: str | os.PathLike[str]) -> dict[str, Any]:
         },
         "worldLights": m.world_lights.to_dict() if m.world_lights is not None else None,
         "lightStyles": [entry.to_dict() for entry in m.light_styles],
+        "staticProps": _sidecar_prop_summary(sidecar),
+    }
+
+
+def _sidecar_prop_summary(sidecar: Sidecar) -> dict[str, Any]:
+    """A sidecar's static props: count, the sprp lump read, each model with its prop count and where its
+    MDL was found, the lighting-origin sources, the baked lighting, the entities lit at an info_lighting
+    and why there are none (``reason``). Before format 1.2 every count is 0 and ``reason`` says so."""
+    sp = sidecar.manifest.static_props
+    info = sidecar.arrays.propInfo
+    uses = np.bincount(info[:, 0], minlength=len(sp.models)) if len(info) else np.zeros(len(sp.models), np.int64)
+    baked = sp.baked
+    return {
+        "count": len(info),
+        "lumpVersion": sp.lump_version,
+        "recordSize": sp.record_size,
+        "compressed": sp.compressed,
+        "reason": sp.reason,
+        "models": [
+            {"path": path, "props": int(n), "foundIn": f.found_in, "problem": f.problem}
+            for path, n, f in zip(sp.models, uses.tolist(), sp.model_files, strict=True)
+        ],
+        "lightingOriginSources": dict(zip(LIGHTING_ORIGIN_SOURCES, sp.origin_sources, strict=True)),
+        "baked": {
+            "flavour": baked.flavour,
+            "props": baked.props,
+            "meshes": len(sidecar.arrays.bakedMeshes),
+            "vertices": len(sidecar.arrays.bakedColors),
+            "refused": len(baked.refused),
+            "missing": len(baked.missing),
+            "reason": baked.reason,
+        },
+        "entityLightingOrigins": len(sidecar.manifest.lighting_origins),
     }
 
 
@@ -228,6 +263,7 @@ def format_summary(info: dict[str, Any]) -> str:
                 f"{c['visibleLights']:,} visible-light entries"
             )
             lines.extend(_style_lines(info["lightStyles"]))
+        lines.extend(_sidecar_prop_lines(info["staticProps"]))
         lines.append(
             f"  buffer {info['bufferBytes']:,} bytes, stored {info['storedBytes']:,} ({info['compression']}, "
             f"ratio {info['compressionRatio']}), {100 * info['fractionOfBsp']:.2f}% of the BSP"
@@ -248,6 +284,40 @@ def _static_prop_line(sp: dict[str, Any]) -> str:
         f"{sp['models']:,} models, {sp['leaves']:,} leaf entries"
     )
     return line + "".join(f"; warning: {w}" for w in sp["warnings"])
+
+
+def _sidecar_prop_lines(sp: dict[str, Any]) -> list[str]:
+    """The human lines of :func:`_sidecar_prop_summary`."""
+    entities = (
+        f"; {sp['entityLightingOrigins']:,} entities with a lightingorigin" if sp["entityLightingOrigins"] else ""
+    )
+    if sp["reason"] is not None:
+        return [f"  static props: none: {sp['reason']}{entities}"]
+    lump = f"sprp v{sp['lumpVersion']}, {sp['recordSize']}-byte records{', LZMA' if sp['compressed'] else ''}"
+    if sp["recordSize"] is None:
+        lump = f"sprp v{sp['lumpVersion']}"
+    sources = ", ".join(f"{n:,} {name}" for name, n in sp["lightingOriginSources"].items())
+    b = sp["baked"]
+    if b["props"]:
+        extra = "".join(
+            f", {b[key]:,} {key}" for key in ("refused", "missing") if b[key]
+        )  # files not used, props without one
+        baked = f"{b['props']:,} baked ({b['flavour']}: {b['meshes']:,} meshes, {b['vertices']:,} vertices{extra})"
+    else:
+        baked = f"none baked ({b['reason']})"
+    lines = [
+        f"  static props: {sp['count']:,} ({lump}), {len(sp['models']):,} model{'' if len(sp['models']) == 1 else 's'}"
+        f"{entities}",
+        f"    lighting origins: {sources}",
+        f"    {baked}",
+    ]
+    for model in sp["models"][:MODELS_LISTED]:
+        where = model["foundIn"] or "MDL " + (model["problem"] or "not read")  # "not found in ...", "refused: ..."
+        problem = f": {model['problem']}" if model["problem"] and model["foundIn"] else ""
+        lines.append(f"    {model['props']:>5,} x {model['path']} ({where}{problem})")
+    if len(sp["models"]) > MODELS_LISTED:
+        lines.append(f"    ... and {len(sp['models']) - MODELS_LISTED:,} more models (--json lists them)")
+    return lines
 
 
 def _style_lines(styles: list[dict[str, Any]]) -> list[str]:

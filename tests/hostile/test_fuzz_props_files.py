@@ -32,8 +32,7 @@ from leafcube.errors import BspFormatError
 from leafcube.model.baked import collect_baked
 from leafcube.model.vhv import parse_vhv
 from leafcube.model.vtx import parse_vtx
-from model.test_vhv import vhv_bytes
-from model.test_vtx import vtx_bytes
+from leafcube.testing.models import vhv_bytes, vtx_bytes
 
 INTERESTING = (0, 1, -1, 2, 4, 7, 9, 25, 28, 33, 40, 512, 0x7FFF, 0xFFFF, 0x10000, 2**31 - 1, -(2**31))
 PEAK = 64 << 20

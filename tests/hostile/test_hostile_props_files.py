@@ -18,7 +18,7 @@ from designed_maps import build_rooms, write_map
 from leafcube.bsp import structs as s
 from leafcube.build import build_in_memory
 from leafcube.testing.builder import GameLump, Lump, static_prop_lump, with_game_lumps, write_bsp
-from model.test_vhv import vhv_bytes
+from leafcube.testing.models import vhv_bytes
 
 PAKFILE, MAP_FLAGS = 40, 59
 PROPS = 3

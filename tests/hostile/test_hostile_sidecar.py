@@ -22,12 +22,17 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from designed_maps import build_rooms, write_map
-from leafcube.build import build
+from leafcube.build import build, build_in_memory
 from leafcube.errors import SidecarError
 from leafcube.reference.lookup import lookup
 from leafcube.sidecar import BUFFER_NAME, BUFFER_NAME_ZSTD, MANIFEST_NAME
+from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.sidecar.flatten import SidecarMetadata
 from leafcube.sidecar.format import FORMAT
+from leafcube.sidecar.manifest import BakedInfo, ModelFile, StaticPropsInfo
 from leafcube.sidecar.read import MAX_BUFFER_BYTES, ZSTD_MAX_RATIO, read_sidecar
+from leafcube.sidecar.write import encode_sidecar, write_sidecar
+from props_maps import MODELS, designed_map, standard_props
 
 pytestmark = pytest.mark.invalid_manifest  # these manifests break the schema on purpose
 
@@ -412,3 +417,143 @@ def test_mutated_sidecars_ran() -> None:
         pytest.skip("run with the fuzz test")
     assert sum(FUZZED.values()) >= 1200 and FUZZED["read"] > 10 and FUZZED["refused"] > 500, FUZZED
     print(f"sidecar fuzz: {FUZZED}")
+
+
+# --------------------------------------------------------------------------------------------
+# Lying prop arrays (format 1.2): consistent lengths and hashes, indices that point elsewhere
+
+
+@pytest.fixture(scope="module")
+def props_base(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, SidecarArrays]:
+    """A designed map and its build with :func:`props_maps.standard_props`: six props (models 0 and 1,
+    each lighting-origin source), props 1 and 4 baked with bakedMeshes rows 0..2 and 3, 4 meshes over 11
+    colours."""
+    root = tmp_path_factory.mktemp("hostile-props")
+    bsp = designed_map(root)
+    return bsp, standard_props(build_in_memory(bsp).arrays)
+
+
+def _set(name: str, index: tuple[int, ...], value: int) -> Callable[[SidecarArrays], SidecarArrays]:
+    def edit(arrays: SidecarArrays) -> SidecarArrays:
+        changed = arrays[name].copy()
+        changed[index] = value
+        return arrays.replace(**{name: changed})
+
+    return edit
+
+
+def _rows(name: str, rows: dict[int, tuple[int, ...]]) -> Callable[[SidecarArrays], SidecarArrays]:
+    def edit(arrays: SidecarArrays) -> SidecarArrays:
+        changed = arrays[name].copy()
+        for row, value in rows.items():
+            changed[row, -len(value) :] = value
+        return arrays.replace(**{name: changed})
+
+    return edit
+
+
+# (id, edit of standard_props' arrays, words the refusal must hold). propBaked of props 1 and 4 is (0, 3), (3, 1);
+# bakedMeshes' colour ranges are (0, 3), (3, 2), (5, 2), (7, 4) of 11 colours.
+LYING_PROPS: list[tuple[str, Callable[[SidecarArrays], SidecarArrays], tuple[str, ...]]] = [
+    ("model-past-dictionary", _set("propInfo", (4, 0), 2),
+     ("arrays.propInfo[4, 0]", "2-entry staticProps.models", "found 2")),
+    ("model-negative", _set("propInfo", (0, 0), -1), ("arrays.propInfo[0, 0]", "found -1")),
+    ("source-3", _set("propInfo", (2, 3), 3), ("arrays.propInfo[2, 3]", "lighting origin source", "found 3")),
+    ("source-negative", _set("propInfo", (5, 3), -1), ("arrays.propInfo[5, 3]", "found -1")),
+    ("baked-past-meshes", _rows("propBaked", {4: (3, 2)}),
+     ("arrays.propBaked[4, 0:2]", "4 rows of bakedMeshes", "(3, 2)")),
+    ("baked-negative-first", _rows("propBaked", {1: (-1, 2)}), ("arrays.propBaked[1, 0:2]", "(-1, 2)")),
+    ("baked-negative-count", _rows("propBaked", {1: (0, -3)}), ("arrays.propBaked[1, 0:2]", "(0, -3)")),
+    ("unbaked-with-a-first", _rows("propBaked", {0: (2, 0)}),
+     ("arrays.propBaked[0, 0:2]", "expected (0, 0)", "(2, 0)")),
+    ("baked-overlap", _rows("propBaked", {4: (2, 2)}), ("arrays.propBaked[4, 0:2]", "overlaps", "row 1's (0, 3)")),
+    ("baked-out-of-order", _rows("propBaked", {1: (1, 3), 4: (0, 1)}),
+     ("arrays.propBaked[4, 0:2]", "overlaps or comes before")),
+    ("mesh-past-colors", _rows("bakedMeshes", {3: (7, 5)}),
+     ("arrays.bakedMeshes[3, 1:3]", "11 rows of bakedColors", "(7, 5)")),
+    ("mesh-negative-first", _rows("bakedMeshes", {0: (-3, 3)}), ("arrays.bakedMeshes[0, 1:3]", "(-3, 3)")),
+    ("mesh-negative-count", _rows("bakedMeshes", {2: (5, -2)}), ("arrays.bakedMeshes[2, 1:3]", "(5, -2)")),
+    ("mesh-overlap", _rows("bakedMeshes", {1: (2, 2)}), ("arrays.bakedMeshes[1, 1:3]", "overlaps", "row 0's (0, 3)")),
+    ("mesh-out-of-order", _rows("bakedMeshes", {2: (0, 2), 3: (2, 4)}), ("arrays.bakedMeshes[2, 1:3]", "comes before")),
+]  # fmt: skip
+
+
+def _write_props(bsp: Path, arrays: SidecarArrays, folder: Path, compression: str = "none") -> None:
+    """Write ``arrays`` as :func:`props_maps.props_sidecar` does, whatever they hold: its manifest counts
+    each lighting-origin source (clipped to 0..2: a lying source must reach the reader) and baked prop."""
+    m = build_in_memory(bsp).files.manifest
+    sources = np.bincount(np.clip(arrays.propInfo[:, 3], 0, 2), minlength=3)
+    info = StaticPropsInfo(
+        lump_version=10,
+        record_size=72,
+        reason=None,
+        models=MODELS,
+        model_files=tuple(ModelFile(None, None, "not looked up") for _ in MODELS),
+        origin_sources=(int(sources[0]), int(sources[1]), int(sources[2])),
+        fallback="designed test sidecar",
+        baked=BakedInfo(flavour=m.lighting.flavour, props=int(np.count_nonzero(arrays.propBaked[:, 1]))),
+    )
+    meta = SidecarMetadata(m.source, m.lighting, m.world_lights, m.light_styles, static_props=info)
+    write_sidecar(encode_sidecar(arrays, meta, compression=compression), folder)
+
+
+@pytest.mark.parametrize(("edit", "words"), [pytest.param(e, w, id=i) for i, e, w in LYING_PROPS])
+def test_lying_prop_arrays_are_refused(
+    props_base: tuple[Path, SidecarArrays],
+    tmp_path: Path,
+    edit: Callable[[SidecarArrays], SidecarArrays],
+    words: tuple[str, ...],
+) -> None:
+    bsp, arrays = props_base
+    for compression in ("none", "zstd"):
+        folder = tmp_path / compression
+        _write_props(bsp, edit(arrays), folder, compression)
+        _refused(folder, *words)
+
+
+def test_the_props_fixture_and_its_edge_cases_read(props_base: tuple[Path, SidecarArrays], tmp_path: Path) -> None:
+    """What the checks must let through: the fixture itself, a baked mesh of no vertices, ranges with gaps
+    between them, NaN origins (a lighting origin that is not a point is defined by the lookup spec)."""
+    bsp, arrays = props_base
+    fine = {
+        "fixture": arrays,
+        "empty-mesh": _rows("bakedMeshes", {2: (7, 0), 3: (7, 4)})(arrays),
+        "gaps": _rows("propBaked", {1: (0, 2), 4: (3, 1)})(arrays),
+        "nan-origins": arrays.replace(
+            propOrigins=np.full_like(arrays.propOrigins, np.nan),
+            propLightingOrigins=np.full_like(arrays.propLightingOrigins, np.inf),
+        ),
+    }
+    for name, changed in fine.items():
+        _write_props(bsp, changed, tmp_path / name)
+        back = read_sidecar(tmp_path / name)
+        assert back.arrays.propBaked.tobytes() == changed.propBaked.tobytes(), name
+
+
+def _one_model_short(d: dict[str, Any]) -> None:
+    d["staticProps"]["models"].pop()
+    d["staticProps"]["modelFiles"].pop()
+
+
+@pytest.mark.parametrize(
+    ("edit", "words"),
+    [
+        (lambda d: d["staticProps"].update(models=[], modelFiles=[]), ("arrays.propInfo[0, 0]", "0-entry", "found 0")),
+        (_one_model_short,
+         ("arrays.propInfo[1, 0]", "1-entry staticProps.models (0..0)", "found 1")),
+        (lambda d: d["staticProps"]["lightingOriginSources"].update(stored=3, illumposition=1),
+         ("staticProps.lightingOriginSources", "propInfo[:, 3] holds")),
+        (lambda d: d["staticProps"]["baked"].update(props=5), ("staticProps.baked.props", "2 baked props", "says 5")),
+    ],
+    ids=["no-models", "one-model-short", "source-counts", "baked-count"],
+)  # fmt: skip
+def test_a_manifest_that_disagrees_with_the_prop_arrays(
+    props_base: tuple[Path, SidecarArrays],
+    tmp_path: Path,
+    edit: Callable[[dict[str, Any]], None],
+    words: tuple[str, ...],
+) -> None:
+    bsp, arrays = props_base
+    _write_props(bsp, arrays, tmp_path / "sidecar")
+    _edit(tmp_path / "sidecar", edit)
+    _refused(tmp_path / "sidecar", *words)

@@ -6,7 +6,6 @@ with and without its models, map_cannals_escape01 and multiplayertest01."""
 from __future__ import annotations
 
 import io
-import struct
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -22,23 +21,13 @@ from leafcube.bsp.staticprops import read_static_props
 from leafcube.errors import BspFormatError
 from leafcube.model.baked import BakedLighting, Flavour, collect_baked, vhv_name, vtx_paths
 from leafcube.model.files import ModelFiles
-from leafcube.model.mdl import STUDIOHDR_SIZE
-from model.test_vhv import vhv_bytes
-from model.test_vtx import vtx_bytes
+from leafcube.testing.models import mdl_bytes, vhv_bytes, vtx_bytes
 
 PROPS = SHARED_MAPS.parent / "props"
 MODEL = "models/props/crate.mdl"
 CHECKSUM = 0x11223344
 COUNTS = [(0, 5), (0, 3), (1, 2)]  # (lod, vertices) of the model's strip groups
 TREE = [[[[[5], [3]], [[2]]]]]  # the same as a VTX tree: one body part, one model, two LODs
-
-
-def mdl_bytes(checksum: int) -> bytes:
-    """The smallest MDL header parse_mdl_header reads: magic, version 48, checksum, length."""
-    out = bytearray(STUDIOHDR_SIZE)
-    struct.pack_into("<4siI", out, 0, b"IDST", 48, checksum)
-    struct.pack_into("<i", out, 76, STUDIOHDR_SIZE)
-    return bytes(out)
 
 
 def _vhv(prop: int, checksum: int = CHECKSUM, counts: list[tuple[int, int]] = COUNTS) -> bytes:
@@ -59,7 +48,7 @@ def _files(files: dict[str, bytes]) -> Callable[[str], bytes | None]:
 
 
 DX80, DX90 = vtx_paths(MODEL)
-MODEL_FILES = {MODEL: mdl_bytes(CHECKSUM), DX80: vtx_bytes(TREE, checksum=CHECKSUM)}
+MODEL_FILES = {MODEL: mdl_bytes(checksum=CHECKSUM), DX80: vtx_bytes(TREE, checksum=CHECKSUM)}
 
 
 def _collect(
@@ -174,7 +163,7 @@ CASES: list[Case] = [
     (
         "dx90-fallback",
         {**HDR, "sp_hdr_2.vhv": _vhv(2, counts=[(0, 5), (0, 4), (1, 2)])},
-        {"files": {MODEL: mdl_bytes(CHECKSUM), DX90: vtx_bytes(TREE, checksum=CHECKSUM)}},
+        {"files": {MODEL: mdl_bytes(checksum=CHECKSUM), DX90: vtx_bytes(TREE, checksum=CHECKSUM)}},
         [True, True, False],
         {2: "vertex counts differ from models/props/crate.dx90.vtx"},
         [],
@@ -183,7 +172,7 @@ CASES: list[Case] = [
     (
         "vtx-of-another-build",
         {**HDR, "sp_hdr_2.vhv": _vhv(2, counts=[(0, 1)])},
-        {"files": {MODEL: mdl_bytes(CHECKSUM), DX80: vtx_bytes(TREE, checksum=0x99)}},
+        {"files": {MODEL: mdl_bytes(checksum=CHECKSUM), DX80: vtx_bytes(TREE, checksum=0x99)}},
         [True] * 3,
         {},
         [],

@@ -12,7 +12,7 @@ import pytest
 from conftest import IN_CI, ROOT
 from leafcube.errors import BspFormatError
 from leafcube.model.mdl import parse_mdl_header
-from model.mdl_builder import mdl_bytes
+from leafcube.testing.models import mdl_bytes
 
 PROPS = ROOT.parent / "shared" / "props"
 

@@ -17,34 +17,9 @@ from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.pakfile import open_pakfile
 from leafcube.errors import BspFormatError
 from leafcube.model.vhv import decode_linear, parse_vhv
+from leafcube.testing.models import vhv_bytes
 
 PROPS = SHARED_MAPS.parent / "props"
-
-
-def vhv_bytes(
-    meshes: list[tuple[int, np.ndarray]],
-    *,
-    checksum: int = 0x12345678,
-    version: int = 2,
-    vertex_flags: int = 4,
-    vertex_size: int = 4,
-    total: int | None = None,
-) -> bytes:
-    """A .vhv as VRAD writes it: header, mesh headers, colours from byte 512 (BGRA8, meshes back to
-    back), the file padded to a multiple of 512. ``meshes``: (lod, uint8 [n, 4] RGBA colours)."""
-    head_size = 40 + 28 * len(meshes)
-    start = -(-head_size // 512) * 512
-    counts = [len(c) for _, c in meshes]
-    out = bytearray(start)
-    total = sum(counts) if total is None else total
-    struct.pack_into("<iIIIIi", out, 0, version, checksum, vertex_flags, vertex_size, total, len(meshes))
-    offset = start
-    for k, (lod, colors) in enumerate(meshes):
-        struct.pack_into("<iii", out, 40 + 28 * k, lod, len(colors), offset)
-        out += np.asarray(colors, np.uint8)[:, [2, 1, 0, 3]].tobytes()
-        offset += 4 * len(colors)
-    out += b"\0" * (-len(out) % 512)
-    return bytes(out)
 
 
 def _colors(n: int, seed: int) -> np.ndarray:

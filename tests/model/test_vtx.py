@@ -17,55 +17,9 @@ from conftest import SHARED_MAPS, require_real_maps
 from leafcube.errors import BspFormatError
 from leafcube.model.vhv import parse_vhv
 from leafcube.model.vtx import compare_with_vhv, parse_vtx
+from leafcube.testing.models import Tree, vhv_bytes, vtx_bytes
 
 PROPS = SHARED_MAPS.parent / "props"
-
-# A tree: body parts -> models -> LODs -> meshes -> strip groups, each strip group its vertex count.
-Tree = list[list[list[list[list[int]]]]]
-
-
-def vtx_bytes(tree: Tree, *, checksum: int = 0x12345678, num_lods: int | None = None, sg_size: int = 25) -> bytes:
-    """A version-7 .vtx laid out as studiomdl does: every header array first (body parts, models,
-    LODs, meshes, strip groups, in that order), then the strips, the vertices and the indices of every
-    strip group, each kind back to back in walk order. ``num_lods``: the file header's numLODs
-    (default: the first model's)."""
-    lods = num_lods if num_lods is not None else len(tree[0][0]) if tree and tree[0] else 0
-    strip_size = {25: 27, 33: 35}[sg_size]
-    out = bytearray(36)
-
-    def reserve(n: int) -> int:
-        pos = len(out)
-        out.extend(b"\0" * n)
-        return pos
-
-    bp0 = reserve(8 * len(tree))
-    struct.pack_into("<iiHHiIiiii", out, 0, 7, 24, 53, 9, 3, checksum, lods, 0, len(tree), bp0)
-    groups: list[tuple[int, int]] = []  # (strip group header position, vertex count)
-    for b, models in enumerate(tree):
-        m0 = reserve(8 * len(models))
-        struct.pack_into("<ii", out, bp0 + 8 * b, len(models), m0 - (bp0 + 8 * b))
-        for m, model_lods in enumerate(models):
-            l0 = reserve(12 * len(model_lods))
-            struct.pack_into("<ii", out, m0 + 8 * m, len(model_lods), l0 - (m0 + 8 * m))
-            for lod, meshes in enumerate(model_lods):
-                me0 = reserve(9 * len(meshes))
-                struct.pack_into("<iif", out, l0 + 12 * lod, len(meshes), me0 - (l0 + 12 * lod), 0.0)
-                for k, strip_groups in enumerate(meshes):
-                    g0 = reserve(sg_size * len(strip_groups))
-                    struct.pack_into("<ii", out, me0 + 9 * k, len(strip_groups), g0 - (me0 + 9 * k))
-                    groups += [(g0 + sg_size * g, n) for g, n in enumerate(strip_groups)]
-    # then, as studiomdl writes them: every strip group's strips, then all vertices, then all indices
-    strips = [reserve(strip_size) for _ in groups]
-    verts = []
-    for _, n in groups:
-        verts.append(reserve(9 * n))
-        for v in range(n):
-            struct.pack_into("<H", out, verts[-1] + 9 * v + 4, v)  # origMeshVertID
-    indices = [reserve(2 * 3 * n) for _, n in groups]
-    for (gp, n), s, v, i in zip(groups, strips, verts, indices, strict=True):
-        struct.pack_into("<iiiiii", out, gp, n, v - gp, 3 * n, i - gp, 1, s - gp)
-    return bytes(out)
-
 
 TWO_BY_TWO: Tree = [
     [  # body part 0
@@ -194,8 +148,6 @@ def test_ambiguous_size_prefers_back_to_back_vertices() -> None:
 
 
 def _vhv(counts: list[tuple[int, int]]) -> bytes:
-    from model.test_vhv import vhv_bytes
-
     return vhv_bytes([(lod, np.zeros((n, 4), np.uint8)) for lod, n in counts])
 
 

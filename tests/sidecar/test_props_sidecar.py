@@ -11,6 +11,7 @@ import lzma
 import math
 import struct
 import subprocess
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,7 @@ from leafcube.sidecar.manifest import Manifest
 from leafcube.sidecar.props import FALLBACK_HEIGHT, FALLBACK_RULE, flatten_props
 from leafcube.sidecar.read import read_sidecar
 from leafcube.testing.builder import GameLump, Lump, entities_text, static_prop_lump, with_game_lumps, write_bsp
-from model.mdl_builder import mdl_bytes
+from leafcube.testing.models import mdl_bytes
 
 PROPS = ROOT.parent / "shared" / "props"
 GAME_DIR_MAPS = {"rc_deathmatch1", "rc_test_triggerfall", "elc_servers"}  # 100% covered by PROPS/models
@@ -492,20 +493,112 @@ def test_builds_are_byte_identical_and_the_manifest_round_trips(tmp_path: Path) 
 
 
 def test_random_prop_records_build_and_validate(tmp_path: Path) -> None:
-    """Every byte of every record random (NaN and huge origins, out-of-range models, any flags): the map
-    builds, the manifest validates (the autouse schema check) and every prop gets a source."""
+    """Every byte of every record random but the model index (NaN, infinite and huge origins, angles and
+    scales, any flags): the map builds without a RuntimeWarning, the manifest validates (the autouse schema
+    check), every prop gets a source, a prop placed nowhere is lit at NaN with a warning naming it, and the
+    reader takes the sidecar back."""
     rng = np.random.default_rng(14)
     records = np.frombuffer(rng.integers(0, 256, 40 * 72, dtype=np.uint8).tobytes(), dtype=V10).copy()
-    body = static_prop_lump([BOX, "models/x.mdl"], [1, 2, 3], records, version=10)
+    records["propType"] %= 2
+    records["angles"][3, 0], records["origin"][5, 1], records["flags"][[3, 5]] = np.inf, np.nan, 0  # random bytes
+    body = static_prop_lump([BOX, "models/x.mdl"], [1, 2, 3], records, version=10)  # seldom hold them
     path = designed_props_map(tmp_path, [], models=[], sprp=body, pak={BOX: mdl_bytes(illum=BOX_ILLUM)})
-    result = build(path, tmp_path / "sidecar", compression="zstd")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no sin(inf), no inf - inf, no overflowing cast
+        result = build(path, tmp_path / "sidecar", compression="zstd")
     a = result.arrays
     assert a.counts["R"] == 40 and set(a.propInfo[:, 3].tolist()) <= {0, 1, 2}
     stored = (a.propInfo[:, 2] & 2) != 0
     finite = np.isfinite(records["lightingOrigin"]).all(axis=1)
     assert (a.propInfo[stored & finite, 3] == 0).all() and (a.propInfo[~stored, 3] != 0).all()
-    assert any("outside the 2-entry dictionary" in w for w in result.warnings)
+    placed = np.isfinite(records["origin"]).all(axis=1) & np.isfinite(records["angles"]).all(axis=1)
+    unplaced = ~placed & ~(stored & finite)
+    assert unplaced.any() and np.isnan(a.propLightingOrigins[unplaced]).all()
+    assert any("NaN or infinite origin, angle or scale" in w for w in result.warnings)
     assert read_sidecar(tmp_path / "sidecar").arrays.propInfo.tobytes() == a.propInfo.tobytes()
+
+
+def test_a_model_outside_the_dictionary_builds_without_props(tmp_path: Path) -> None:
+    """The engine indexes its dictionary with propType unchecked, and a row cannot be dropped alone (the prop
+    index names its .vhv): a record naming model 2 of a 2-entry dictionary makes the lump a liar, so the map
+    builds without props and says why (the reader refuses such an index: tests/hostile)."""
+    rows = [{"origin": (0, 0, 8)}, {"origin": (0, 0, 8), "propType": 2}, {"origin": (0, 0, 8), "propType": 7}]
+    path = designed_props_map(tmp_path, rows, models=[BOX, "models/x.mdl"], pak={BOX: mdl_bytes(illum=BOX_ILLUM)})
+    result = build(path, tmp_path / "sidecar")
+    assert result.arrays.counts["R"] == 0
+    sp = json.loads(result.files.manifest_bytes)["staticProps"]
+    assert sp["reason"] == (
+        "2 of 3 props name a model outside the 2-entry dictionary (first: prop 1, propType 2): the records lie; "
+        "not guessed"
+    )
+    assert sp["lumpVersion"] == 10 and sp["models"] == [BOX, "models/x.mdl"]
+    assert [w for w in result.warnings if "built without props: 2 of 3 props name a model" in w]
+    assert read_sidecar(tmp_path / "sidecar").arrays.counts["R"] == 0
+
+
+INF, NAN = float("inf"), float("nan")
+
+
+@pytest.mark.parametrize(
+    ("row", "lit_at", "words"),
+    [
+        ({"angles": (INF, 0, 0)}, None, "prop 0 is stored with a NaN or infinite origin, angle or scale"),
+        ({"angles": (0, NAN, 0)}, None, "prop 0 is stored with a NaN or infinite origin, angle or scale"),
+        ({"origin": (-INF, 0, 8)}, None, "prop 0 is stored with a NaN or infinite origin, angle or scale"),
+        ({"origin": (NAN, 0, 8), "flags": 0x2, "lightingOrigin": (1, 2, 3)}, (1, 2, 3), None),  # 0x2: as stored
+        ({"angles": (3e38, 0, 0)}, "finite", None),  # huge but finite: sin and cos are defined
+        ({"origin": (3.4e38, 0, 8)}, "finite", None),  # 3.4e38 + 10 rounds back into float32
+    ],
+    ids=["inf-pitch", "nan-yaw", "inf-origin", "nan-origin-stored", "huge-angle", "huge-origin"],
+)
+def test_non_finite_records_are_lit_nowhere_explicitly(
+    tmp_path: Path, row: dict[str, Any], lit_at: Any, words: str | None
+) -> None:
+    """What 2000_csgo's records hold (NaN and 1e34 in lightingOrigin, read only with 0x2) and worse: never a
+    RuntimeWarning; a prop whose placement is not finite gets a NaN lighting origin and a warning naming it."""
+    path = designed_props_map(tmp_path, [{"origin": (0, 0, 8), **row}], models=[BOX], pak={BOX: mdl_bytes()})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = build_in_memory(path)
+    got = result.arrays.propLightingOrigins[0]
+    if lit_at is None:
+        assert np.isnan(got).all()
+    elif lit_at == "finite":
+        assert np.isfinite(got).all()
+    else:
+        assert got.tolist() == list(lit_at)
+    named = [w for w in result.warnings if "NaN or infinite origin, angle or scale" in w]
+    assert (len(named) == 1 and words in named[0]) if words else not named
+
+
+def test_a_lighting_origin_beyond_float32_is_not_a_point(tmp_path: Path) -> None:
+    dtype = np.dtype(
+        {"names": ["origin", "angles", "propType", "uniformScale"], "formats": [("<f4", 3), ("<f4", 3), "<u2", "<f4"],
+         "offsets": [0, 12, 24, 76], "itemsize": 80}
+    )  # fmt: skip
+    records = np.zeros(2, dtype=dtype)
+    records["uniformScale"] = (3e38, 1.0)  # times illumposition (10, 20, 30): past float32's 3.4e38
+    body = static_prop_lump([BOX], [], records, version=12)
+    path = designed_props_map(tmp_path, [], models=[BOX], pak={BOX: mdl_bytes(illum=BOX_ILLUM)}, sprp=body, version=12)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = build_in_memory(path)
+    a = result.arrays
+    assert np.isnan(a.propLightingOrigins[0]).all() and a.propLightingOrigins[1].tolist() == list(BOX_ILLUM)
+    assert [w for w in result.warnings if "prop 0 is transformed to a lighting origin outside the float32 range" in w]
+
+
+def test_2000_csgo_builds_without_a_runtime_warning() -> None:
+    """2000_csgo's 16 props hold NaN (props 8, 9) and 1.9e34 (prop 1) in lightingOrigin without flag 0x2:
+    never read, so no cast of them warns, in either flavour."""
+    require_real_maps()
+    path = SHARED_MAPS / "2000_csgo.bsp"
+    for flavour in ("hdr", "ldr"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            result = build_in_memory(path, flavour=flavour)
+        assert result.arrays.counts["R"] == 16 and np.isfinite(result.arrays.propLightingOrigins).all()
+        assert (result.arrays.propInfo[:, 3] == 2).all()
 
 
 def test_the_js_client_reads_the_new_manifest_keys(tmp_path: Path) -> None:

@@ -19,8 +19,8 @@ from typing import Final, Literal
 import numpy as np
 
 from leafcube.bsp.lumps import BspFile
+from leafcube.bsp.structs import LUMP_MAP_FLAGS, lump_name
 
-LUMP_MAP_FLAGS: Final = 59
 LVLFLAGS_BAKED_STATIC_PROP_LIGHTING_NONHDR: Final = 0x1
 LVLFLAGS_BAKED_STATIC_PROP_LIGHTING_HDR: Final = 0x2
 BAKED_FLAG: Final[dict[str, int]] = {
@@ -52,7 +52,7 @@ class MapFlags:
 
 def mapflags_where(bsp: BspFile) -> str:
     """``file: lump 59 (map_flags)``, the prefix of every message about the lump."""
-    return f"{bsp.name}: lump {LUMP_MAP_FLAGS} (map_flags)"
+    return f"{bsp.name}: {lump_name(LUMP_MAP_FLAGS)}"
 
 
 def read_map_flags(bsp: BspFile) -> MapFlags:

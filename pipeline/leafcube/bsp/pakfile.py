@@ -32,10 +32,8 @@ from typing import Final
 
 from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.lzma import decompress_lump
-from leafcube.bsp.structs import HEADER_SIZE
+from leafcube.bsp.structs import HEADER_SIZE, LUMP_PAKFILE, lump_name
 from leafcube.errors import BspFormatError
-
-LUMP_PAKFILE: Final = 40
 
 ZIP_STORED: Final = 0
 ZIP_DEFLATED: Final = 8
@@ -327,7 +325,7 @@ def _lzma_decoder(data: bytes, size: int, where: str) -> lzma.LZMADecompressor:
 
 def pakfile_where(bsp: BspFile) -> str:
     """``file: lump 40 (pakfile)``, the prefix of every message about the pakfile."""
-    return f"{bsp.name}: lump {LUMP_PAKFILE} (pakfile)"
+    return f"{bsp.name}: {lump_name(LUMP_PAKFILE)}"
 
 
 def open_pakfile(bsp: BspFile) -> Pakfile:

@@ -33,12 +33,20 @@ from leafcube.errors import BspFormatError
 from leafcube.model.baked import collect_baked
 from leafcube.model.files import ModelFiles
 from leafcube.model.mdl import MdlHeader, parse_mdl_header
-from leafcube.sidecar.manifest import BakedInfo, BakedRefusal, EntityLightingOrigin, ModelFile, StaticPropsInfo
+from leafcube.sidecar.manifest import (
+    LIGHTING_ORIGIN_SOURCES,
+    BakedInfo,
+    BakedRefusal,
+    EntityLightingOrigin,
+    ModelFile,
+    StaticPropsInfo,
+)
 
-# propInfo[:, 3]
-ORIGIN_STORED: Final = 0
-ORIGIN_ILLUMPOSITION: Final = 1
-ORIGIN_FALLBACK: Final = 2
+# propInfo[:, 3], by position in the manifest's names (declared there once)
+ORIGIN_STORED: Final = LIGHTING_ORIGIN_SOURCES.index("stored")
+ORIGIN_ILLUMPOSITION: Final = LIGHTING_ORIGIN_SOURCES.index("illumposition")
+ORIGIN_FALLBACK: Final = LIGHTING_ORIGIN_SOURCES.index("fallback")
+FLOAT32_MAX: Final = float(np.finfo(np.float32).max)
 # The fallback's height above the prop's origin along the prop's own up axis (Source units): see
 # FALLBACK_RULE and the README's "Static props" for how it was chosen and what it costs.
 FALLBACK_HEIGHT: Final = 16.0
@@ -188,6 +196,13 @@ def lighting_origins(
     else:
         scale = np.ones((count, 3), dtype=np.float64)
     warnings: list[str] = []
+    # A NaN or infinite origin, angle or scale places the prop nowhere: its lighting origin is NaN (not a
+    # point; the lookup spec gives it no cube and no lights), and the transform runs on zeros in its stead
+    # so that no sin(inf) or inf - inf is evaluated.
+    placed = np.asarray(np.isfinite(np.concatenate([origins, angles, scale], axis=1)).all(axis=1))
+    origins = np.where(placed[:, None], origins, 0.0)
+    angles = np.where(placed[:, None], angles, 0.0)
+    scale = np.where(placed[:, None], scale, 1.0)
     uneven = np.flatnonzero((scale != scale[:, :1]).any(axis=1))
     if uneven.size:
         warnings.append(
@@ -213,6 +228,11 @@ def lighting_origins(
     from_hull = transform_points(angles, origins, hull_centre * scale)
     raised = transform_points(angles, origins, np.tile([0.0, 0.0, FALLBACK_HEIGHT], (count, 1)) * scale)
     out = np.where(has_illum[:, None], from_mdl, np.where(has_hull[:, None], from_hull, raised))
+    out[~placed] = np.nan
+    # A finite record can still land outside float32 (a scale of 1e38 times an illumposition of 30): no
+    # float32 point holds it, so it is not a point either.
+    beyond = placed & (np.abs(out) > FLOAT32_MAX).any(axis=1)
+    out[beyond] = np.nan
     source = np.where(has_illum, ORIGIN_ILLUMPOSITION, ORIGIN_FALLBACK).astype(np.int32)
 
     stored_flag = (sp.flags & STATIC_PROP_USE_LIGHTING_ORIGIN) != 0
@@ -253,10 +273,18 @@ def lighting_origins(
             f"{where}: {len(missing)} of {len(models)} models {models[missing[0]].file.problem} ({shown}{more}): "
             f"{_props(rows)} lit at the fallback point"
         )
-    bad = ~np.isfinite(out).all(axis=1)
-    if bad.any():
-        # A NaN or infinite origin or angle in the record: nothing to light at; the origin as stored is kept.
-        warnings.append(f"{where}: {_props(np.flatnonzero(bad))} stored with a NaN or infinite origin or angle")
+    unplaced = ~placed & ~(source == ORIGIN_STORED)
+    if unplaced.any():
+        warnings.append(
+            f"{where}: {_props(np.flatnonzero(unplaced))} stored with a NaN or infinite origin, angle or scale: "
+            "lighting origin NaN (not a point: no cube, no lights), the record kept as stored"
+        )
+    beyond &= source != ORIGIN_STORED
+    if beyond.any():
+        warnings.append(
+            f"{where}: {_props(np.flatnonzero(beyond))} transformed to a lighting origin outside the float32 range "
+            "(origin, scale and illumposition as stored): lighting origin NaN (not a point: no cube, no lights)"
+        )
     return out.astype(np.float32), source, warnings
 
 
@@ -349,7 +377,11 @@ def flatten_props(
     except BspFormatError as exc:  # only the lightingorigin list needs it here: the map still builds
         warnings.append(f"{exc}; no entity lighting origins listed")
         entity_origins = ()
-    if sp is None or not sp.decoded or len(sp.props) == 0:
+    lying = _lying_model(sp)
+    if lying is not None:
+        reason = lying
+        warnings.append(f"{where}: built without props: {reason}")
+    if sp is None or not sp.decoded or len(sp.props) == 0 or lying is not None:
         if sp is not None:
             warnings.extend(sp.warnings)
         arrays = _no_prop_arrays()
@@ -363,7 +395,7 @@ def flatten_props(
             models=models_stored,
             model_files=tuple(ModelFile(None, None, unused) for _ in models_stored),
             fallback=FALLBACK_RULE,
-            baked=BakedInfo(reason="the map has no static props"),
+            baked=BakedInfo(reason="the map has no static props" if reason is None else "no prop record was decoded"),
         )
         return PropsFlattened(arrays, info, entity_origins, tuple(warnings), sp, ())
     warnings.extend(sp.warnings)
@@ -433,6 +465,25 @@ def _baked(
         refused=tuple(BakedRefusal(r.prop, r.file, r.reason) for r in baked.refused),
         missing=tuple(int(i) for i in baked.missing),
         reason=baked.reason,
+    )
+
+
+def _lying_model(sp: StaticProps | None) -> str | None:
+    """Why the decoded records cannot be kept when a prop names a model outside the dictionary, else None.
+
+    The engine indexes its model dictionary with propType unchecked (staticpropmgr.cpp), so such a
+    record has no meaning to follow; and a row cannot be dropped alone, since the prop index is the
+    row (the ``sp_N.vhv`` names): the lump is taken as lying, as a layout that does not decode is.
+    """
+    if sp is None or not sp.decoded or len(sp.props) == 0:
+        return None
+    beyond = np.flatnonzero(sp.props["propType"].astype(np.int64) >= len(sp.models))
+    if not beyond.size:
+        return None
+    i = int(beyond[0])
+    return (
+        f"{len(beyond)} of {len(sp.props)} props name a model outside the {len(sp.models)}-entry dictionary "
+        f"(first: prop {i}, propType {int(sp.props['propType'][i])}): the records lie; not guessed"
     )
 
 

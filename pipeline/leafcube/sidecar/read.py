@@ -15,6 +15,7 @@ import hashlib
 import itertools
 import os
 import stat
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -26,7 +27,7 @@ from leafcube.errors import SidecarError
 from leafcube.sidecar import MANIFEST_NAME
 from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.sidecar.format import FORMAT, LIGHT_SKY, MAX_STYLE, ArraySpec, FormatSpec
-from leafcube.sidecar.manifest import Manifest, parse_manifest_bytes
+from leafcube.sidecar.manifest import LIGHTING_ORIGIN_SOURCES, Manifest, StaticPropsInfo, parse_manifest_bytes
 
 # A manifest is a few kilobytes; anything far larger is not one.
 MAX_MANIFEST_BYTES: Final = 1 << 20
@@ -162,6 +163,7 @@ def decode_arrays(layout: Layout, buffer: bytes, where: str) -> SidecarArrays:
     }
     arrays = SidecarArrays(layout.spec, **views)
     validate_indices(arrays, where)
+    validate_prop_indices(arrays, layout.manifest.static_props, where)
     return arrays
 
 
@@ -228,6 +230,88 @@ def validate_light_indices(arrays: SidecarArrays, where: str) -> None:
             raise SidecarError(
                 f"{where}: arrays.visibleLights: the list at {first} (+{count}) is not strictly ascending"
             )
+
+
+def validate_prop_indices(arrays: SidecarArrays, info: StaticPropsInfo, where: str) -> None:
+    """The 1.2 prop arrays (no rows, so trivially right, before 1.2): every index a consumer follows.
+
+    ``propInfo`` model indices inside ``staticProps.models`` and lighting-origin sources 0..2;
+    ``propBaked`` (0, 0) for a prop that is not baked, else a range inside ``bakedMeshes``, the
+    baked props' ranges disjoint and ascending in prop order (as the writer lays them out);
+    ``bakedMeshes`` colour ranges inside ``bakedColors``, disjoint and ascending; and the manifest's
+    per-source and baked counts those of the arrays. Each refusal names the array and the first bad
+    row. Origins and angles may be NaN or infinite (as the map stores them; a lighting origin that is
+    not a point is defined by the lookup spec), and skins, flags and LODs are not indices: none is
+    checked.
+    """
+    if not any(a.name == "propInfo" for a in arrays.spec.arrays):
+        return  # a declaration before 1.2 (a test of the declaration itself): no prop arrays to check
+    info_rows = arrays.propInfo.astype(np.int64)
+    models, source = info_rows[:, 0], info_rows[:, 3]
+    _first_bad(
+        (models < 0) | (models >= len(info.models)),
+        lambda i: (
+            f"{where}: arrays.propInfo[{i}, 0]: expected a model index into the {len(info.models)}-entry "
+            f"staticProps.models{f' (0..{len(info.models) - 1})' if info.models else ''}, found {models[i]}"
+        ),
+    )
+    _first_bad(
+        (source < 0) | (source >= len(LIGHTING_ORIGIN_SOURCES)),
+        lambda i: (
+            f"{where}: arrays.propInfo[{i}, 3]: expected a lighting origin source 0 (stored), "
+            f"1 (illumposition) or 2 (fallback), found {source[i]}"
+        ),
+    )
+    _check_ranges(arrays.propBaked.astype(np.int64), len(arrays.bakedMeshes), "propBaked", "bakedMeshes", where)
+    meshes = arrays.bakedMeshes.astype(np.int64)[:, 1:]
+    _check_ranges(meshes, len(arrays.bakedColors), "bakedMeshes", "bakedColors", where, column=1, empty_ok=True)
+    found = tuple(int(n) for n in np.bincount(source, minlength=len(LIGHTING_ORIGIN_SOURCES)))
+    if found != info.origin_sources:
+        stated = dict(zip(LIGHTING_ORIGIN_SOURCES, info.origin_sources, strict=True))
+        raise SidecarError(
+            f"{where}: staticProps.lightingOriginSources: propInfo[:, 3] holds "
+            f"{dict(zip(LIGHTING_ORIGIN_SOURCES, found, strict=True))}, the manifest says {stated}"
+        )
+    baked = int(np.count_nonzero(arrays.propBaked[:, 1]))
+    if baked != info.baked.props:
+        raise SidecarError(
+            f"{where}: staticProps.baked.props: propBaked has {baked} baked props, the manifest says {info.baked.props}"
+        )
+
+
+def _first_bad(bad: np.ndarray, message: Callable[[int], str]) -> None:
+    """Raise ``message(row)`` for the first True row of ``bad``."""
+    rows = np.flatnonzero(bad)
+    if rows.size:
+        raise SidecarError(message(int(rows[0])))
+
+
+def _check_ranges(
+    ranges: np.ndarray, total: int, name: str, target: str, where: str, *, column: int = 0, empty_ok: bool = False
+) -> None:
+    """``ranges`` int64 [n, 2] (first, count) into ``total`` rows of ``target``: each inside, and the
+    non-empty ones disjoint and ascending. An empty range must be (0, 0) unless ``empty_ok`` (a
+    baked mesh may hold no vertices where it lies; a prop that is not baked is (0, 0))."""
+    first, count = ranges[:, 0], ranges[:, 1]
+    used = count > 0
+    inside = (first >= 0) & (count >= 0) & (first + count <= total)
+    empty = (count == 0) & ((first >= 0) & (first <= total) if empty_ok else (first == 0))
+    _first_bad(
+        ~(empty | (used & inside)),
+        lambda i: (
+            f"{where}: arrays.{name}[{i}, {column}:{column + 2}]: expected (0, 0) or a (first, count) range "
+            f"within the {total} rows of {target}, found ({first[i]}, {count[i]})"
+        ),
+    )
+    rows = np.flatnonzero(used)
+    ends = first[rows] + count[rows]
+    behind = np.flatnonzero(first[rows[1:]] < ends[:-1])
+    if behind.size:
+        i, before = int(rows[behind[0] + 1]), int(rows[behind[0]])
+        raise SidecarError(
+            f"{where}: arrays.{name}[{i}, {column}:{column + 2}]: ({first[i]}, {count[i]}) overlaps or comes "
+            f"before row {before}'s ({first[before]}, {count[before]}) in {target}: expected disjoint, ascending ranges"
+        )
 
 
 def _regular_file(path: Path) -> os.stat_result:
