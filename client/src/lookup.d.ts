@@ -93,6 +93,11 @@ export declare class AmbientSidecar {
   readonly hasAmbient: boolean;
   /** Alias of hasAmbient. */
   readonly lit: boolean;
+  /**
+   * (1.2) The static props (empty before 1.2), made once; the prop arrays are checked on this first use.
+   * @throws SidecarError 'index' / 'manifest' for lying prop arrays
+   */
+  readonly staticProps: import('./props.js').StaticProps;
   /** sha256 hex of the manifest.json bytes as loaded, or null when they were not available. */
   readonly manifestSha256: string | null;
   /** The uncompressed buffer (the views look into it). */

@@ -1,8 +1,8 @@
 /**
  * Static props (sidecar format 1.2): placement as zero-copy typed-array views (StaticProps, `sidecar.staticProps`)
  * and lighting at each prop's lighting origin (StaticPropLighting: one LightingResult per prop, computed once,
- * re-lit only when a style it touched changes). No three.js dependency. Importing this module (or the package's
- * main entry) defines `AmbientSidecar#staticProps`.
+ * re-lit only when a style it touched changes). No three.js dependency. `AmbientSidecar#staticProps` is a getter of
+ * the sidecar class (staticPropsOf(sidecar)); the prop arrays are checked on first use, as the Python reader does.
  * @module leafcube-client/props
  */
 
@@ -45,8 +45,11 @@ export interface BakedMesh {
  */
 export declare class StaticProps {
   /**
-   * Checks the baked ranges and model indices once. Prefer staticPropsOf(sidecar) / `sidecar.staticProps`.
-   * @throws TypeError "StaticProps: ..." for anything but an AmbientSidecar; RangeError for a bad row
+   * Checks the prop arrays once, as the Python reader's validate_prop_indices (same rules, same messages). Prefer
+   * staticPropsOf(sidecar) / `sidecar.staticProps`.
+   * @throws TypeError "StaticProps: ..." for anything but an AmbientSidecar; SidecarError 'index' naming the array
+   *   and row (a model outside staticProps.models, a source outside 0..2, a propBaked or bakedMeshes range outside,
+   *   overlapping or out of order) or 'manifest' (lightingOriginSources or baked.props not the arrays' counts)
    */
   constructor(sidecar: import('./lookup.js').AmbientSidecar);
   readonly sidecar: import('./lookup.js').AmbientSidecar;
@@ -96,15 +99,8 @@ export declare class StaticProps {
   bakedLinearColors(i: number, lod?: number, out?: Float32Array): Float32Array;
 }
 
-/** The sidecar's StaticProps, made once per sidecar (also `sidecar.staticProps`). */
+/** The sidecar's StaticProps, made once per sidecar (also `sidecar.staticProps`). @throws SidecarError as new StaticProps */
 export declare function staticPropsOf(sidecar: import('./lookup.js').AmbientSidecar): StaticProps;
-
-declare module './lookup.js' {
-  interface AmbientSidecar {
-    /** (1.2) The static props (defined by importing leafcube-client/props or the main entry). */
-    readonly staticProps: StaticProps;
-  }
-}
 
 /**
  * Every prop lit at its lighting origin: one LightingResult per prop, computed at construction with the sidecar's

@@ -12,11 +12,15 @@
  * colours ({@link StaticProps#bakedLinearColors}) plus, [inferred], its styled lights alone
  * ({@link StaticPropLighting#bakedLighting}).
  *
- * Importing this module (or the package's main entry, which re-exports it) defines `AmbientSidecar#staticProps`.
+ * `AmbientSidecar#staticProps` is a getter of the sidecar class itself (./lookup.js imports this module), so a
+ * consumer of `leafcube-client/core` alone has it too. The prop arrays are checked on their first use (the getter,
+ * {@link staticPropsOf} or `new StaticProps`), as pipeline/leafcube/sidecar/read.py's `validate_prop_indices`
+ * checks them at load: a lying sidecar is refused with a {@link SidecarError} naming the array and row.
  *
  * @module leafcube-client/props
  */
 
+import { SidecarError } from './errors.js';
 import { LightingResult, WorldLights, clearLighting } from './lighting.js';
 import { AmbientSidecar } from './lookup.js';
 import { styleMaskChanged } from './three/lights.js';
@@ -65,11 +69,12 @@ const OF_SIDECAR = new WeakMap();
  */
 export class StaticProps {
   /**
-   * Checks the rows once (propBaked ranges inside bakedMeshes, bakedMeshes ranges inside bakedColors, model indices
-   * inside the dictionary, lighting-origin sources 0..2), so the accessors cannot index out of bounds. Prefer {@link staticPropsOf} / `sidecar.staticProps` (one per sidecar).
+   * Checks the rows once, as the Python reader does ({@link checkStaticPropArrays}), so the accessors cannot index
+   * out of bounds. Prefer {@link staticPropsOf} / `sidecar.staticProps` (one per sidecar).
    * @param {AmbientSidecar} sidecar
    * @throws {TypeError} "StaticProps: ..." when `sidecar` is not an AmbientSidecar
-   * @throws {RangeError} "StaticProps: ..." for a baked row outside the arrays
+   * @throws {SidecarError} code 'index' for a prop row that names something outside (or out of order), 'manifest'
+   *   for a manifest staticProps count the arrays do not hold
    */
   constructor(sidecar) {
     if (!(sidecar instanceof AmbientSidecar)) throw new TypeError(`${PREFIX}needs an AmbientSidecar`);
@@ -106,30 +111,7 @@ export class StaticProps {
   }
 
   #check() {
-    const meshes = this.bakedMeshes.length / 3;
-    const colors = this.bakedColors.length / 4;
-    for (let i = 0; i < this.count; i++) {
-      const first = this.baked[2 * i];
-      const rows = this.baked[2 * i + 1];
-      if (rows !== 0 && !(first >= 0 && rows > 0 && first + rows <= meshes)) {
-        throw new RangeError(`${PREFIX}propBaked[${i}] names bakedMeshes ${first}..${first + rows}, outside [0, ${meshes})`);
-      }
-      const source = this.info[4 * i + 3];
-      if (!(source >= LIGHTING_ORIGIN_STORED && source <= LIGHTING_ORIGIN_FALLBACK)) {
-        throw new RangeError(`${PREFIX}propInfo[${i}, 3] (lighting origin source) is ${source}, not 0, 1 or 2`);
-      }
-      const model = this.info[4 * i];
-      if (!(model >= 0 && model < this.models.length) && this.models.length > 0) {
-        throw new RangeError(`${PREFIX}prop ${i} uses model ${model}, outside the dictionary [0, ${this.models.length})`);
-      }
-    }
-    for (let m = 0; m < meshes; m++) {
-      const first = this.bakedMeshes[3 * m + 1];
-      const n = this.bakedMeshes[3 * m + 2];
-      if (!(first >= 0 && n >= 0 && first + n <= colors)) {
-        throw new RangeError(`${PREFIX}bakedMeshes[${m}] names bakedColors ${first}..${first + n}, outside [0, ${colors})`);
-      }
-    }
+    checkStaticPropArrays(this);
   }
 
   /** @param {number} i */
@@ -229,6 +211,99 @@ export class StaticProps {
   }
 }
 
+/** The lighting-origin sources in propInfo column 3's order, as the manifest's lightingOriginSources names them. */
+const SOURCE_NAMES = Object.freeze(['stored', 'illumposition', 'fallback']);
+
+/**
+ * Refuses prop arrays a consumer could not follow, with the rules and messages of Python's
+ * `leafcube.sidecar.read.validate_prop_indices` (checked in the same order, so both name the same first bad row):
+ * propInfo model indices inside `staticProps.models` (none with an empty dictionary) and lighting-origin sources
+ * 0..2; propBaked (0, 0) for a prop that is not baked, else a range inside bakedMeshes, the baked ranges disjoint
+ * and ascending in prop order; bakedMeshes colour ranges inside bakedColors (an empty one anywhere in
+ * [0, V]), the non-empty ones disjoint and ascending; and the manifest's per-source and baked counts those of the
+ * arrays. Origins, angles, skins, flags and LODs are not indices and are not checked. O(R + Q), no allocation.
+ * @param {StaticProps} p
+ * @throws {SidecarError} 'index' naming the array and row, or 'manifest' naming the staticProps count
+ */
+function checkStaticPropArrays(p) {
+  const r = p.count;
+  const n = p.models.length;
+  for (let i = 0; i < r; i++) {
+    const model = p.info[4 * i];
+    if (!(model >= 0 && model < n)) {
+      throw new SidecarError('index', `arrays.propInfo[${i}, 0]: expected a model index into the ${n}-entry ` +
+        `staticProps.models${n > 0 ? ` (0..${n - 1})` : ''}, found ${model}`);
+    }
+  }
+  const found = [0, 0, 0];
+  for (let i = 0; i < r; i++) {
+    const source = p.info[4 * i + 3];
+    if (!(source >= LIGHTING_ORIGIN_STORED && source <= LIGHTING_ORIGIN_FALLBACK)) {
+      throw new SidecarError('index', `arrays.propInfo[${i}, 3]: expected a lighting origin source 0 (stored), ` +
+        `1 (illumposition) or 2 (fallback), found ${source}`);
+    }
+    found[source]++;
+  }
+  checkRanges(p.baked, 2, 0, r, p.bakedMeshes.length / 3, 'propBaked', 'bakedMeshes', false);
+  checkRanges(p.bakedMeshes, 3, 1, p.bakedMeshes.length / 3, p.bakedColors.length / 4, 'bakedMeshes', 'bakedColors', true);
+  const info = p.manifestInfo;
+  if (info === null) return; // no manifest counts to compare (and, with R > 0, the empty dictionary refused above)
+  const stated = SOURCE_NAMES.map((name) => /** @type {Record<string, number>} */ (info.lightingOriginSources)[name]);
+  if (stated.some((count, s) => count !== found[s])) {
+    const show = (/** @type {number[]} */ c) => `{ ${SOURCE_NAMES.map((name, s) => `${name}: ${c[s]}`).join(', ')} }`;
+    throw new SidecarError('manifest', `staticProps.lightingOriginSources: propInfo[:, 3] holds ${show(found)}, ` +
+      `the manifest says ${show(stated)}`);
+  }
+  let baked = 0;
+  for (let i = 0; i < r; i++) if (p.baked[2 * i + 1] !== 0) baked++;
+  if (baked !== info.baked.props) {
+    throw new SidecarError('manifest', `staticProps.baked.props: propBaked has ${baked} baked props, the manifest ` +
+      `says ${info.baked.props}`);
+  }
+}
+
+/**
+ * Rows of (first, count) ranges at column `column` of an int32 array of `width` columns, into `total` rows of
+ * `target`: each inside, and the non-empty ones disjoint and ascending. An empty range must be (0, 0) unless
+ * `emptyOk` (then its first lies in [0, total]: a baked mesh may hold no vertices where it lies).
+ * @param {Int32Array} a
+ * @param {number} width
+ * @param {number} column
+ * @param {number} rows
+ * @param {number} total
+ * @param {string} name
+ * @param {string} target
+ * @param {boolean} emptyOk
+ */
+function checkRanges(a, width, column, rows, total, name, target, emptyOk) {
+  const where = (/** @type {number} */ i) => `arrays.${name}[${i}, ${column}:${column + 2}]`;
+  // Python checks every row's bounds before any order: so does this, so both name the same first row.
+  for (let i = 0; i < rows; i++) {
+    const first = a[width * i + column];
+    const count = a[width * i + column + 1];
+    const ok = count === 0 ? (emptyOk ? first >= 0 && first <= total : first === 0) : count > 0 && first >= 0 && first + count <= total;
+    if (!ok) {
+      throw new SidecarError('index', `${where(i)}: expected (0, 0) or a (first, count) range within the ${total} ` +
+        `rows of ${target}, found (${first}, ${count})`);
+    }
+  }
+  let before = -1;
+  for (let i = 0; i < rows; i++) {
+    const first = a[width * i + column];
+    const count = a[width * i + column + 1];
+    if (count === 0) continue;
+    if (before >= 0) {
+      const bf = a[width * before + column];
+      const bc = a[width * before + column + 1];
+      if (first < bf + bc) {
+        throw new SidecarError('index', `${where(i)}: (${first}, ${count}) overlaps or comes before row ${before}'s ` +
+          `(${bf}, ${bc}) in ${target}: expected disjoint, ascending ranges`);
+      }
+    }
+    before = i;
+  }
+}
+
 /**
  * The sidecar's {@link StaticProps}, made once per sidecar (also `sidecar.staticProps`).
  * @param {AmbientSidecar} sidecar
@@ -241,17 +316,6 @@ export function staticPropsOf(sidecar) {
     OF_SIDECAR.set(sidecar, props);
   }
   return props;
-}
-
-if (!Object.prototype.hasOwnProperty.call(AmbientSidecar.prototype, 'staticProps')) {
-  Object.defineProperty(AmbientSidecar.prototype, 'staticProps', {
-    configurable: true,
-    enumerable: false,
-    /** @this {AmbientSidecar} */
-    get() {
-      return staticPropsOf(this);
-    },
-  });
 }
 
 /**

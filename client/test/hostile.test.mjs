@@ -363,3 +363,104 @@ describe('bin/trace.mjs on hostile sidecar folders', () => {
     });
   }
 });
+
+// ----------------------------------------------------------------------------------------------------------------
+// Lying prop arrays (format 1.2), the Python suite's own: tests/hostile/test_hostile_sidecar.py's LYING_PROPS
+// written by its _write_props (consistent lengths and hashes, indices that point elsewhere), each refused by the
+// Node reader with the same words as the Python reader's, on the first use of the props (sidecar.staticProps).
+
+describe('lying prop arrays, as the Python reader refuses them', () => {
+  const REPO = fileURLToPath(new URL('../..', import.meta.url));
+  const PYTHON = path.join(REPO, '.venv', 'bin', 'python');
+  const IN_CI = (process.env.CI ?? '').toLowerCase() === 'true';
+  // The generator: the Python suite's cases, imported, not copied (a case added there is read here too).
+  const GENERATE = `
+import json, sys
+from pathlib import Path
+sys.path[:0] = ["tests", "tests/hostile"]
+import test_hostile_sidecar as h
+from leafcube.build import build_in_memory
+from props_maps import designed_map, standard_props
+out = Path(sys.argv[1])
+bsp = designed_map(out)
+arrays = standard_props(build_in_memory(bsp).arrays)
+index = {"lying": [], "fine": []}
+for case_id, edit, words in h.LYING_PROPS:
+    for compression in ("none", "zstd"):
+        h._write_props(bsp, edit(arrays), out / f"{case_id}-{compression}", compression)
+    index["lying"].append({"id": case_id, "words": list(words)})
+fine = {"fixture": arrays, "empty-mesh": h._rows("bakedMeshes", {2: (7, 0), 3: (7, 4)})(arrays),
+        "gaps": h._rows("propBaked", {1: (0, 2), 4: (3, 1)})(arrays)}
+for name, changed in fine.items():
+    h._write_props(bsp, changed, out / name)
+    index["fine"].append(name)
+(out / "index.json").write_text(json.dumps(index))
+`;
+  let tmp;
+  let skipReason = null;
+  let index = { lying: [], fine: [] };
+  let load;
+
+  before(async () => {
+    const { existsSync } = await import('node:fs');
+    if (!existsSync(PYTHON)) {
+      if (IN_CI) throw new Error(`${PYTHON} not found: CI must run the lying-props cases`);
+      skipReason = `${PYTHON} not found (make the .venv to run the Python suite's lying sidecars)`;
+      return;
+    }
+    ({ loadSidecar: load } = await import('../src/node.js'));
+    tmp = await mkdtemp(path.join(tmpdir(), 'leafcube-lying-props-'));
+    await new Promise((resolve, reject) => {
+      execFile(PYTHON, ['-c', GENERATE, tmp], { cwd: REPO }, (error, _stdout, stderr) =>
+        (error ? reject(new Error(`the lying-props generator failed: ${stderr}`)) : resolve(undefined)));
+    });
+    const { readFile } = await import('node:fs/promises');
+    index = JSON.parse(await readFile(path.join(tmp, 'index.json'), 'utf8'));
+  });
+  after(() => (tmp === undefined ? undefined : rm(tmp, { recursive: true, force: true })));
+
+  it('refuses every LYING_PROPS case (plain and zstd) naming the array and row, with the Python words', async (t) => {
+    if (skipReason !== null) return t.skip(skipReason);
+    assert.ok(index.lying.length >= 15, `${index.lying.length} cases`);
+    for (const { id, words } of index.lying) {
+      for (const compression of ['none', 'zstd']) {
+        const sidecar = await load(path.join(tmp, `${id}-${compression}`), { verifySha256: true });
+        sidecar.findLeaf(0, 0, 0); // the lookups never follow a prop index: the sidecar loads
+        const ok = (e) => e instanceof SidecarError && e.code === 'index' && e.message.startsWith('AmbientSidecar: ') &&
+          words.every((w) => e.message.includes(w));
+        assert.throws(() => sidecar.staticProps, ok, `${id} (${compression}): ${words.join(' | ')}`);
+      }
+    }
+  });
+
+  // test_a_manifest_that_disagrees_with_the_prop_arrays: its four manifest edits (inline parameters there, so
+  // repeated here) on the fixture's manifest, and its words.
+  const DISAGREE = [
+    ['no-models', (p) => Object.assign(p, { models: [], modelFiles: [] }), 'index', ['arrays.propInfo[0, 0]', '0-entry', 'found 0']],
+    ['one-model-short', (p) => { p.models.pop(); p.modelFiles.pop(); }, 'index',
+      ['arrays.propInfo[1, 0]', '1-entry staticProps.models (0..0)', 'found 1']],
+    ['source-counts', (p) => Object.assign(p.lightingOriginSources, { stored: 3, illumposition: 1 }), 'manifest',
+      ['staticProps.lightingOriginSources', 'propInfo[:, 3] holds']],
+    ['baked-count', (p) => { p.baked.props = 5; }, 'manifest', ['staticProps.baked.props', '2 baked props', 'says 5']],
+  ];
+  it('refuses a manifest whose staticProps disagree with the prop arrays, and reads what Python reads', async (t) => {
+    if (skipReason !== null) return t.skip(skipReason);
+    const { readFile } = await import('node:fs/promises');
+    const fixture = path.join(tmp, 'fixture');
+    const manifest = JSON.parse(await readFile(path.join(fixture, 'manifest.json'), 'utf8'));
+    const stored = await readFile(path.join(fixture, 'arrays.bin'));
+    for (const [id, edit, code, words] of DISAGREE) {
+      const m = clone(manifest);
+      edit(m.staticProps);
+      const sidecar = parseSidecar(m, stored);
+      assert.throws(() => sidecar.staticProps, (e) => e instanceof SidecarError && e.code === code &&
+        words.every((w) => e.message.includes(w)), id);
+    }
+    assert.deepEqual(index.fine, ['fixture', 'empty-mesh', 'gaps']);
+    for (const name of index.fine) {
+      const props = (await load(path.join(tmp, name), { verifySha256: true })).staticProps;
+      assert.equal(props.count, 6, name);
+      assert.equal(props.baked.length, 12, name);
+    }
+  });
+});

@@ -8,7 +8,7 @@
 import assert from 'node:assert/strict';
 import { describe, it } from 'node:test';
 
-import { LightingResult, parseSidecar } from '../src/core.js';
+import { AmbientSidecar, LightingResult, SidecarError, parseSidecar } from '../src/core.js';
 import {
   BAKED_COLOR_LINEAR,
   LIGHTING_ORIGIN_FALLBACK,
@@ -143,17 +143,66 @@ describe('sidecar.staticProps', () => {
     }
   });
 
-  it('refuses baked rows outside the arrays and models outside the dictionary', async () => {
-    await assert.rejects(async () => (await propSidecar(propTree({ baked: [[0, 0], [2, 3], [0, 0], [3, 1]] }))).staticProps,
-      /propBaked\[1\] names bakedMeshes 2\.\.5, outside \[0, 4\)/);
-    await assert.rejects(async () => (await propSidecar(propTree({ meshes: [[0, 0, 3], [1, 3, 2], [0, 5, 2], [0, 7, 2]] }))).staticProps,
-      /bakedMeshes\[3\] names bakedColors 7\.\.9, outside \[0, 8\)/);
-    await assert.rejects(async () => (await propSidecar(propTree({ model: [0, 1, 2, 0] }))).staticProps,
-      /prop 2 uses model 2, outside the dictionary/);
-    const odd = propTree();
-    odd.propInfo[3][3] = 3;
-    await assert.rejects(async () => (await propSidecar(odd)).staticProps, /propInfo\[3, 3\] \(lighting origin source\) is 3/);
+  // (what, tree edit, manifest edit, code, words): the fixture's props 1 and 3 are baked with propBaked (0, 3), (3, 1);
+  // bakedMeshes' colour ranges are (0, 3), (3, 2), (5, 2), (7, 1) of 8 colours. test/hostile.test.mjs reads the
+  // Python suite's own lying sidecars; these are the same rules on the Node fixture, without Python.
+  const LYING = [
+    ['model past the dictionary', (t) => { t.propInfo[2][0] = 2; }, null, 'index', ['arrays.propInfo[2, 0]', '2-entry staticProps.models (0..1)', 'found 2']],
+    ['model negative', (t) => { t.propInfo[0][0] = -1; }, null, 'index', ['arrays.propInfo[0, 0]', 'found -1']],
+    ['empty dictionary', null, (m) => { m.models = []; m.modelFiles = []; }, 'index', ['arrays.propInfo[0, 0]', '0-entry staticProps.models, found 0']],
+    ['source 3', (t) => { t.propInfo[3][3] = 3; }, null, 'index', ['arrays.propInfo[3, 3]', 'lighting origin source', 'found 3']],
+    ['baked past the meshes', (t) => { t.propBaked[3] = [3, 2]; }, null, 'index', ['arrays.propBaked[3, 0:2]', '4 rows of bakedMeshes', '(3, 2)']],
+    ['baked negative count', (t) => { t.propBaked[1] = [0, -3]; }, null, 'index', ['arrays.propBaked[1, 0:2]', '(0, -3)']],
+    ['unbaked with a first', (t) => { t.propBaked[0] = [2, 0]; }, null, 'index', ['arrays.propBaked[0, 0:2]', 'expected (0, 0)', '(2, 0)']],
+    ['baked overlap', (t) => { t.propBaked[3] = [2, 2]; }, null, 'index', ['arrays.propBaked[3, 0:2]', 'overlaps', "row 1's (0, 3)"]],
+    ['baked out of order', (t) => { t.propBaked[1] = [1, 3]; t.propBaked[3] = [0, 1]; }, null, 'index', ['arrays.propBaked[3, 0:2]', 'comes before']],
+    ['mesh past the colours', (t) => { t.bakedMeshes[3] = [0, 7, 2]; }, null, 'index', ['arrays.bakedMeshes[3, 1:3]', '8 rows of bakedColors', '(7, 2)']],
+    ['mesh overlap', (t) => { t.bakedMeshes[1] = [1, 2, 2]; }, null, 'index', ['arrays.bakedMeshes[1, 1:3]', "row 0's (0, 3)"]],
+    ['source counts', null, (m) => { m.lightingOriginSources = { stored: 1, illumposition: 2, fallback: 1 }; }, 'manifest',
+      ['staticProps.lightingOriginSources: propInfo[:, 3] holds { stored: 2, illumposition: 1, fallback: 1 }', 'says { stored: 1']],
+    ['baked count', null, (m) => { m.baked = { ...m.baked, props: 3 }; }, 'manifest', ['staticProps.baked.props: propBaked has 2 baked props, the manifest says 3']],
+  ];
+  for (const [what, editTree, editInfo, code, words] of LYING) {
+    it(`refuses lying prop arrays on first use: ${what}`, async () => {
+      const tree = structuredClone(propTree());
+      editTree?.(tree);
+      const info = structuredClone(STATIC_PROPS_INFO);
+      editInfo?.(info);
+      const plain = await buildSidecar(tree, { formatVersion: '1.2' });
+      const lying = parseSidecar({ ...plain.manifest, staticProps: info }, plain.stored); // the lookups are fine
+      assert.equal(typeof lying.findLeaf(0, 0, 0), 'number');
+      for (const use of [() => lying.staticProps, () => staticPropsOf(lying), () => new StaticProps(lying), () => new StaticPropLighting(lying)]) {
+        assert.throws(use, (e) => e instanceof SidecarError && e.code === code && words.every((w) => e.message.includes(w)) &&
+          e.message.startsWith('AmbientSidecar: '), what);
+      }
+    });
+  }
+
+  it('lets through what the Python reader lets through: an empty mesh, gaps between ranges, NaN origins', async () => {
+    for (const edit of [(t) => { t.bakedMeshes[2] = [0, 5, 0]; }, (t) => { t.bakedMeshes[3] = [0, 8, 0]; t.propBaked[3] = [3, 1]; },
+      (t) => { t.propBaked[1] = [0, 2]; }, (t) => { t.propOrigins = t.propOrigins.map(() => [NaN, NaN, NaN]); }]) {
+      const tree = structuredClone(propTree());
+      edit(tree);
+      assert.equal((await propSidecar(tree)).staticProps.count, 4);
+    }
     assert.throws(() => new StaticProps(/** @type {any} */ ({})), TypeError);
+  });
+
+  it('is a getter of the sidecar class: a consumer of leafcube-client/core alone has it', async () => {
+    const { execFile } = await import('node:child_process');
+    const here = new URL('.', import.meta.url);
+    // A process that imports core.js and nothing of props.js itself (the fixture imports only format.js).
+    const script = `
+      import { parseSidecar, AmbientSidecar } from ${JSON.stringify(new URL('../src/core.js', here).href)};
+      import { buildSidecar } from ${JSON.stringify(new URL('./fixture.mjs', here).href)};
+      const plain = await buildSidecar(${JSON.stringify(propTree())}, { formatVersion: '1.2' });
+      const s = parseSidecar({ ...plain.manifest, staticProps: ${JSON.stringify(STATIC_PROPS_INFO)} }, plain.stored);
+      const d = Object.getOwnPropertyDescriptor(AmbientSidecar.prototype, 'staticProps');
+      console.log(JSON.stringify({ count: s.staticProps.count, getter: typeof d?.get, name: s.staticProps.constructor.name }));`;
+    const out = await new Promise((resolve, reject) => execFile(process.execPath, ['--input-type=module', '-e', script],
+      (error, stdout, stderr) => (error ? reject(new Error(stderr)) : resolve(stdout))));
+    assert.deepEqual(JSON.parse(out), { count: 4, getter: 'function', name: 'StaticProps' });
+    assert.ok(Object.getOwnPropertyDescriptor(AmbientSidecar.prototype, 'staticProps')?.get?.toString().includes('staticPropsOf'));
   });
 
   it('is empty for a sidecar before format 1.2', async () => {
@@ -294,6 +343,53 @@ describe('three/props', async () => {
     instances.dispose();
     assert.equal(instances.group.children.length, 0);
     assert.throws(() => new StaticPropInstances(sidecar, /** @type {any} */ ({ material })), /options.geometry/);
+  });
+
+  it('draws one geometry given for several models: each mesh its own instance attributes, the buffers shared', () => {
+    const lighting = new StaticPropLighting(sidecar);
+    const box = new THREE.BoxGeometry(1, 1, 1);
+    const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial());
+    // Twice over the same geometry: a second StaticPropInstances (or another InstancedMesh) must not be disturbed.
+    const both = [0, 1].map(() => new StaticPropInstances(sidecar, { geometry: () => box, material, lighting }));
+    for (const instances of both) {
+      assert.deepEqual([...instances.meshes.keys()], [0, 1]);
+      assert.deepEqual([...instances.propsOf.get(0)], [0, 3]);
+      assert.deepEqual([...instances.propsOf.get(1)], [1, 2]);
+      for (const [model, mesh] of instances.meshes) {
+        assert.notEqual(mesh.geometry, box);
+        assert.equal(mesh.geometry.getAttribute('position'), box.getAttribute('position')); // shared, not copied
+        assert.equal(mesh.geometry.index, box.index);
+        assert.deepEqual(mesh.geometry.groups, box.groups);
+        const which = instances.propsOf.get(model);
+        for (let k = 0; k < which.length; k++) {
+          const cube = lighting.result(which[k]).cube;
+          for (let f = 0; f < 6; f++) {
+            const a = mesh.geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[f]);
+            assert.equal(a.count, which.length);
+            assert.deepEqual([a.getX(k), a.getY(k), a.getZ(k)], [cube[3 * f], cube[3 * f + 1], cube[3 * f + 2]], `model ${model} prop ${which[k]}`);
+          }
+          assert.equal(getInstanceLights(mesh)?.lightCount(k), lighting.result(which[k]).count);
+        }
+      }
+    }
+    const [m0, m1] = [both[0].meshes.get(0), both[0].meshes.get(1)];
+    assert.notEqual(m0.geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[0]), m1.geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[0]));
+    assert.notEqual(getInstanceLights(m0), getInstanceLights(m1));
+    assert.equal(box.getAttribute(INSTANCE_CUBE_ATTRIBUTES[0]), undefined); // the caller's geometry is not changed
+    sidecar.lightStyles.setValue(32, 0.25);
+    lighting.refresh();
+    both[0].update();
+    both[1].update();
+    for (const instances of both) {
+      const mesh = instances.meshes.get(1);
+      const cube = lighting.result(2).cube;
+      assert.deepEqual([mesh.geometry.getAttribute(INSTANCE_CUBE_ATTRIBUTES[0]).getX(1)], [cube[0]]);
+    }
+    sidecar.lightStyles.setValue(32, 1);
+    lighting.refresh();
+    for (const instances of both) instances.dispose();
+    assert.equal(getInstanceLights(m0), undefined);
+    assert.equal(box.getAttribute('position').count, 24); // still whole for the caller
   });
 
   it('gives a baked prop its linear colours as a vertex colour attribute on shared geometry', () => {

@@ -14,7 +14,11 @@ import type { StaticPropLighting, StaticProps } from '../props.js';
 /** Prop i's model-to-scene matrix (AngleMatrix x scale in three's axes, then origin / scale). @returns out */
 export declare function staticPropMatrix(props: StaticProps, i: number, scale: number, out: Matrix4): Matrix4;
 
-/** The props of a sidecar as one InstancedMesh per model (in `group`), lit per instance at their lighting origins. */
+/**
+ * The props of a sidecar as one InstancedMesh per model (in `group`), lit per instance at their lighting origins.
+ * Each mesh draws the callback's geometry through one of its own sharing its attributes and index (one geometry may
+ * serve several models; the caller's is never changed).
+ */
 export declare class StaticPropInstances {
   /** @throws TypeError "StaticPropInstances: ..." without a geometry callback or material; RangeError for a bad scale */
   constructor(
@@ -47,7 +51,7 @@ export declare class StaticPropInstances {
   update(): void;
   /** Re-lights and uploads the props whose touched styles changed; returns how many. No allocation. */
   refresh(): number;
-  /** Removes the meshes from the group. */
+  /** Removes the meshes from the group; frees each mesh's own geometry and light texture (not the caller's). */
   dispose(): void;
 }
 

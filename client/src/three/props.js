@@ -17,7 +17,7 @@
 import { BufferAttribute, BufferGeometry, Group, InstancedMesh, Matrix4, Mesh } from 'three';
 
 import { StaticPropLighting, staticPropsOf } from '../props.js';
-import { setInstanceLighting, setupInstanceLights } from './material.js';
+import { INSTANCE_CUBE_ATTRIBUTES, disposeInstanceLights, setInstanceLighting, setupInstanceLights } from './material.js';
 
 const PREFIX = 'StaticPropInstances: ';
 const DEG = Math.PI / 180;
@@ -55,9 +55,34 @@ export function staticPropMatrix(props, i, scale, out) {
 }
 
 /**
+ * A geometry of one InstancedMesh's own over `geometry`: the same attribute, morph, index and group objects (no
+ * copy, so the GPU buffers are shared too), without leafcube's per-instance cube attributes. The per-instance
+ * lighting of ./material.js lives on the geometry (its attributes and the light texture keyed by it), so two
+ * meshes must never share one: a callback that gives one geometry to several models, or a geometry another
+ * InstancedMesh was lit with, would otherwise hold the first mesh's instance count.
+ * @param {BufferGeometry} geometry
+ * @returns {BufferGeometry}
+ */
+function ownGeometry(geometry) {
+  const own = new BufferGeometry();
+  own.name = geometry.name;
+  for (const [name, attribute] of Object.entries(geometry.attributes)) {
+    if (!INSTANCE_CUBE_ATTRIBUTES.includes(name)) own.setAttribute(name, attribute);
+  }
+  Object.assign(own.morphAttributes, geometry.morphAttributes);
+  own.morphTargetsRelative = geometry.morphTargetsRelative;
+  own.setIndex(geometry.index);
+  for (const g of geometry.groups) own.addGroup(g.start, g.count, g.materialIndex);
+  own.setDrawRange(geometry.drawRange.start, geometry.drawRange.count);
+  return own;
+}
+
+/**
  * The props of a sidecar drawn as one InstancedMesh per model (in `group`), lit per instance at each prop's lighting
  * origin. Props whose geometry the callback does not give (null) are not drawn; nor, with `skipBaked`, baked props
- * (draw those with {@link createBakedPropMesh}).
+ * (draw those with {@link createBakedPropMesh}). The callback may give one geometry to several models (a box for
+ * every prop): each mesh draws it through a geometry of its own that shares its attributes and index, so the
+ * per-instance lighting of one model never lands on another's, and the caller's geometry is never changed.
  *
  * @example
  * const instances = new StaticPropInstances(sidecar, {
@@ -116,7 +141,7 @@ export class StaticPropInstances {
     for (const [model, list] of [...byModel].sort((x, y) => x[0] - y[0])) {
       const geometry = options.geometry(model, props.models[model] ?? '');
       if (geometry === null || geometry === undefined) continue;
-      const mesh = new InstancedMesh(geometry, options.material, list.length);
+      const mesh = new InstancedMesh(ownGeometry(geometry), options.material, list.length);
       mesh.name = props.models[model] ?? `model ${model}`;
       const which = Int32Array.from(list);
       for (let k = 0; k < which.length; k++) {
@@ -162,10 +187,16 @@ export class StaticPropInstances {
     return n;
   }
 
-  /** Removes the meshes from the group (the geometries and material are the caller's). */
+  /**
+   * Removes the meshes from the group and frees what this made: each mesh's own geometry (its per-instance
+   * attributes; the shared buffers of the caller's geometry upload again on its next use) and light texture. The
+   * caller's geometries and the material are the caller's.
+   */
   dispose() {
     for (const mesh of this.meshes.values()) {
       this.group.remove(mesh);
+      disposeInstanceLights(mesh);
+      mesh.geometry.dispose();
       mesh.dispose();
     }
     this.meshes.clear();

@@ -25,8 +25,8 @@ async function renderInstances(spec) {
   const sidecar = await new AmbientSidecarLoader().loadAsync(spec.url);
   const geometry = new THREE.BoxGeometry(spec.box, spec.box, spec.box);
   const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }));
-  // A geometry of its own per model: StaticPropInstances sets its per-instance attributes on the geometry.
-  const instances = new StaticPropInstances(sidecar, { geometry: () => geometry.clone(), material, scale: 1 });
+  // One geometry for every model: StaticPropInstances gives each mesh its own (shared buffers, own instance data).
+  const instances = new StaticPropInstances(sidecar, { geometry: () => geometry, material, scale: 1 });
   const scene = new THREE.Scene();
   scene.add(instances.group);
   for (const mesh of instances.meshes.values()) mesh.frustumCulled = false;

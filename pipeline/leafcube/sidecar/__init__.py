@@ -80,6 +80,8 @@ Static props (format 1.2; R props, Q baked meshes, V baked vertices)
 The ``sprp`` game lump's records (lump 35; ``source-static-props.md``), one row per prop in lump
 order (the prop index is the row, as in the ``sp_N.vhv`` file names). R is 0 when the map has no
 ``sprp`` lump or its layout is not decoded (``staticProps.reason`` says why; the map still builds).
+R is 0 too, with a reason, when a record names a model outside the lump's dictionary: the engine
+follows that index unchecked and a row cannot be dropped alone, so the records are taken as lying.
 
 ``propOrigins``     float32 [R, 3]  origin x, y, z (Source units).
 ``propAngles``      float32 [R, 3]  pitch, yaw, roll in degrees, as stored.
