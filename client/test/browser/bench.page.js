@@ -15,27 +15,7 @@ import {
   patchAmbientCubeMaterial,
   patchLeafcubeShader,
 } from 'leafcube-client';
-import { makeRenderer } from './page.js';
-
-const VERTEX = /* glsl */ `
-out vec3 vWorldNormal;
-out vec3 vWorldPosition;
-void main() {
-	vec4 world = modelMatrix * vec4( position, 1.0 );
-	vWorldPosition = world.xyz;
-	vWorldNormal = mat3( modelMatrix ) * normal;
-	gl_Position = projectionMatrix * viewMatrix * world;
-}
-`;
-const FRAGMENT = /* glsl */ `
-#include <leafcube_pars_fragment>
-in vec3 vWorldNormal;
-in vec3 vWorldPosition;
-void main() {
-	gl_FragColor = vec4( leafcubeLighting( vWorldPosition, normalize( vWorldNormal ) ), 1.0 );
-	#include <colorspace_fragment>
-}
-`;
+import { SHADER_FRAGMENT, SHADER_VERTEX, disposeRenderer, makeRenderer } from './common.js';
 
 /** Scenes set up and not yet disposed, by key. @type {Map<string, any>} */
 const SCENES = new Map();
@@ -52,7 +32,8 @@ function setup(spec) {
   const geometry = new THREE.SphereGeometry(0.45, 8, 6);
   const base = spec.material === 'lambert'
     ? patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }))
-    : patchLeafcubeShader(new THREE.ShaderMaterial({ vertexShader: VERTEX, fragmentShader: FRAGMENT }), { declarations: 'uniforms' });
+    // shaders.test.mjs's user shader (drawn on Meshes: its instancing parts are compiled out).
+    : patchLeafcubeShader(new THREE.ShaderMaterial({ vertexShader: SHADER_VERTEX, fragmentShader: SHADER_FRAGMENT }), { declarations: 'uniforms' });
   const fallbackOf = spec.material === 'lambert' ? getFallbackAmbientCube : getLeafcubeShaderFallback;
   const cube = new Float32Array(18);
   let seed = 1;
@@ -129,9 +110,8 @@ function measure(key, frames) {
 function dispose(key) {
   const { renderer, materials, gl } = SCENES.get(key);
   const glError = gl.getError();
-  renderer.dispose();
+  disposeRenderer(renderer);
   for (const m of materials) m.dispose();
-  renderer.domElement.remove();
   SCENES.delete(key);
   return glError;
 }

@@ -34,20 +34,27 @@
 
 import assert from 'node:assert/strict';
 import { existsSync, mkdirSync, readFileSync, writeFileSync } from 'node:fs';
-import { dirname, join, resolve } from 'node:path';
+import { join } from 'node:path';
 import { after, before, describe, it } from 'node:test';
-import { fileURLToPath } from 'node:url';
 
 import { LightingResult, parseSidecar } from '../../src/core.js';
 import { PACKED_LIGHTS_FLOATS, packLocalLights } from '../../src/three/lights.js';
-import { startServer } from '../../viewer/server.mjs';
-import { buildSidecar, compareView, encodePng, flipRows, launchChromium, prng, runLeafcube, sphereDifference } from './harness.mjs';
+import {
+  LEAFCUBE,
+  OUT,
+  REPO,
+  buildSampleSidecar,
+  buildSidecar,
+  compareView,
+  decodePixels,
+  meanRgbSum,
+  openTestPage,
+  prng,
+  sphereDifference,
+  writeBottomUpPng,
+  writeDataUrlPng,
+} from './harness.mjs';
 
-const HERE = dirname(fileURLToPath(import.meta.url));
-const CLIENT = resolve(HERE, '../..');
-const REPO = resolve(CLIENT, '..');
-const OUT = join(REPO, 'build', 'browser');
-const LEAFCUBE = join(REPO, '.venv', 'bin', 'leafcube');
 const SHARED_MAPS = process.env.LEAFCUBE_SHARED_MAPS ?? join(REPO, '..', 'shared', 'maps');
 const MAP_NAME = 'itemtest';
 const MAP_BSP = join(SHARED_MAPS, `${MAP_NAME}.bsp`);
@@ -95,10 +102,10 @@ function pickMapPoints(sidecar) {
   return Array.from({ length: 9 }, (_, i) => candidates[Math.round((i * (candidates.length - 1)) / 8)]);
 }
 
-let browser;
-let server;
+/** @type {Awaited<ReturnType<typeof openTestPage>>} */
+let opened;
 let page;
-const consoleProblems = [];
+let consoleProblems;
 let mapSidecar = null;
 let mapPoints = null;
 let mapSkipReason = null;
@@ -106,11 +113,7 @@ let mapSkipReason = null;
 before(async () => {
   mkdirSync(OUT, { recursive: true });
   // The built-in sample map for the viewer (make view's default).
-  const sampleDir = join(OUT, 'sample');
-  mkdirSync(sampleDir, { recursive: true });
-  runLeafcube(LEAFCUBE, ['sample', '-o', join(sampleDir, 'leafcube_sample.bsp')]);
-  buildSidecar(LEAFCUBE, join(sampleDir, 'leafcube_sample.bsp'), join(sampleDir, 'sidecar'));
-  const mounts = { '/sidecar/': join(sampleDir, 'sidecar') };
+  const mounts = { '/sidecar/': buildSampleSidecar(join(OUT, 'sample')) };
   if (existsSync(MAP_BSP)) {
     const dir = join(OUT, MAP_NAME);
     buildSidecar(LEAFCUBE, MAP_BSP, dir);
@@ -122,25 +125,12 @@ before(async () => {
   } else {
     mapSkipReason = `${MAP_BSP} not found`;
   }
-  server = await startServer({ root: CLIENT, mounts });
-  browser = await launchChromium();
-  page = await browser.context.newPage();
-  page.on('console', (m) => {
-    // Chromium reports readPixels itself as a performance note ("GPU stall due to ReadPixels"): not a problem.
-    if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
-    if (m.type() === 'error' || m.type() === 'warning') consoleProblems.push(`${m.type()}: ${m.text()}`);
-  });
-  page.on('pageerror', (e) => consoleProblems.push(`pageerror: ${e.message}`));
-  page.on('response', (r) => {
-    if (r.status() >= 400) consoleProblems.push(`http ${r.status()}: ${r.url()}`);
-  });
-  await page.goto(new URL('test/browser/index.html', server.url).href);
-  await page.waitForFunction(() => window.leafcubeTestReady === true, null, { timeout: 30_000 });
+  opened = await openTestPage('test/browser/index.html', { mounts });
+  ({ page, consoleProblems } = opened);
 });
 
 after(async () => {
-  await browser?.close();
-  await server?.close();
+  await opened?.close();
 });
 
 describe('ambient cube materials in a real browser', () => {
@@ -166,9 +156,8 @@ describe('ambient cube materials in a real browser', () => {
     report.renderer = result.rendererString;
     report.programs = result.programs;
     for (const view of result.views) {
-      const bytes = Buffer.from(view.pixels.base64, 'base64');
-      view.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
-      writeFileSync(join(OUT, `grid-${view.name}.png`), Buffer.from(view.screenshot.split(',')[1], 'base64'));
+      decodePixels(view);
+      writeDataUrlPng(join(OUT, `grid-${view.name}.png`), view.screenshot);
     }
   });
 
@@ -245,7 +234,7 @@ describe('ambient cube materials in a real browser', () => {
       // Map rows of a 1.1 sidecar carry their local lights (moved with the spheres to the grid).
       const { spheres, error } = compareView(view, { sun, cubeOf: (s) => s.cube, lightsOf: (s) => s.lighting ?? null });
       const { width, height } = view.pixels;
-      writeFileSync(join(OUT, `grid-${view.name}-error.png`), encodePng(flipRows(error, width, height), width, height));
+      writeBottomUpPng(join(OUT, `grid-${view.name}-error.png`), error, width, height);
       report.views[view.name] = spheres;
       for (const s of spheres) {
         const key = `${view.name} ${s.kind} ${s.source}`;
@@ -403,9 +392,8 @@ describe('local lights in a real browser (format 1.1)', () => {
     result = await page.evaluate((s) => window.leafcubeTest.renderLights(s), LIGHT_SPEC);
     report.renderMs = Math.round(performance.now() - t0);
     view = result.view;
-    const bytes = Buffer.from(view.pixels.base64, 'base64');
-    view.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
-    writeFileSync(join(OUT, 'lights.png'), Buffer.from(view.screenshot.split(',')[1], 'base64'));
+    decodePixels(view);
+    writeDataUrlPng(join(OUT, 'lights.png'), view.screenshot);
     report.limits = { maxVertexAttribs: result.maxVertexAttribs, maxTextureSize: result.maxTextureSize,
       maxUniformBlockSize: result.maxUniformBlockSize };
   });
@@ -426,7 +414,7 @@ describe('local lights in a real browser (format 1.1)', () => {
   it('matches the CPU reference of cube + local lights pixel by pixel (Lambert/Phong/Toon 3/255, Standard/Physical 8/255)', () => {
     const { spheres, error } = compareView(view, { sun: null, cubeOf: (s) => s.cube, lightsOf, scale: result.scale });
     const { width, height } = view.pixels;
-    writeFileSync(join(OUT, 'lights-error.png'), encodePng(flipRows(error, width, height), width, height));
+    writeBottomUpPng(join(OUT, 'lights-error.png'), error, width, height);
     report.spheres = spheres.map(({ poles, brightest, ...rest }) => rest);
     const failures = [];
     const byKind = {};
@@ -538,15 +526,10 @@ describe('a switchable light on a real built 1.1 sidecar (the sample map\'s desk
     assert.ok(!sOff.index.slice(0, sOff.lighting.count).includes(r.lamp), 'and not once off');
     assert.deepEqual(sAgain.lighting, sOn.lighting, 'back on: the same lighting');
     const results = [on, off, again].map((v) => {
-      const bytes = Buffer.from(v.pixels.base64, 'base64');
-      v.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
+      decodePixels(v);
       return compareView(v, { sun: null, cubeOf: (s) => s.cube, lightsOf: (s) => s.lighting }).spheres[0];
     });
-    const mean = (v) => {
-      let sum = 0;
-      for (let i = 0; i < v.rgba.length; i += 4) sum += v.rgba[i] + v.rgba[i + 1] + v.rgba[i + 2];
-      return sum / (v.rgba.length / 4);
-    };
+    const mean = meanRgbSum;
     console.log(`  desk lamp (light ${r.lamp}, style ${r.style}) at offset ${r.offset}: max error on ${results[0].maxError}, ` +
       `off ${results[1].maxError}, on again ${results[2].maxError} /255; mean rgb sum on ${mean(on).toFixed(1)}, off ${mean(off).toFixed(1)}`);
     for (const s of results) assert.ok(s.maxError <= LIGHT_MAX_ERROR.lambert, `${s.label}: ${s.maxError}`);

@@ -4,10 +4,22 @@
  */
 
 import { spawnSync } from 'node:child_process';
-import { existsSync, mkdtempSync, rmSync } from 'node:fs';
+import { existsSync, mkdirSync, mkdtempSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
-import { join } from 'node:path';
+import { dirname, join, resolve } from 'node:path';
+import { fileURLToPath } from 'node:url';
 import { deflateSync } from 'node:zlib';
+
+import { startServer } from '../../viewer/server.mjs';
+
+/** The client folder (the test pages' server root). */
+export const CLIENT = resolve(dirname(fileURLToPath(import.meta.url)), '../..');
+/** The repository's checkout. */
+export const REPO = resolve(CLIENT, '..');
+/** Where the browser tests write screenshots, error images and reports. */
+export const OUT = join(REPO, 'build', 'browser');
+/** The project's CLI in the checkout's virtualenv. */
+export const LEAFCUBE = join(REPO, '.venv', 'bin', 'leafcube');
 
 /** The Chromium binary: Debian's package (LEAFCUBE_CHROMIUM overrides). */
 export const CHROMIUM = process.env.LEAFCUBE_CHROMIUM ?? '/usr/bin/chromium';
@@ -52,6 +64,103 @@ export async function launchChromium(extraArgs = []) {
       rmSync(profile, { recursive: true, force: true });
     },
   };
+}
+
+/**
+ * Serves the client folder (plus `mounts`), launches Chromium and opens a test page on it, collecting the page's
+ * problems in `consoleProblems`: console errors and warnings (but Chromium's own "GL Driver Message (OpenGL,
+ * Performance" notes: readPixels stalls are not problems), uncaught page errors and HTTP responses >= 400. Resolves
+ * once the page sets `window[readyFlag] === true` (30 s at most).
+ * @param {string} path the page, relative to the client folder, e.g. 'test/browser/shaders.html'
+ * @param {{ mounts?: Record<string, string>, chromiumArgs?: string[], readyFlag?: string }} [options]
+ * @returns {Promise<{ page: import('playwright-core').Page, consoleProblems: string[], close: () => Promise<void> }>}
+ */
+export async function openTestPage(path, { mounts = {}, chromiumArgs = [], readyFlag = 'leafcubeTestReady' } = {}) {
+  mkdirSync(OUT, { recursive: true });
+  const server = await startServer({ root: CLIENT, mounts });
+  let browser = null;
+  try {
+    browser = await launchChromium(chromiumArgs);
+    const page = await browser.context.newPage();
+    /** @type {string[]} */
+    const consoleProblems = [];
+    page.on('console', (m) => {
+      if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
+      if (m.type() === 'error' || m.type() === 'warning') consoleProblems.push(`${m.type()}: ${m.text()}`);
+    });
+    page.on('pageerror', (e) => consoleProblems.push(`pageerror: ${e.message}`));
+    page.on('response', (r) => {
+      if (r.status() >= 400) consoleProblems.push(`http ${r.status()}: ${r.url()}`);
+    });
+    await page.goto(new URL(path, server.url).href);
+    await page.waitForFunction((flag) => /** @type {any} */ (window)[flag] === true, readyFlag, { timeout: 30_000 });
+    const opened = browser;
+    return {
+      page,
+      consoleProblems,
+      close: async () => {
+        await opened.close();
+        await server.close();
+      },
+    };
+  } catch (e) {
+    await browser?.close();
+    await server.close();
+    throw e;
+  }
+}
+
+/**
+ * Decodes a page view's readback (`view.pixels.base64`) into `view.rgba` (readPixels order: bottom row first).
+ * @param {any} view
+ * @returns {Uint8Array} view.rgba
+ */
+export function decodePixels(view) {
+  const bytes = Buffer.from(view.pixels.base64, 'base64');
+  view.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
+  return view.rgba;
+}
+
+/**
+ * Writes a canvas screenshot (`canvas.toDataURL('image/png')`) as a PNG file.
+ * @param {string} file
+ * @param {string} dataUrl
+ */
+export function writeDataUrlPng(file, dataUrl) {
+  writeFileSync(file, Buffer.from(dataUrl.split(',')[1], 'base64'));
+}
+
+/**
+ * Writes RGBA pixels in readPixels order (bottom row first) as a PNG file (top row first), e.g. compareView's error.
+ * @param {string} file
+ * @param {Uint8Array} rgba
+ * @param {number} width
+ * @param {number} height
+ */
+export function writeBottomUpPng(file, rgba, width, height) {
+  writeFileSync(file, encodePng(flipRows(rgba, width, height), width, height));
+}
+
+/**
+ * The mean over a view's pixels of r + g + b (8-bit levels): how bright the whole picture is.
+ * @param {{ rgba: Uint8Array }} view
+ */
+export function meanRgbSum(view) {
+  let sum = 0;
+  for (let i = 0; i < view.rgba.length; i += 4) sum += view.rgba[i] + view.rgba[i + 1] + view.rgba[i + 2];
+  return sum / (view.rgba.length / 4);
+}
+
+/**
+ * Writes the CLI's built-in sample map (its desk lamp is a switchable light) into `dir` and builds its sidecar.
+ * @param {string} dir
+ * @returns {string} the sidecar's folder (dir/sidecar)
+ */
+export function buildSampleSidecar(dir) {
+  mkdirSync(dir, { recursive: true });
+  runLeafcube(LEAFCUBE, ['sample', '-o', join(dir, 'leafcube_sample.bsp')]);
+  buildSidecar(LEAFCUBE, join(dir, 'leafcube_sample.bsp'), join(dir, 'sidecar'));
+  return join(dir, 'sidecar');
 }
 
 /**

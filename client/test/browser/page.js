@@ -17,51 +17,28 @@ import {
   setupInstanceCubes,
   setupInstanceLights,
   sourceToThreePosition,
-  threeToSourceDirection,
   threeToSourcePosition,
   updateInstanceCubes,
 } from 'leafcube-client';
+import {
+  CELL,
+  CELL_PX,
+  RADIUS,
+  aimFromLamp,
+  cameraOf,
+  cellCenter,
+  disposeRenderer,
+  gridCamera,
+  handLighting,
+  makeRenderer,
+  placeBesideLamp,
+  readPixels,
+  resultToJson,
+} from './common.js';
 
-const CELL_PX = 96;
-const CELL = 1;
-const RADIUS = 0.42;
 /** Columns of a row: which way each sphere gets its cube. */
 const COLUMNS = ['sharedA', 'sharedB', 'group', 'groupClone', 'materialClone', 'instance0', 'instance1', 'instance2', 'instance3'];
 const GROUP_CHILD_OFFSET = new THREE.Vector3(0.07, -0.05, 0.03);
-
-/**
- * @param {Uint8Array} bytes
- */
-function toBase64(bytes) {
-  let s = '';
-  for (let i = 0; i < bytes.length; i += 0x8000) s += String.fromCharCode.apply(null, bytes.subarray(i, i + 0x8000));
-  return btoa(s);
-}
-
-function makeRenderer(width, height) {
-  const canvas = document.createElement('canvas');
-  document.body.appendChild(canvas);
-  const renderer = new THREE.WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true, alpha: false });
-  renderer.setPixelRatio(1);
-  renderer.setSize(width, height, true);
-  renderer.toneMapping = THREE.NoToneMapping;
-  renderer.outputColorSpace = THREE.SRGBColorSpace;
-  renderer.setClearColor(0x000000, 1);
-  return renderer;
-}
-
-/**
- * One whole-canvas readback.
- * @param {THREE.WebGLRenderer} renderer
- */
-function readPixels(renderer) {
-  const gl = renderer.getContext();
-  const w = gl.drawingBufferWidth;
-  const h = gl.drawingBufferHeight;
-  const out = new Uint8Array(4 * w * h);
-  gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, out);
-  return { width: w, height: h, base64: toBase64(out) };
-}
 
 function makeMaterial(kind) {
   if (kind === 'lambert') return new THREE.MeshLambertMaterial({ color: 0xffffff });
@@ -242,9 +219,7 @@ async function renderGrid(spec) {
     const up = new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 1);
     const spheres = [];
     rows.forEach((row, ri) => {
-      const positions = COLUMNS.map((_, ci) => new THREE.Vector3()
-        .addScaledVector(right, (ci - (cols - 1) / 2) * CELL)
-        .addScaledVector(up, ((rows.length - 1) / 2 - ri) * CELL));
+      const positions = COLUMNS.map((_, ci) => cellCenter({ right, up }, ci, ri, cols, rows.length));
       placeRow(row, positions, 1); // moving does not look the cube up again: update() is called on purpose only
       const lightings = row.map?.hasLights ? moveMapLighting(row, positions) : null;
       const cubes = rowCubes(row);
@@ -259,10 +234,7 @@ async function renderGrid(spec) {
     const pixels = readPixels(renderer);
     const screenshot = renderer.domElement.toDataURL('image/png');
     views.push({
-      name: view.name, directional: sun.visible, pixels, screenshot,
-      cameraMatrixWorld: camera.matrixWorld.toArray(),
-      ortho: { left: camera.left, right: camera.right, top: camera.top, bottom: camera.bottom },
-      spheres,
+      name: view.name, directional: sun.visible, pixels, screenshot, ...cameraOf(camera), spheres,
     });
   }
   const gl = renderer.getContext();
@@ -276,8 +248,7 @@ async function renderGrid(spec) {
     mapReport,
     glError: gl.getError(),
   };
-  renderer.dispose();
-  renderer.domElement.remove();
+  disposeRenderer(renderer);
   return result;
 }
 
@@ -313,8 +284,7 @@ function naiveSharedUniform() {
   gl.readPixels(0, 0, 2 * CELL_PX, CELL_PX, gl.RGBA, gl.UNSIGNED_BYTE, px);
   const at = (x, y) => Array.from(px.subarray(4 * (y * 2 * CELL_PX + x), 4 * (y * 2 * CELL_PX + x) + 3));
   const out = { a: at(CELL_PX / 2, CELL_PX / 2), b: at(CELL_PX + CELL_PX / 2, CELL_PX / 2) };
-  renderer.dispose();
-  renderer.domElement.remove();
+  disposeRenderer(renderer);
   return out;
 }
 
@@ -332,56 +302,8 @@ function instancedWithoutAttributesThrows() {
   } catch (e) {
     message = e.message;
   }
-  renderer.dispose();
-  renderer.domElement.remove();
+  disposeRenderer(renderer);
   return message;
-}
-
-/**
- * A LightingResult-shaped object for a sphere at `center` (three world, scene units) from lights given in the
- * camera frame: `at` = [right, up, back] offset from the centre (scene units), `aim` = [right, up, back] direction
- * (the spot axis, the surface normal, or where the sun's light travels). Positions and directions go to Source
- * space with the client's space helpers.
- */
-function handLighting(lights, cube, center, frame, scale) {
-  const r = createLightingResult();
-  r.leaf = -1;
-  r.lit = true;
-  r.count = lights.length;
-  r.ambientCube.set(cube);
-  r.cube.set(cube);
-  const v = new THREE.Vector3();
-  const src = { x: 0, y: 0, z: 0 };
-  lights.forEach((l, i) => {
-    r.index[i] = i;
-    r.type[i] = l.type;
-    if (l.type !== 3) {
-      v.copy(center).addScaledVector(frame.right, l.at[0]).addScaledVector(frame.up, l.at[1]).addScaledVector(frame.back, l.at[2]);
-      threeToSourcePosition(v.x, v.y, v.z, src, scale);
-      r.position.set([src.x, src.y, src.z], 3 * i);
-    } else {
-      r.position.set([0, 0, 0], 3 * i);
-    }
-    if (l.aim) {
-      v.set(0, 0, 0).addScaledVector(frame.right, l.aim[0]).addScaledVector(frame.up, l.aim[1]).addScaledVector(frame.back, l.aim[2]).normalize();
-      threeToSourceDirection(v.x, v.y, v.z, src);
-      r.direction.set([src.x, src.y, src.z], 3 * i);
-    } else {
-      r.direction.set([0, 0, 0], 3 * i);
-    }
-    r.color.set(l.color, 3 * i);
-    r.attenuation.set(l.attenuation, 4 * i);
-    r.cone.set(l.cone, 3 * i);
-    r.score[i] = 1 / (1 + i);
-  });
-  return r;
-}
-
-/** The typed arrays of a result as plain arrays (for the Node side). */
-function resultToJson(r) {
-  const out = { count: r.count };
-  for (const k of ['type', 'position', 'direction', 'color', 'attenuation', 'cone', 'cube']) out[k] = Array.from(r[k]);
-  return out;
 }
 
 /**
@@ -397,16 +319,7 @@ function renderLights(spec) {
   const scene = new THREE.Scene();
   scene.add(new THREE.AmbientLight(0xffffff, 3)); // replaced by the cube: must not show
   const geometry = new THREE.SphereGeometry(RADIUS, 160, 120);
-  const camera = new THREE.OrthographicCamera(-width / CELL_PX / 2 * CELL, width / CELL_PX / 2 * CELL,
-    height / CELL_PX / 2 * CELL, -height / CELL_PX / 2 * CELL, 0.1, 100);
-  camera.position.copy(new THREE.Vector3().fromArray(spec.view.direction).normalize()).multiplyScalar(30);
-  camera.lookAt(0, 0, 0);
-  camera.updateMatrixWorld(true);
-  const frame = {
-    right: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 0),
-    up: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 1),
-    back: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 2),
-  };
+  const { camera, frame } = gridCamera(THREE, cols, spec.rows.length, spec.view.direction);
   const scale = spec.scale;
   const materials = new Map(); // one shared material per kind (a row's cells share it)
   const materialOf = (kind) => {
@@ -418,9 +331,7 @@ function renderLights(spec) {
   const m4 = new THREE.Matrix4();
   spec.rows.forEach((row, ri) => {
     row.cells.forEach((cell, ci) => {
-      const center = new THREE.Vector3()
-        .addScaledVector(frame.right, (ci - (cols - 1) / 2) * CELL)
-        .addScaledVector(frame.up, ((spec.rows.length - 1) / 2 - ri) * CELL);
+      const center = cellCenter(frame, ci, ri, cols, spec.rows.length);
       const lighting = handLighting(cell.lights, cell.cube, center, frame, scale);
       const material = materialOf(cell.kind);
       if (cell.mode === 'mesh' || cell.mode === 'materialClone') {
@@ -462,10 +373,7 @@ function renderLights(spec) {
   const screenshot = renderer.domElement.toDataURL('image/png');
   const gl = renderer.getContext();
   const result = {
-    view: {
-      name: spec.view.name, pixels, screenshot, cameraMatrixWorld: camera.matrixWorld.toArray(),
-      ortho: { left: camera.left, right: camera.right, top: camera.top, bottom: camera.bottom }, spheres,
-    },
+    view: { name: spec.view.name, pixels, screenshot, ...cameraOf(camera), spheres },
     scale,
     programs: renderer.info.programs.length,
     maxVertexAttribs: gl.getParameter(gl.MAX_VERTEX_ATTRIBS),
@@ -473,8 +381,7 @@ function renderLights(spec) {
     maxUniformBlockSize: gl.getParameter(gl.MAX_UNIFORM_BLOCK_SIZE),
     glError: gl.getError(),
   };
-  renderer.dispose();
-  renderer.domElement.remove();
+  disposeRenderer(renderer);
   return result;
 }
 
@@ -554,8 +461,7 @@ function timeLocalLights({ count, frames, size, segments = [24, 16], path = 'ins
   const fillMs = performance.now() - t0;
   const fourLightsMs = time();
   const centre = Array.from(pixel);
-  renderer.dispose();
-  renderer.domElement.remove();
+  disposeRenderer(renderer);
   return { path, count, frames, size, triangles: count * geometry.index.count / 3, noLightsMs, zeroLightsMs, fourLightsMs,
     fillMs, textureBytes: texture ? texture.data.byteLength : 0, centre };
 }
@@ -567,42 +473,20 @@ function timeLocalLights({ count, frames, size, segments = [24, 16], path = 'ins
  */
 async function renderStyleSwitch({ url, targetname, scale, offsets }) {
   const sidecar = await new AmbientSidecarLoader().loadAsync(url);
-  const styles = sidecar.lightStyles;
-  const style = styles.styles.find((e) => e.targetnames.includes(targetname))?.style;
-  if (style === undefined) throw new Error(`page: no style with targetname ${targetname}`);
-  const { lightParams, lightInfo } = sidecar.arrays;
-  let lamp = -1;
-  for (let j = 0; j < sidecar.lightCount; j++) if (lightInfo[3 * j + 1] === style) lamp = j;
-  const origin = [lightParams[16 * lamp], lightParams[16 * lamp + 1], lightParams[16 * lamp + 2]];
   const size = 2 * CELL_PX;
   const renderer = makeRenderer(size, size);
   const scene = new THREE.Scene();
   const mesh = new THREE.Mesh(new THREE.SphereGeometry(RADIUS, 160, 120), patchAmbientCubeMaterial(makeMaterial('lambert')));
   scene.add(mesh);
   const entity = new AmbientCubeEntity(mesh, { scale });
-  let offset = null;
-  for (const o of offsets) {
-    sourceToThreePosition(origin[0] + o[0], origin[1] + o[1], origin[2] + o[2], mesh.position, scale);
-    entity.update(sidecar);
-    if (entity.lit && Array.from(entity.lighting.index.subarray(0, entity.lighting.count)).includes(lamp)) {
-      offset = o;
-      break;
-    }
-  }
-  if (offset === null) throw new Error(`page: the lamp (light ${lamp}) is no local light at any offset`);
-  // Look at the sphere from the lamp's side (the lit half faces the camera), in an orthographic view.
-  const toLamp = new THREE.Vector3();
-  sourceToThreePosition(origin[0], origin[1], origin[2], toLamp, scale).sub(mesh.position).normalize();
+  const { styles, style, lamp, origin, offset } = placeBesideLamp(sidecar, targetname, entity, mesh, offsets, scale);
   const camera = new THREE.OrthographicCamera(-1, 1, 1, -1, 0.1, 100);
-  camera.position.copy(mesh.position).addScaledVector(toLamp.add(new THREE.Vector3(0, 0.3, 0)).normalize(), 20);
-  camera.lookAt(mesh.position);
-  camera.updateMatrixWorld(true);
+  aimFromLamp(camera, mesh, origin, scale);
   const views = [];
   const shot = (name, relit) => {
     renderer.render(scene, camera);
     views.push({
-      name, relit, pixels: readPixels(renderer), cameraMatrixWorld: camera.matrixWorld.toArray(),
-      ortho: { left: camera.left, right: camera.right, top: camera.top, bottom: camera.bottom },
+      name, relit, pixels: readPixels(renderer), ...cameraOf(camera),
       spheres: [{ row: 0, col: 0, label: `${name}`, kind: 'lambert', center: mesh.position.toArray(), radius: RADIUS,
         cube: Array.from(entity.cube), lighting: resultToJson(entity.lighting), scale, index: Array.from(entity.lighting.index),
         styleValue: styles.values[style] }],
@@ -619,8 +503,7 @@ async function renderStyleSwitch({ url, targetname, scale, offsets }) {
   const gl = renderer.getContext();
   const result = { lamp, style, origin, offset, views, unrelatedRelit: unrelated, versionAfterOff: version, glError: gl.getError(),
     touched: Array.from(entity.lighting.styleMask) };
-  renderer.dispose();
-  renderer.domElement.remove();
+  disposeRenderer(renderer);
   return result;
 }
 
@@ -628,4 +511,5 @@ window.leafcubeTest = {
   renderGrid, renderLights, renderStyleSwitch, timeLocalLights, naiveSharedUniform, instancedWithoutAttributesThrows, REVISION: THREE.REVISION,
 };
 window.leafcubeTestReady = true;
-export { handLighting, resultToJson, makeRenderer, readPixels, toBase64, RADIUS, CELL_PX };
+// props.page.js (another owner's) still imports these from here; they live in common.js.
+export { handLighting, makeRenderer, readPixels, resultToJson, toBase64, RADIUS, CELL_PX } from './common.js';

@@ -8,87 +8,27 @@
 import * as THREE from 'three';
 import {
   AmbientCubeEntity,
-  INSTANCE_LIGHTS_UNIFORM,
   patchAmbientCubeMaterial,
   patchLeafcubeShader,
   setInstanceLighting,
   setupInstanceLights,
 } from 'leafcube-client';
 import { createUberMaterial } from '/examples/uber-shader.js';
-import { handLighting, makeRenderer, readPixels, resultToJson } from './page.js';
-
-const CELL = 1;
-const RADIUS = 0.42;
-
-/** A ShaderMaterial's vertex stage (three declares position, normal, the matrices and, instanced, instanceMatrix). */
-const SHADER_VERTEX = /* glsl */ `
-#include <leafcube_pars_vertex>
-out vec3 vWorldNormal;
-out vec3 vWorldPosition;
-void main() {
-	mat4 model = modelMatrix;
-#ifdef USE_INSTANCING
-	model = modelMatrix * instanceMatrix;
-#endif
-	vec4 world = model * vec4( position, 1.0 );
-	vWorldPosition = world.xyz;
-	vWorldNormal = mat3( model ) * normal;
-	gl_Position = projectionMatrix * viewMatrix * world;
-	#include <leafcube_vertex>
-}
-`;
-const SHADER_FRAGMENT = /* glsl */ `
-#include <leafcube_pars_fragment>
-in vec3 vWorldNormal;
-in vec3 vWorldPosition;
-void main() {
-	vec3 n = normalize( vWorldNormal );
-	gl_FragColor = vec4( leafcubeLighting( vWorldPosition, n ), 1.0 );
-	#include <colorspace_fragment>
-}
-`;
-/** A RawShaderMaterial (GLSL3): everything declared here, the sRGB encoding written out (three's formula). */
-const RAW_VERTEX = /* glsl */ `
-precision highp float;
-precision highp int;
-uniform mat4 modelMatrix;
-uniform mat4 viewMatrix;
-uniform mat4 projectionMatrix;
-in vec3 position;
-in vec3 normal;
-#ifdef LEAFCUBE_INSTANCED
-in mat4 instanceMatrix;
-#endif
-#include <leafcube_pars_vertex>
-out vec3 vWorldNormal;
-out vec3 vWorldPosition;
-void main() {
-	mat4 model = modelMatrix;
-#ifdef LEAFCUBE_INSTANCED
-	model = modelMatrix * instanceMatrix;
-#endif
-	vec4 world = model * vec4( position, 1.0 );
-	vWorldPosition = world.xyz;
-	vWorldNormal = mat3( model ) * normal;
-	gl_Position = projectionMatrix * viewMatrix * world;
-	#include <leafcube_vertex>
-}
-`;
-const RAW_FRAGMENT = /* glsl */ `
-precision highp float;
-precision highp int;
-#include <leafcube_pars_fragment>
-in vec3 vWorldNormal;
-in vec3 vWorldPosition;
-out vec4 fragColor;
-vec3 toSrgb( vec3 c ) {
-	return mix( pow( c, vec3( 0.41666 ) ) * 1.055 - vec3( 0.055 ), c * 12.92, vec3( lessThanEqual( c, vec3( 0.0031308 ) ) ) );
-}
-void main() {
-	vec3 n = normalize( vWorldNormal );
-	fragColor = vec4( toSrgb( leafcubeLighting( vWorldPosition, n ) ), 1.0 );
-}
-`;
+import {
+  RADIUS,
+  RAW_FRAGMENT,
+  RAW_VERTEX,
+  SHADER_FRAGMENT,
+  SHADER_VERTEX,
+  cameraOf,
+  cellCenter,
+  disposeRenderer,
+  gridCamera,
+  handLighting,
+  makeRenderer,
+  readPixels,
+  resultToJson,
+} from './common.js';
 
 /**
  * The material of a case (one, shared by every sphere).
@@ -146,22 +86,12 @@ function renderCase(spec) {
   const renderer = makeRenderer(width, height);
   const scene = new THREE.Scene();
   scene.add(new THREE.AmbientLight(0xffffff, 3)); // must not show: the cube replaces it (user shaders ignore it)
-  const camera = new THREE.OrthographicCamera(-cols / 2 * CELL, cols / 2 * CELL, rows / 2 * CELL, -rows / 2 * CELL, 0.1, 100);
-  camera.position.copy(new THREE.Vector3().fromArray(spec.direction).normalize()).multiplyScalar(30);
-  camera.lookAt(0, 0, 0);
-  camera.updateMatrixWorld(true);
-  const frame = {
-    right: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 0),
-    up: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 1),
-    back: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 2),
-  };
+  const { camera, frame } = gridCamera(THREE, cols, rows, spec.direction);
   const geometry = new THREE.SphereGeometry(RADIUS, 96, 64);
   const material = makeMaterial(spec);
   const scale = spec.scale;
   const model = new THREE.Group().add(new THREE.Mesh(geometry, material)); // Group.clone() shares the material
-  const centers = spec.cells.map((_, i) => new THREE.Vector3()
-    .addScaledVector(frame.right, ((i % cols) - (cols - 1) / 2) * CELL)
-    .addScaledVector(frame.up, ((rows - 1) / 2 - Math.floor(i / cols)) * CELL));
+  const centers = spec.cells.map((_, i) => cellCenter(frame, i % cols, Math.floor(i / cols), cols, rows));
   const spheres = [];
   const lightings = spec.cells.map((cell, i) => handLighting(cell.lights, cell.cube, centers[i], frame, scale));
   let instanced = null;
@@ -207,16 +137,14 @@ function renderCase(spec) {
   const result = {
     name: spec.name,
     revision: THREE.REVISION,
-    view: { name: spec.name, pixels, screenshot, cameraMatrixWorld: camera.matrixWorld.toArray(),
-      ortho: { left: camera.left, right: camera.right, top: camera.top, bottom: camera.bottom }, spheres },
+    view: { name: spec.name, pixels, screenshot, ...cameraOf(camera), spheres },
     programs: renderer.info.programs.length,
     calls: renderer.info.render.calls,
     maxUniformBufferBindings: gl.getParameter(gl.MAX_UNIFORM_BUFFER_BINDINGS),
     problems,
     glError: gl.getError(),
   };
-  renderer.dispose();
-  renderer.domElement.remove();
+  disposeRenderer(renderer);
   return result;
 }
 
@@ -249,8 +177,7 @@ function refusals() {
     const scene = new THREE.Scene().add(new THREE.InstancedMesh(geometry, m, 2));
     renderer.render(scene, camera);
   });
-  renderer.dispose();
-  renderer.domElement.remove();
+  disposeRenderer(renderer);
   return out;
 }
 

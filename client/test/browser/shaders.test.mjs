@@ -19,17 +19,22 @@
  */
 
 import assert from 'node:assert/strict';
-import { mkdirSync, readFileSync, writeFileSync } from 'node:fs';
-import { dirname, join, resolve } from 'node:path';
+import { readFileSync, writeFileSync } from 'node:fs';
+import { join } from 'node:path';
 import { after, before, describe, it } from 'node:test';
-import { fileURLToPath } from 'node:url';
 
-import { startServer } from '../../viewer/server.mjs';
-import { compareView, encodePng, flipRows, launchChromium, prng, specularLocalFor } from './harness.mjs';
+import {
+  CLIENT,
+  OUT,
+  compareView,
+  decodePixels,
+  openTestPage,
+  prng,
+  specularLocalFor,
+  writeBottomUpPng,
+  writeDataUrlPng,
+} from './harness.mjs';
 
-const HERE = dirname(fileURLToPath(import.meta.url));
-const CLIENT = resolve(HERE, '../..');
-const OUT = join(CLIENT, '..', 'build', 'browser');
 const SCALE = 1 / 0.0254; // the scene is in metres
 const PKG = JSON.parse(readFileSync(join(CLIENT, 'package.json'), 'utf8'));
 
@@ -70,42 +75,37 @@ const CASES = [
   { name: 'uber-cube', material: 'uber-cube' },
 ].map((c, i) => ({ ...c, cells: cells(10 + i), cols: COLS, direction: DIRECTION, scale: SCALE }));
 
-let browser;
-let server;
+/** @type {Awaited<ReturnType<typeof openTestPage>>} */
+let opened;
 let page;
-const consoleProblems = [];
+let consoleProblems;
 const report = { cases: {} };
 
 before(async () => {
-  mkdirSync(OUT, { recursive: true });
-  server = await startServer({ root: CLIENT });
-  browser = await launchChromium();
-  page = await browser.context.newPage();
-  page.on('console', (m) => {
-    if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
-    if (m.type() === 'error' || m.type() === 'warning') consoleProblems.push(`${m.type()}: ${m.text()}`);
-  });
-  page.on('pageerror', (e) => consoleProblems.push(`pageerror: ${e.message}`));
-  await page.goto(new URL('test/browser/shaders.html', server.url).href);
-  await page.waitForFunction(() => window.leafcubeTestReady === true, null, { timeout: 30_000 });
+  opened = await openTestPage('test/browser/shaders.html');
+  ({ page, consoleProblems } = opened);
 });
 
 after(async () => {
   writeFileSync(join(OUT, 'shaders-report.json'), `${JSON.stringify(report, null, 1)}\n`);
-  await browser?.close();
-  await server?.close();
+  await opened?.close();
 });
+
+/** A case's rendered view: its pixels decoded and its screenshot saved as shaders-<name>.png. */
+function received(name, view) {
+  decodePixels(view);
+  writeDataUrlPng(join(OUT, `shaders-${name}.png`), view.screenshot);
+  return view;
+}
 
 /** Renders a case, saves its screenshot and error image, returns the per-sphere comparison. */
 async function run(spec, reference = {}) {
   const r = await page.evaluate((s) => window.leafcubeShaders.renderCase(s), spec);
-  const bytes = Buffer.from(r.view.pixels.base64, 'base64');
-  r.view.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
-  writeFileSync(join(OUT, `shaders-${spec.name}.png`), Buffer.from(r.view.screenshot.split(',')[1], 'base64'));
+  received(spec.name, r.view);
   const { spheres, error } = compareView(r.view, { sun: null, cubeOf: (s) => s.cube, lightsOf: (s) => s.lighting,
     scale: SCALE, disc: 0.85, ...reference });
   const { width, height } = r.view.pixels;
-  writeFileSync(join(OUT, `shaders-${spec.name}-error.png`), encodePng(flipRows(error, width, height), width, height));
+  writeBottomUpPng(join(OUT, `shaders-${spec.name}-error.png`), error, width, height);
   const wrong = spheres.filter((s) => s.maxError > MAX_ERROR);
   const summary = { revision: r.revision, programs: r.programs, calls: r.calls, spheres: spheres.length,
     maxError: Math.max(...spheres.map((s) => s.maxError)), wrong: wrong.length,
@@ -162,14 +162,12 @@ describe('entity lighting in users\' shaders, 100 entities sharing one material'
         cols: COLS, direction: DIRECTION, scale: SCALE };
       const r = await page.evaluate((x) => window.leafcubeShaders.renderCase(x), spec);
       assert.deepEqual(r.problems, []);
-      const bytes = Buffer.from(r.view.pixels.base64, 'base64');
-      r.view.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
-      writeFileSync(join(OUT, `shaders-${spec.name}.png`), Buffer.from(r.view.screenshot.split(',')[1], 'base64'));
+      received(spec.name, r.view);
       const base = { sun: null, cubeOf: (s) => s.cube, lightsOf: (s) => s.lighting, scale: SCALE, disc: 0.85 };
       const withSpecular = compareView(r.view, { ...base, localOf: specularLocalFor(r.view) });
       const diffuseOnly = compareView(r.view, base).spheres;
       const { width, height } = r.view.pixels;
-      writeFileSync(join(OUT, `shaders-${spec.name}-error.png`), encodePng(flipRows(withSpecular.error, width, height), width, height));
+      writeBottomUpPng(join(OUT, `shaders-${spec.name}-error.png`), withSpecular.error, width, height);
       const maxError = Math.max(...withSpecular.spheres.map((s) => s.maxError));
       const maxVsDiffuseOnly = Math.max(...diffuseOnly.map((s) => s.maxError));
       report.cases[spec.name] = { maxError, maxVsDiffuseOnly, spheres: withSpecular.spheres.length, programs: r.programs };

@@ -12,7 +12,6 @@ import {
   createLightingResult,
   setInstanceLighting,
   setupInstanceLights,
-  sourceToThreePosition,
 } from 'leafcube-client';
 import {
   LeafcubeLambertNodeMaterial,
@@ -20,10 +19,7 @@ import {
   LeafcubePhysicalNodeMaterial,
   LeafcubeStandardNodeMaterial,
 } from 'leafcube-client/webgpu';
-import { handLighting, resultToJson, toBase64 } from './page.js';
-
-const CELL = 1;
-const RADIUS = 0.42;
+import { RADIUS, aimFromLamp, cameraOf, cellCenter, gridCamera, handLighting, placeBesideLamp, resultToJson, toBase64 } from './common.js';
 
 const KINDS = {
   lambert: () => new LeafcubeLambertNodeMaterial({ color: 0xffffff }),
@@ -140,15 +136,7 @@ async function renderGrid(spec) {
     scene.add(new THREE.AmbientLight(0xffffff, 3)); // replaced by the cube: must not show
     scene.add(new THREE.HemisphereLight(0xff0000, 0x0000ff, 3));
   }
-  const camera = new THREE.OrthographicCamera(-cols / 2 * CELL, cols / 2 * CELL, rows / 2 * CELL, -rows / 2 * CELL, 0.1, 100);
-  camera.position.copy(new THREE.Vector3().fromArray(spec.direction).normalize()).multiplyScalar(30);
-  camera.lookAt(0, 0, 0);
-  camera.updateMatrixWorld(true);
-  const frame = {
-    right: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 0),
-    up: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 1),
-    back: new THREE.Vector3().setFromMatrixColumn(camera.matrixWorld, 2),
-  };
+  const { camera, frame } = gridCamera(THREE, cols, rows, spec.direction);
   const geometry = new THREE.SphereGeometry(RADIUS, 96, 64);
   const scale = spec.scale;
   const spheres = [];
@@ -158,9 +146,7 @@ async function renderGrid(spec) {
     const material = row.share !== undefined && shared.has(row.share) ? shared.get(row.share) : row.kind === 'naiveSameType' ? controlMaterial(false) : row.kind === 'naiveOwnType' ? controlMaterial(true)
       : row.kind === 'plainLambert' ? new THREE.MeshLambertNodeMaterial({ color: 0xffffff }) : KINDS[row.kind]();
     if (row.share !== undefined) shared.set(row.share, material);
-    const centers = row.cells.map((_, ci) => new THREE.Vector3()
-      .addScaledVector(frame.right, (ci - (cols - 1) / 2) * CELL)
-      .addScaledVector(frame.up, ((rows - 1) / 2 - ri) * CELL));
+    const centers = row.cells.map((_, ci) => cellCenter(frame, ci, ri, cols, rows));
     const record = (cells) => cells.map((cell, ci) => {
       const r = handLighting(cell.lights, cell.cube, centers[ci], frame, scale);
       return r;
@@ -213,9 +199,7 @@ async function renderGrid(spec) {
     renderer.setRenderTarget(target);
     renderer.render(scene, camera);
     renderer.setRenderTarget(null);
-    views.push({ name, pixels: await readTarget(renderer, target), cameraMatrixWorld: camera.matrixWorld.toArray(),
-      ortho: { left: camera.left, right: camera.right, top: camera.top, bottom: camera.bottom },
-      spheres: spheres.map((s) => ({ ...s })) });
+    views.push({ name, pixels: await readTarget(renderer, target), ...cameraOf(camera), spheres: spheres.map((s) => ({ ...s })) });
   };
   lightAll(spec.rows.map((r) => r.cells));
   await draw('first');
@@ -243,42 +227,21 @@ async function renderGrid(spec) {
 async function renderStyleSwitch({ backend, url, targetname, scale, offsets }) {
   const renderer = await makeRenderer(backend);
   const sidecar = await new AmbientSidecarLoader().loadAsync(url);
-  const styles = sidecar.lightStyles;
-  const style = styles.styles.find((e) => e.targetnames.includes(targetname))?.style;
-  if (style === undefined) throw new Error(`page: no style with targetname ${targetname}`);
-  const { lightParams, lightInfo } = sidecar.arrays;
-  let lamp = -1;
-  for (let j = 0; j < sidecar.lightCount; j++) if (lightInfo[3 * j + 1] === style) lamp = j;
-  const origin = [lightParams[16 * lamp], lightParams[16 * lamp + 1], lightParams[16 * lamp + 2]];
   const target = new THREE.RenderTarget(128, 128, { type: THREE.UnsignedByteType });
   target.texture.colorSpace = THREE.SRGBColorSpace;
   const scene = new THREE.Scene();
   const mesh = new THREE.Mesh(new THREE.SphereGeometry(RADIUS, 96, 64), new LeafcubeLambertNodeMaterial({ color: 0xffffff }));
   scene.add(mesh);
   const entity = new AmbientCubeEntity(mesh, { scale });
-  let offset = null;
-  for (const o of offsets) {
-    sourceToThreePosition(origin[0] + o[0], origin[1] + o[1], origin[2] + o[2], mesh.position, scale);
-    entity.update(sidecar);
-    if (entity.lit && Array.from(entity.lighting.index.subarray(0, entity.lighting.count)).includes(lamp)) {
-      offset = o;
-      break;
-    }
-  }
-  if (offset === null) throw new Error(`page: the lamp (light ${lamp}) is no local light at any offset`);
-  const toLamp = new THREE.Vector3();
-  sourceToThreePosition(origin[0], origin[1], origin[2], toLamp, scale).sub(mesh.position).normalize();
+  const { styles, lamp, style, origin, offset } = placeBesideLamp(sidecar, targetname, entity, mesh, offsets, scale);
   const camera = new THREE.OrthographicCamera(-1, 1, 1, -1, 0.1, 100);
-  camera.position.copy(mesh.position).addScaledVector(toLamp.add(new THREE.Vector3(0, 0.3, 0)).normalize(), 20);
-  camera.lookAt(mesh.position);
-  camera.updateMatrixWorld(true);
+  aimFromLamp(camera, mesh, origin, scale);
   const views = [];
   const shot = async (name, relit) => {
     renderer.setRenderTarget(target);
     renderer.render(scene, camera);
     renderer.setRenderTarget(null);
-    views.push({ name, relit, pixels: await readTarget(renderer, target), cameraMatrixWorld: camera.matrixWorld.toArray(),
-      ortho: { left: camera.left, right: camera.right, top: camera.top, bottom: camera.bottom },
+    views.push({ name, relit, pixels: await readTarget(renderer, target), ...cameraOf(camera),
       spheres: [{ row: 0, col: 0, label: name, kind: 'lambert', center: mesh.position.toArray(), radius: RADIUS, scale,
         cube: Array.from(entity.cube), lighting: resultToJson(entity.lighting), index: Array.from(entity.lighting.index) }] });
   };

@@ -22,28 +22,23 @@
  */
 
 import assert from 'node:assert/strict';
-import { mkdirSync, writeFileSync } from 'node:fs';
-import { dirname, join, resolve } from 'node:path';
+import { writeFileSync } from 'node:fs';
+import { join } from 'node:path';
 import { after, before, describe, it } from 'node:test';
-import { fileURLToPath } from 'node:url';
 
-import { startServer } from '../../viewer/server.mjs';
 import {
+  OUT,
   WEBGPU_ARGS,
-  buildSidecar,
+  buildSampleSidecar,
   compareView,
-  encodePng,
-  flipRows,
-  launchChromium,
+  decodePixels,
+  meanRgbSum,
+  openTestPage,
   prng,
-  runLeafcube,
   specularLocalFor,
+  writeBottomUpPng,
 } from './harness.mjs';
 
-const HERE = dirname(fileURLToPath(import.meta.url));
-const CLIENT = resolve(HERE, '../..');
-const OUT = join(CLIENT, '..', 'build', 'browser');
-const LEAFCUBE = join(CLIENT, '..', '.venv', 'bin', 'leafcube');
 const SCALE = 1 / 0.0254;
 const DIRECTION = [1, 1.1, 0.9];
 const COLS = 12;
@@ -77,37 +72,24 @@ const GRID_ROWS = [
 ];
 const RESTYLE_ROWS = GRID_ROWS.map((r, i) => ({ ...r, cells: cells(50 + i) }));
 
-let browser;
-let server;
+/** @type {Awaited<ReturnType<typeof openTestPage>>} */
+let opened;
 let page;
-const consoleProblems = [];
+let consoleProblems;
 const report = { backends: {} };
 let webgpuAvailable = false;
 
 before(async () => {
-  mkdirSync(OUT, { recursive: true });
   // The built-in sample map (its desk lamp is a switchable light), built with the project's CLI.
-  const sample = join(OUT, 'webgpu-sample');
-  mkdirSync(sample, { recursive: true });
-  runLeafcube(LEAFCUBE, ['sample', '-o', join(sample, 'leafcube_sample.bsp')]);
-  buildSidecar(LEAFCUBE, join(sample, 'leafcube_sample.bsp'), join(sample, 'sidecar'));
-  server = await startServer({ root: CLIENT, mounts: { '/sidecar/': join(sample, 'sidecar') } });
-  browser = await launchChromium(WEBGPU_ARGS);
-  page = await browser.context.newPage();
-  page.on('console', (m) => {
-    if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
-    if (m.type() === 'error' || m.type() === 'warning') consoleProblems.push(`${m.type()}: ${m.text()}`);
-  });
-  page.on('pageerror', (e) => consoleProblems.push(`pageerror: ${e.message}`));
-  await page.goto(new URL('test/browser/webgpu.html', server.url).href);
-  await page.waitForFunction(() => window.leafcubeTestReady === true, null, { timeout: 30_000 });
+  const sidecar = buildSampleSidecar(join(OUT, 'webgpu-sample'));
+  opened = await openTestPage('test/browser/webgpu.html', { mounts: { '/sidecar/': sidecar }, chromiumArgs: WEBGPU_ARGS });
+  ({ page, consoleProblems } = opened);
   webgpuAvailable = await page.evaluate(() => window.leafcubeWebGPU.hasWebGPU());
 });
 
 after(async () => {
   writeFileSync(join(OUT, 'webgpu-report.json'), `${JSON.stringify(report, null, 1)}\n`);
-  await browser?.close();
-  await server?.close();
+  await opened?.close();
 });
 
 /** Renders a spec on a backend; compares each view; saves images. */
@@ -116,13 +98,11 @@ async function render(backend, name, spec) {
   assert.equal(r.backend, backend, `asked for ${backend}, got ${r.backend}`);
   const out = {};
   for (const view of r.views) {
-    const bytes = Buffer.from(view.pixels.base64, 'base64');
-    view.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
+    decodePixels(view);
     const { width, height } = view.pixels;
-    const top = flipRows(view.rgba, width, height);
-    writeFileSync(join(OUT, `webgpu-${backend}-${name}-${view.name}.png`), encodePng(top, width, height));
+    writeBottomUpPng(join(OUT, `webgpu-${backend}-${name}-${view.name}.png`), view.rgba, width, height);
     const { spheres, error } = compareView(view, { sun: null, cubeOf: (s) => s.cube, lightsOf: (s) => s.lighting, scale: SCALE, disc: 0.85 });
-    writeFileSync(join(OUT, `webgpu-${backend}-${name}-${view.name}-error.png`), encodePng(flipRows(error, width, height), width, height));
+    writeBottomUpPng(join(OUT, `webgpu-${backend}-${name}-${view.name}-error.png`), error, width, height);
     out[view.name] = spheres;
     const byKind = {};
     for (const s of spheres) {
@@ -179,9 +159,7 @@ for (const backend of ['webgpu', 'webgl']) {
       const rows = ['phongSpecular', 'standardSpecular', 'physicalSpecular'].map((kind, i) => ({ kind, cells: cells(90 + i, 6, 1) }));
       rows.push({ kind: 'standardSpecular', instanced: true, cells: cells(95, 6, 1) });
       const { r } = await render(backend, 'specular', { rows, sceneLights: true });
-      const view = r.views[0];
-      const bytes = Buffer.from(view.pixels.base64, 'base64');
-      view.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
+      const view = r.views[0]; // decoded by render()
       const base = { sun: null, cubeOf: (s) => s.cube, lightsOf: (s) => s.lighting, scale: SCALE, disc: 0.85 };
       const withSpecular = compareView(view, { ...base, localOf: specularLocalFor(view) }).spheres;
       const diffuseOnly = compareView(view, base).spheres;
@@ -209,15 +187,10 @@ for (const backend of ['webgpu', 'webgl']) {
       assert.equal(off.relit, true, 'switching the lamp off re-lights the entity');
       assert.equal(again.relit, true);
       assert.ok(on.spheres[0].index.includes(r.lamp) && !off.spheres[0].index.slice(0, off.spheres[0].lighting.count).includes(r.lamp));
-      const mean = (v) => {
-        let sum = 0;
-        for (let i = 0; i < v.rgba.length; i += 4) sum += v.rgba[i] + v.rgba[i + 1] + v.rgba[i + 2];
-        return sum / (v.rgba.length / 4);
-      };
+      const mean = meanRgbSum;
       const errors = r.views.map((v) => {
-        const bytes = Buffer.from(v.pixels.base64, 'base64');
-        v.rgba = new Uint8Array(bytes.buffer, bytes.byteOffset, bytes.length);
-        writeFileSync(join(OUT, `webgpu-${backend}-style-${v.name.replace(' ', '-')}.png`), encodePng(flipRows(v.rgba, 128, 128), 128, 128));
+        decodePixels(v);
+        writeBottomUpPng(join(OUT, `webgpu-${backend}-style-${v.name.replace(' ', '-')}.png`), v.rgba, 128, 128);
         const c = compareView(v, { sun: null, cubeOf: (s) => s.cube, lightsOf: (s) => s.lighting, scale: SCALE });
         let over = 0;
         for (let i = 0; i < c.error.length; i += 4) if (Math.max(c.error[i], c.error[i + 1], c.error[i + 2]) > 16) over++;
