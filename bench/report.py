@@ -325,9 +325,10 @@ def goals(r: dict[str, Any]) -> tuple[list[list[str]], dict[str, Any]]:
                 f"{first} (median-size shared map): {m / 1e6:.2f}M/s; all replayed maps "
                 f"{min(rates.values()) / 1e6:.2f}–{max(rates.values()) / 1e6:.2f}M/s",
                 "met" if m >= 1e6 else f"missed by {1e6 / m:.1f}×",
-                "`compare` is almost all `lookup()` (numpy, chunked): on real maps uniform points land in leaves "
-                "with ~16 samples, and each sample step gathers and accumulates 18 float64 colours per point; "
-                "the tree walk is the smaller part"
+                "`compare` is almost all `lookup()`: the tree walk (numpy, chunked: about a third) and the cubes, "
+                "now sampled over all points at once grouped by leaf (a leaf holding ≥ 64 of them broadcasts each "
+                "sample instead of gathering it); on real maps uniform points land in leaves with ~16 samples, "
+                "each sample 18 float64 products and sums per point"
                 + (f". Section 7's per-node plane table speeds the whole lookup up {gains}" if gains else ""),
             ]
         )
@@ -656,6 +657,9 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
     lines += ["## Goals", ""]
     lines += table(["goal", "target", "measured", "verdict", "why"], rows)
     lines += [""]
+    from bench import round2  # issue 16's goals, from the same run
+
+    lines += round2.render_rows(r)
 
     # maps
     lines += [

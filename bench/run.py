@@ -924,6 +924,20 @@ def bench_lighting(
 # --------------------------------------------------------------------------------------------------
 
 
+def bench_browser_entities(quick: bool) -> dict[str, Any]:
+    """Headless Chromium: bench/browser_entities.mjs (one shared leafcube material vs a material clone per entity)."""
+    node = shutil.which("node")
+    if node is None:
+        return {"error": "node not found on PATH"}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out.json"
+        cmd = [node, str(BENCH / "browser_entities.mjs"), str(out), *(["--quick"] if quick else [])]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            return {"error": f"browser_entities.mjs exit {proc.returncode}: {proc.stderr.strip()[-500:]}"}
+        return dict(json.loads(out.read_text()))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions and points (a trial run)")
@@ -984,6 +998,7 @@ def main() -> int:
     )
     browser_maps = [m for m in (median_map, scaling[-1] if scaling else None) if m is not None]
     section("browser", bench_browser, browser_maps, client_points, client_reps)
+    section("browser_entities", bench_browser_entities, args.quick)
     replay_maps = [m for m in (median_map, largest_shared) if m is not None] + scaling
     section("replay", bench_replay, replay_maps, 200_000 if args.quick else 1_000_000, 2 if args.quick else 3)
     section(
@@ -996,6 +1011,10 @@ def main() -> int:
         2 if args.quick else 3,
     )
 
+    from bench import preview as preview_bench  # bench/preview.py: leafcube preview of the largest shared map
+
+    section("preview", preview_bench.measure, shared_maps, 3 if args.quick else 7)
+
     def speedups() -> list[dict[str, Any]]:
         from bench import speedups as sp
 
@@ -1004,12 +1023,17 @@ def main() -> int:
         return sp.measure(targets, points=200_000 if args.quick else 1_000_000, reps=2 if args.quick else 3)
 
     section("speedups", speedups)
+    from bench import round2
+
+    crackhouse = next((m["path"] for m in shared_maps if m["name"] == "cs_crackhouse"), None)
+    section("round2", round2.measure, [Path(m["path"]) for m in shared_maps], crackhouse, args.quick)
     shutil.rmtree(CACHE / "client", ignore_errors=True)  # points and answers: remade every run, ~200 MB
     results["elapsed_s"]["total"] = time.perf_counter() - started
     results["machine"]["loadavg_end"] = loadavg()
     (BENCH / "results.json").write_text(json.dumps(results, indent=1, default=float))
     try:
         report.render(results, BENCH)
+        preview_bench.append_markdown(BENCH / "results.md", results.get("preview"))
     except Exception:
         results["errors"]["report"] = traceback.format_exc()
         log(results["errors"]["report"])

@@ -31,3 +31,25 @@ def test_map_info_and_light_sizes_run_on_the_sample_map(tmp_path: Path) -> None:
     bare, _ = layout_buffer(built.arrays, "1.0")
     assert len(bare) < len(full)
     assert hashlib.sha256(full).hexdigest() == built.files.manifest.buffer.sha256
+
+
+def test_round2_rows_run_on_the_sample_map(tmp_path: Path) -> None:
+    """bench/round2.py (issue 16's rows): --jobs 1 vs 2, the lit replay on open leafs, and its goals table."""
+    sys.path.insert(0, str(ROOT))
+    try:
+        from bench import round2
+    finally:
+        sys.path.remove(str(ROOT))
+    paths = []
+    for name in ("one", "two", "three"):
+        paths.append(tmp_path / f"{name}.bsp")
+        paths[-1].write_bytes(sample_map_bytes())
+    batch = round2.bench_jobs(paths, 2, "sample maps")
+    assert batch["exit_codes"] == {"1": [0, 0], "2": [0, 0]} and batch["speedup_2_over_1"]["n"] == 2
+    assert batch["peak_rss_kib"]["1"] > 0
+    lit = round2.bench_replay_lit_open(str(paths[0]), 500, 1)
+    assert lit["mismatches"] == {"cube": 0, "lit": 0} and lit["per_s"]["lit"]["median"] > 0
+    rows = round2.goal_rows({"maps": [], "round2": {"batch": batch, "replay_lit_open": lit}})
+    assert all(len(row) == 5 for row in rows)
+    batch_row = next(row for row in rows if "--jobs 2" in row[0] and "17 shared maps" in row[0])
+    assert batch_row[3] == "met" or batch_row[3].startswith("missed by")

@@ -172,6 +172,11 @@ export interface WorldLightArrays {
   readonly lightInfo: Int32Array;
   readonly clusterLights: Int32Array;
   readonly visibleLights: Uint16Array;
+  /**
+   * [L, 6] leaf bounds: with them, a point inside its leaf's box skips the lights that are a candidate nowhere in
+   * the box (radius sphere missing it; surface light or narrow spot with the box behind it): the same bits.
+   */
+  readonly leafBounds?: Int16Array;
 }
 
 /**
@@ -196,7 +201,7 @@ export declare class WorldLights {
   listRow(leaf: number): number;
   /**
    * Steps 1 (the list) to 4 at a point in `leaf` from `out.ambientCube`; `leafLit` is the leaf's
-   * sample count > 0. Allocates nothing.
+   * sample count > 0. Allocates nothing but the first time a (leaf, leafLit) pair is met (its light lists).
    */
   evaluate(leaf: number, leafLit: boolean, x: number, y: number, z: number, styleValues: Float64Array, out: LightingResult): void;
 }

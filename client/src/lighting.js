@@ -436,6 +436,8 @@ export class LightingResult {
  * @property {Int32Array} lightInfo [K, 3] type, style, flags
  * @property {Int32Array} clusterLights [C + 1, 2] first, count into visibleLights
  * @property {Uint16Array} visibleLights [M] light indices, ascending within each list
+ * @property {Int16Array} [leafBounds] [L, 6] mins x, y, z, maxs x, y, z of every leaf: with it, a point inside its
+ *   leaf's bounds skips every light whose radius sphere misses them (exact: see WorldLights#evaluate)
  */
 
 /**
@@ -477,6 +479,22 @@ export class WorldLights {
   #acc = new Float64Array(18);
   /** @type {Float64Array} x, y, z of the point being evaluated */
   #point = new Float64Array(3);
+  // The light lists of each (leaf, lit) slot `2 * leaf + lit`, made the first time a slot is evaluated: the
+  // cluster's list through the two gates (sky, INAMBIENTCUBE), then that list without the lights whose radius
+  // sphere misses the leaf's bounds, both in list order, in #pool.
+  /** @type {Int32Array} where a slot's lists start in #pool, -1: not made yet */
+  #slotStart;
+  /** @type {Int32Array} the length of a slot's gated list (its culled list follows it) */
+  #slotGated;
+  /** @type {Int32Array} the length of a slot's culled list */
+  #slotCulled;
+  /** @type {Uint32Array} a slot's styleMask words (the non-zero styles of its gated list) */
+  #slotMask;
+  /** @type {Int32Array} */
+  #pool;
+  #poolUsed = 0;
+  /** @type {Int16Array | null} leafBounds, or null (no culling) */
+  #bounds;
 
   /**
    * @param {WorldLightArrays} arrays
@@ -484,10 +502,11 @@ export class WorldLights {
    * @param {(message: string) => never} [fail] throws the validation error (default: an Error "WorldLights: ...")
    */
   constructor(arrays, counts, fail = (message) => { throw new Error(`WorldLights: ${message}`); }) {
-    const { leafVis, lightParams, lightInfo, clusterLights, visibleLights } = arrays;
+    const { leafVis, lightParams, lightInfo, clusterLights, visibleLights, leafBounds } = arrays;
     const { leafs: L, lights: K, clusters: C, visibleLights: M } = counts;
     if (leafVis.length !== 2 * L || lightParams.length !== 16 * K || lightInfo.length !== 3 * K ||
-        clusterLights.length !== 2 * (C + 1) || visibleLights.length !== M) {
+        clusterLights.length !== 2 * (C + 1) || visibleLights.length !== M ||
+        (leafBounds !== undefined && leafBounds.length !== 6 * L)) {
       fail('the light arrays do not have the shapes of the counts');
     }
     for (let j = 0; j < K; j++) {
@@ -534,6 +553,12 @@ export class WorldLights {
     this.#candC = new Float64Array(3 * longest);
     this.#candScore = new Float64Array(longest);
     this.#candLocal = new Uint8Array(longest);
+    this.#bounds = leafBounds ?? null;
+    this.#slotStart = new Int32Array(2 * L).fill(-1);
+    this.#slotGated = new Int32Array(2 * L);
+    this.#slotCulled = new Int32Array(2 * L);
+    this.#slotMask = new Uint32Array(4 * L);
+    this.#pool = new Int32Array(2 * longest + 16);
     /** K. */
     this.count = K;
     /** The longest light list (the scratch size). */
@@ -552,7 +577,16 @@ export class WorldLights {
 
   /**
    * Spec steps 1 (the list) to 4 at (x, y, z) in `leaf`, from `out.ambientCube` (the 1.0 cube, already written):
-   * writes the local lights, `cube`, `count`, `folded`, `candidates` and `styleMask` of `out`. Allocates nothing.
+   * writes the local lights, `cube`, `count`, `folded`, `candidates` and `styleMask` of `out`. Allocates nothing
+   * but the first time a (leaf, leafLit) pair is evaluated, when its light lists are made and kept.
+   *
+   * Exact culling, the same answer bit for bit: the lists hold the leaf's cluster list without the lights its gates
+   * skip (the sun where the leaf sees no sky, INAMBIENTCUBE lights where it is lit); for a point inside the leaf's
+   * `leafBounds` (closed box, float64 compares) also without every non-sun light with `radius > 0` farther than
+   * `radius` from the box. That distance, `sqrt(gx*gx + gy*gy + gz*gz)` with `g` the per-axis gap from the origin to
+   * the box, is computed in the order of the per-point `d`, and rounding is monotonic, so for any point in the box
+   * `d >= ` it `> radius`: the per-point test would skip the light too. A point outside its leaf's box (a leaf's
+   * bounds need not hold every point the walk puts in it) uses the gated list alone. `styleMask` is the gated list's.
    * @param {number} leaf in [0, L) (the 1.0 walk's)
    * @param {boolean} leafLit the leaf's leafAmbient count > 0 (the spec's `lit`)
    * @param {number} x
@@ -568,7 +602,19 @@ export class WorldLights {
     point[0] = x;
     point[1] = y;
     point[2] = z;
-    const n = this.#gatherAndRank(leaf, leafLit, sv, out.styleMask);
+    const slot = 2 * leaf + (leafLit ? 1 : 0);
+    if (this.#slotStart[slot] < 0) this.#makeSlot(leaf, leafLit, slot);
+    const b = this.#bounds;
+    const l6 = 6 * leaf;
+    const inside = b !== null && x >= b[l6] && x <= b[l6 + 3] && y >= b[l6 + 1] && y <= b[l6 + 4] &&
+      z >= b[l6 + 2] && z <= b[l6 + 5];
+    const start = this.#slotStart[slot];
+    const gated = this.#slotGated[slot];
+    const n = inside
+      ? this.#gatherAndRank(start + gated, start + gated + this.#slotCulled[slot], sv)
+      : this.#gatherAndRank(start, start + gated, sv);
+    out.styleMask[0] = this.#slotMask[2 * slot];
+    out.styleMask[1] = this.#slotMask[2 * slot + 1];
     // Every candidate is ranked while fewer than four are: the best min(n, 4) are the local lights.
     const ranked = n < MAX_LOCAL_LIGHTS ? n : MAX_LOCAL_LIGHTS;
     this.#fold(n, ranked, out.ambientCube, out.cube);
@@ -579,25 +625,76 @@ export class WorldLights {
   }
 
   /**
-   * Spec steps 1 (the list), 2 and 3 at `#point`: walks the leaf's light list in order, gates each light (the sun
-   * only where the leaf sees the sky, INAMBIENTCUBE lights skipped where the leaf is lit), records its style in
-   * `styleMask`, computes its direction D from the point (the sun: -normal), its colour `intensity * style *
-   * distance term * cone or emitter term` and its score (the colour's luminance), and keeps every light with a
-   * score > 0 as a candidate (light, D, colour and score in the scratch arrays, in list order), ranking the best
-   * four into `#top` as it goes. Not a candidate: a light at the point itself, beyond its radius, seen edge-on or
-   * from behind (surface: emitter cosine <= 0.01), with a distance denominator <= 0, or outside its cone (spot).
-   * One loop with no call per light: V8 does not inline a function the size of the light term, and a call per
-   * light made the evaluation about 12% slower.
+   * Makes the lists of a (leaf, leafLit) slot (see {@link WorldLights#evaluate}): the gated list, the culled list
+   * and the styleMask, appended to #pool (which doubles when full).
    * @param {number} leaf
    * @param {boolean} leafLit
-   * @param {Float64Array} sv
-   * @param {Uint32Array} styleMask written: the non-zero styles of every light that passed the gates
-   * @returns {number} the number of candidates
+   * @param {number} slot `2 * leaf + leafLit`
    */
-  #gatherAndRank(leaf, leafLit, sv, styleMask) {
+  #makeSlot(leaf, leafLit, slot) {
     const P = this.#params;
     const info = this.#info;
     const visible = this.#visible;
+    const row = this.listRow(leaf);
+    const first = this.#clusterLights[2 * row];
+    const count = this.#clusterLights[2 * row + 1];
+    if (this.#poolUsed + 2 * count > this.#pool.length) {
+      const grown = new Int32Array(Math.max(2 * this.#pool.length, this.#poolUsed + 2 * count));
+      grown.set(this.#pool.subarray(0, this.#poolUsed));
+      this.#pool = grown;
+    }
+    const pool = this.#pool;
+    const start = this.#poolUsed;
+    const sunVisible = (this.#leafVis[2 * leaf + 1] & (LEAF_FLAGS_SKY | LEAF_FLAGS_SKY2D)) !== 0;
+    let mask0 = 0;
+    let mask1 = 0;
+    let gated = 0;
+    for (let v = first; v < first + count; v++) {
+      const j = visible[v];
+      const type = info[3 * j];
+      const style = info[3 * j + 1];
+      if (type === LIGHT_SKY && !sunVisible) continue;
+      if ((info[3 * j + 2] & LIGHT_FLAG_IN_AMBIENT_CUBE) !== 0 && leafLit) continue;
+      if (style !== 0) {
+        if (style < 32) mask0 |= 1 << style;
+        else mask1 |= 1 << (style - 32);
+      }
+      pool[start + gated++] = j;
+    }
+    let culled = 0;
+    const b = this.#bounds;
+    const l6 = 6 * leaf;
+    for (let g = 0; g < gated; g++) {
+      const j = pool[start + g];
+      if (b !== null && cannotReach(P, 16 * j, info[3 * j], b, l6)) continue;
+      pool[start + gated + culled++] = j;
+    }
+    this.#poolUsed = start + gated + culled;
+    this.#slotGated[slot] = gated;
+    this.#slotCulled[slot] = culled;
+    this.#slotMask[2 * slot] = mask0;
+    this.#slotMask[2 * slot + 1] = mask1;
+    this.#slotStart[slot] = start;
+  }
+
+  /**
+   * Spec steps 2 and 3 at `#point` over the lights `#pool[from..to)` (a slot's list, already gated: see
+   * {@link WorldLights#evaluate}), in order: computes each light's direction D from the point (the sun: -normal),
+   * its colour `intensity * style * distance term * cone or emitter term` and its score (the colour's luminance),
+   * and keeps every light with a score > 0 as a candidate (light, D, colour and score in the scratch arrays, in
+   * list order), ranking the best four into `#top` as it goes. Not a candidate: a light at the point itself,
+   * beyond its radius, seen edge-on or from behind (surface: emitter cosine <= 0.01), with a distance denominator
+   * <= 0, or outside its cone (spot). One loop with no call per light: V8 does not inline a function the size of
+   * the light term, and a call per light made the evaluation about 12% slower.
+   * @param {number} from
+   * @param {number} to
+   * @param {Float64Array} sv
+   * @returns {number} the number of candidates
+   */
+  #gatherAndRank(from, to, sv) {
+    const P = this.#params;
+    const info = this.#info;
+    const list = this.#pool;
     const candLight = this.#candLight;
     const candU = this.#candU;
     const candC = this.#candC;
@@ -607,26 +704,12 @@ export class WorldLights {
     const x = point[0];
     const y = point[1];
     const z = point[2];
-    const sunVisible = (this.#leafVis[2 * leaf + 1] & (LEAF_FLAGS_SKY | LEAF_FLAGS_SKY2D)) !== 0;
-    const row = this.listRow(leaf);
-    const first = this.#clusterLights[2 * row];
-    const end = first + this.#clusterLights[2 * row + 1];
-
-    let mask0 = 0;
-    let mask1 = 0;
     let n = 0; // candidates
-    for (let v = first; v < end; v++) {
-      const j = visible[v];
+    for (let v = from; v < to; v++) {
+      const j = list[v];
       const ji = 3 * j;
       const type = info[ji];
-      const style = info[ji + 1];
-      if (type === LIGHT_SKY && !sunVisible) continue;
-      if ((info[ji + 2] & LIGHT_FLAG_IN_AMBIENT_CUBE) !== 0 && leafLit) continue;
-      if (style !== 0) {
-        if (style < 32) mask0 |= 1 << style;
-        else mask1 |= 1 << (style - 32);
-      }
-      const s = sv[style];
+      const s = sv[info[ji + 1]];
       const p = 16 * j;
       const nx = P[p + 6];
       const ny = P[p + 7];
@@ -693,11 +776,12 @@ export class WorldLights {
       candC[c3] = cr;
       candC[c3 + 1] = cg;
       candC[c3 + 2] = cb;
-      rankCandidate(top, n < MAX_LOCAL_LIGHTS ? n : MAX_LOCAL_LIGHTS, n, candLight, candScore);
+      // Lists ascend by light index, so a later light with the score of the fourth never displaces it: only a
+      // higher score enters a full ranking (most lights of a long list do not).
+      if (n < MAX_LOCAL_LIGHTS) rankCandidate(top, n, n, candLight, candScore);
+      else if (score > candScore[top[MAX_LOCAL_LIGHTS - 1]]) rankCandidate(top, MAX_LOCAL_LIGHTS, n, candLight, candScore);
       n++;
     }
-    styleMask[0] = mask0;
-    styleMask[1] = mask1;
     return n;
   }
 
@@ -819,6 +903,58 @@ export class WorldLights {
       cone[r3 + 2] = 1;
     }
   }
+}
+
+/**
+ * Whether light `p / 16` (of `type`) is never a candidate at any point of the box `b[l6..l6 + 6)`, so that the
+ * per-point tests would skip it everywhere in it (see {@link WorldLights#evaluate}):
+ * - radius: a non-sun light with `radius > 0` farther than `radius` from the box (the box distance is rounded as
+ *   the per-point `d` is and never exceeds it);
+ * - behind: a surface light, or a spot whose `stopdot2 >= 1e-9` (a cone narrower than a half-space), with the whole
+ *   box behind its plane: `(c - origin) . normal < 0` at every corner `c` by more than a bound on the rounding of
+ *   that sum, so that at every point the exact emitter cosine / spot dot is negative and the computed one (within
+ *   about 2e-15 of it: unit vectors, a few roundings) is at most 0.01 (surface) or `stopdot2` (spot).
+ * @param {Float64Array} P lightParams
+ * @param {number} p 16 * light
+ * @param {number} type
+ * @param {Int16Array} b leafBounds
+ * @param {number} l6 6 * leaf
+ * @returns {boolean}
+ */
+function cannotReach(P, p, type, b, l6) {
+  if (type === LIGHT_SKY) return false;
+  const radius = P[p + 12];
+  if (radius > 0) {
+    const gx = axisGap(P[p], b[l6], b[l6 + 3]);
+    const gy = axisGap(P[p + 1], b[l6 + 1], b[l6 + 4]);
+    const gz = axisGap(P[p + 2], b[l6 + 2], b[l6 + 5]);
+    if (Math.sqrt(gx * gx + gy * gy + gz * gz) > radius) return true;
+  }
+  if (type === LIGHT_SURFACE || (type === LIGHT_SPOT && P[p + 10] >= 1e-9)) {
+    let most = 0; // the largest (c - origin) . normal over the corners: axis by axis, the larger end
+    let scale = 1;
+    for (let a = 0; a < 3; a++) {
+      const n = P[p + 6 + a];
+      const lo = (b[l6 + a] - P[p + a]) * n;
+      const hi = (b[l6 + 3 + a] - P[p + a]) * n;
+      most += lo > hi ? lo : hi;
+      scale += Math.abs(lo) + Math.abs(hi);
+    }
+    if (most < -1e-9 * scale) return true;
+  }
+  return false;
+}
+
+/**
+ * The gap from `o` to the interval [lo, hi] along one axis (0 inside), rounded as the per-point `dx` is: for a point
+ * `p` in [lo, hi], `|o - p|` (rounded) is never smaller.
+ * @param {number} o
+ * @param {number} lo
+ * @param {number} hi
+ * @returns {number}
+ */
+function axisGap(o, lo, hi) {
+  return o < lo ? lo - o : o > hi ? o - hi : 0;
 }
 
 /**

@@ -884,3 +884,52 @@ describe('AmbientSidecar constructor', () => {
     assert.ok(LIGHT_TREE.nodes.length === s.counts.nodes);
   });
 });
+
+describe('WorldLights: exact culling by leaf bounds', () => {
+  // One leaf, the box 0..64 on every axis, in cluster 0; lights that reach it exactly at its +x face, miss it by one
+  // ulp of the radius, or have it behind their plane.
+  const radiusUnder = 100 - 2 ** -17; // the float32 just under 100 (its ulp in [64, 128) is 2^-17)
+  const params = [
+    // origin, intensity, normal, stopdot, stopdot2, exponent, radius, constant, linear, quadratic
+    [164, 32, 32, 50, 50, 50, 0, 0, 1, 0.9, 0, 1, 100, 0, 0, 1], // reaches (64, 32, 32) at d = radius: kept
+    [164, 32, 32, 50, 50, 50, 0, 0, 1, 0.9, 0, 1, radiusUnder, 0, 0, 1], // farther than its radius everywhere
+    [32, 32, 70, 50, 50, 50, 0, 0, 1, 0, 0, 1, 0, 0, 0, 1], // a surface facing up, the box below it: behind
+    [32, 32, 70, 50, 50, 50, 0, 0, -1, 0, 0, 1, 0, 0, 0, 1], // facing down: kept
+    [32, 32, 70, 50, 50, 50, 0, 0, 1, 0.9, 0.5, 1, 0, 0, 0, 1], // a narrow spot facing up: behind
+  ];
+  const types = [lighting.LIGHT_POINT, lighting.LIGHT_POINT, lighting.LIGHT_SURFACE, lighting.LIGHT_SURFACE, lighting.LIGHT_SPOT];
+  const arrays = {
+    leafVis: new Int16Array([0, 0]),
+    lightParams: new Float32Array(params.flat()),
+    lightInfo: new Int32Array(types.flatMap((t, j) => [t, j === 3 ? 5 : 0, 0])),
+    clusterLights: new Int32Array([0, 5, 0, 5]),
+    visibleLights: new Uint16Array([0, 1, 2, 3, 4]),
+  };
+  const counts = { leafs: 1, lights: 5, clusters: 1, visibleLights: 5 };
+  const culled = new WorldLights({ ...arrays, leafBounds: new Int16Array([0, 0, 0, 64, 64, 64]) }, counts);
+  const full = new WorldLights(arrays, counts);
+  const sv = new LightStyles().values;
+  const points = [[64, 32, 32], [0, 0, 0], [64, 64, 64], [10, 20, 30], [63.5, 1, 2], [65, 32, 32], [-1, 5, 5], [32, 32, 200]];
+
+  it('gives every field of the full lists, bit for bit, inside and outside the box', () => {
+    for (const [x, y, z] of points) {
+      for (const leafLit of [false, true]) {
+        const a = new LightingResult();
+        const b = new LightingResult();
+        a.ambientCube.fill(0.25);
+        b.ambientCube.fill(0.25);
+        culled.evaluate(0, leafLit, x, y, z, sv, a);
+        full.evaluate(0, leafLit, x, y, z, sv, b);
+        assert.deepEqual({ ...a }, { ...b }, `at ${x}, ${y}, ${z}`);
+      }
+    }
+  });
+
+  it('keeps the light that reaches the box exactly at its radius, and the style mask of every gated light', () => {
+    const a = new LightingResult();
+    culled.evaluate(0, false, 64, 32, 32, sv, a);
+    assert.ok([...a.index].includes(0), 'light 0 at d = radius is a candidate');
+    assert.ok(![...a.index].includes(1) && ![...a.index].includes(2) && ![...a.index].includes(4));
+    assert.equal(a.styleMask[0], 1 << 5, 'style 5 of light 3');
+  });
+});

@@ -6,10 +6,12 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.world import FlavourChoice, World, read_world
-from leafcube.errors import FlavourError
+from leafcube.errors import FlavourError, LeafcubeError
 from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.sidecar.flatten import describe, flatten
+from leafcube.sidecar.props import flatten_props
 from leafcube.sidecar.write import (
     DEFAULT_ZSTD_LEVEL,
     SidecarFiles,
@@ -37,12 +39,19 @@ def build_in_memory(
     flavour: FlavourChoice = "auto",
     compression: str = "none",
     zstd_level: int = DEFAULT_ZSTD_LEVEL,
+    game_dir: str | os.PathLike[str] | None = None,
 ) -> BuildResult:
-    """Everything a build writes, as bytes; nothing touches the disk but reading the BSP."""
+    """Everything a build writes, as bytes; nothing touches the disk but reading the BSP (and, for the
+    static props, the model files in its pakfile and under ``game_dir``, a game folder: ``models/...``)."""
+    if game_dir is not None and not os.path.isdir(game_dir):
+        raise LeafcubeError(f"game folder {os.fspath(game_dir)!r}: expected a folder (holding models/...), found none")
     world = read_world(bsp_path, flavour)
+    with BspFile(bsp_path) as bsp:  # the props and their model files (the pakfile is read through it)
+        props = flatten_props(bsp, game_dir=game_dir, flavour=world.flavour)
     arrays, flatten_warnings = flatten(world)
-    files = encode_sidecar(arrays, describe(world), compression=compression, zstd_level=zstd_level)
-    return BuildResult(world, arrays, files, world.warnings + flatten_warnings)
+    arrays = arrays.replace(**props.arrays)  # = flatten(world, props), and flatten stays patchable with one argument
+    files = encode_sidecar(arrays, describe(world, props), compression=compression, zstd_level=zstd_level)
+    return BuildResult(world, arrays, files, world.warnings + flatten_warnings + props.warnings)
 
 
 def build(
@@ -52,14 +61,18 @@ def build(
     flavour: FlavourChoice = "auto",
     compression: str = "none",
     zstd_level: int = DEFAULT_ZSTD_LEVEL,
+    game_dir: str | os.PathLike[str] | None = None,
 ) -> BuildResult:
-    """Build the sidecar of ``bsp_path`` into the folder ``out_dir`` (atomically).
+    """Build the sidecar of ``bsp_path`` into the folder ``out_dir`` (atomically); ``game_dir`` as
+    :func:`build_in_memory`.
 
     ``out_dir`` must be absent, an empty folder or a leafcube sidecar (it is replaced): anything else
     raises :class:`~leafcube.errors.SidecarError` before the BSP is read, and nothing is touched.
     """
     check_output_folder(out_dir)
-    result = build_in_memory(bsp_path, flavour=flavour, compression=compression, zstd_level=zstd_level)
+    result = build_in_memory(
+        bsp_path, flavour=flavour, compression=compression, zstd_level=zstd_level, game_dir=game_dir
+    )
     write_sidecar(result.files, out_dir)
     return result
 
@@ -81,6 +94,7 @@ def check(
     flavour: FlavourChoice | None = None,
     compression: str | None = None,
     zstd_level: int | None = None,
+    game_dir: str | os.PathLike[str] | None = None,
 ) -> tuple[BuildResult, list[str]]:
     """Compare ``out_dir`` with a fresh build without writing: the differences, empty when the same.
 
@@ -88,9 +102,10 @@ def check(
     buffer compression; auto and none when it has none). The zstd level is not recorded: unless
     given, a zstd sidecar matches when its buffer decodes to the fresh build's and its manifest is
     the fresh one but for the stored size and sha256 (:func:`compare_sidecar`'s ``any_zstd_level``).
+    ``game_dir`` is not recorded: give the one the sidecar was built with (its props depend on it).
     """
     result, problems, _ = check_with_options(
-        bsp_path, out_dir, flavour=flavour, compression=compression, zstd_level=zstd_level
+        bsp_path, out_dir, flavour=flavour, compression=compression, zstd_level=zstd_level, game_dir=game_dir
     )
     return result, problems
 
@@ -102,6 +117,7 @@ def check_with_options(
     flavour: FlavourChoice | None = None,
     compression: str | None = None,
     zstd_level: int | None = None,
+    game_dir: str | os.PathLike[str] | None = None,
 ) -> tuple[BuildResult, list[str], CheckOptions]:
     """:func:`check`, also saying which options the fresh build was made with."""
     rec_flavour, rec_compression = recorded_options(out_dir)
@@ -118,12 +134,14 @@ def check_with_options(
     level = zstd_level if zstd_level is not None else DEFAULT_ZSTD_LEVEL
     problems: list[str] = []
     try:
-        result = build_in_memory(bsp_path, flavour=flavour, compression=compression, zstd_level=level)
+        result = build_in_memory(
+            bsp_path, flavour=flavour, compression=compression, zstd_level=level, game_dir=game_dir
+        )
     except FlavourError as exc:
         if "flavour" not in recorded:
             raise
         # The sidecar holds a side this BSP no longer has: stale, whatever a fresh auto build gives.
         problems.append(f"{out_dir}: built from the {flavour.upper()} side, which the BSP no longer has ({exc})")
-        result = build_in_memory(bsp_path, compression=compression, zstd_level=level)
+        result = build_in_memory(bsp_path, compression=compression, zstd_level=level, game_dir=game_dir)
     problems += compare_sidecar(result.files, Path(out_dir), any_zstd_level=zstd_level is None)
     return result, problems, options

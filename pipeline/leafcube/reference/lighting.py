@@ -215,6 +215,7 @@ class _Lights:
     leaf_vis: np.ndarray  # int64 [L, 2]
     cluster_lights: np.ndarray  # int64 [C + 1, 2]
     visible: np.ndarray  # int64 [M]
+    leaf_bounds: np.ndarray  # float64 [L, 6]
 
     @classmethod
     def from_arrays(cls, arrays: SidecarArrays) -> _Lights | None:
@@ -229,6 +230,7 @@ class _Lights:
             leaf_vis=arrays.leafVis.astype(np.int64),
             cluster_lights=arrays.clusterLights.astype(np.int64),
             visible=arrays.visibleLights.astype(np.int64),
+            leaf_bounds=arrays.leafBounds.astype(np.float64),
         )
 
 
@@ -251,6 +253,35 @@ def _gated(lights: _Lights, row: int, sky: bool, lit: bool) -> np.ndarray:
     if lit:
         keep &= (lights.flags[listed] & LIGHT_FLAG_IN_AMBIENT_CUBE) == 0
     return listed[keep]
+
+
+def _reachable(lights: _Lights, leaf: int, cand: np.ndarray) -> np.ndarray:
+    """``cand`` (a gated list) without the lights that are a candidate at no point of ``leaf``'s bounds
+    (a closed box), in list order: exact culling, the rule of the JS client's ``cannotReach``.
+
+    - radius: a non-sun light with ``radius > 0`` farther than ``radius`` from the box. The box distance
+      ``sqrt(gx*gx + gy*gy + gz*gz)`` (``g`` the per-axis gap) is rounded as the per-point ``d`` is, and
+      rounding is monotonic: for any point in the box ``d >= `` it ``> radius``, which step 2 skips.
+    - behind: a surface light, or a spot with ``stopdot2 >= 1e-9``, whose plane has the whole box behind
+      it (``(corner - origin) . normal < -1e-9 * scale`` at the worst corner): at every point of the box the
+      exact emitter cosine / spot dot is negative, and the computed one is within ~2e-15 of it, so at most
+      0.01 (surface) or ``stopdot2`` (spot): step 2 skips it.
+    """
+    p = lights.params[cand]
+    kind = lights.kind[cand]
+    lo, hi = lights.leaf_bounds[leaf, :3], lights.leaf_bounds[leaf, 3:]
+    origin, normal = p[:, 0:3], p[:, 6:9]
+    gap = np.where(origin < lo, lo - origin, np.where(origin > hi, origin - hi, 0.0))
+    box_d = np.sqrt(gap[:, 0] * gap[:, 0] + gap[:, 1] * gap[:, 1] + gap[:, 2] * gap[:, 2])
+    radius = p[:, 12]
+    far = (kind != LIGHT_SKY) & (radius > 0) & (box_d > radius)
+    near_end, far_end = (lo - origin) * normal, (hi - origin) * normal
+    most = np.maximum(near_end, far_end).sum(axis=1)
+    scale = 1 + (np.abs(near_end) + np.abs(far_end)).sum(axis=1)
+    facing_away = (kind == LIGHT_SURFACE) | ((kind == LIGHT_SPOT) & (p[:, 10] >= 1e-9))
+    behind = facing_away & (most < -1e-9 * scale)
+    kept: np.ndarray = cand[~(far | behind)]
+    return kept
 
 
 def _candidate_terms(
@@ -326,20 +357,41 @@ def compute_lighting(
     lights = _Lights.from_arrays(arrays)
     finite = np.all(np.isfinite(points), axis=1)
     if lights is not None and n:
-        row, sky = _list_rows(lights, base.leaf.astype(np.int64))
-        key = (row * 2 + sky) * 2 + base.lit
-        order = np.flatnonzero(finite)
-        order = order[np.argsort(key[order], kind="stable")]
-        group_starts = np.flatnonzero(np.diff(key[order], prepend=-1))
+        leaf = base.leaf.astype(np.int64)
+        row, sky = _list_rows(lights, leaf)
+        gate_key = (row * 2 + sky) * 2 + base.lit  # the gated list (and the style mask) of a point
+        box = lights.leaf_bounds[leaf]
+        inside = finite & np.all((points >= box[:, :3]) & (points <= box[:, 3:]), axis=1)
+        # Inside its leaf's bounds a point gets the leaf's culled list (_reachable), elsewhere the gated one.
+        key = np.where(inside, (leaf * 2 + base.lit) * 2 + 1, gate_key * 2)
+        rows = np.flatnonzero(finite)
+        keys, first_of, inverse = np.unique(key[rows], return_index=True, return_inverse=True)
+        gated: dict[int, np.ndarray] = {}
+        list_ids: dict[bytes, int] = {}  # points whose lists are equal share their passes
+        lists: list[np.ndarray] = []
+        list_of_key = np.empty(len(keys), dtype=np.int64)
+        mask_of_key = np.empty(len(keys), dtype=np.uint64)
+        for k, at in enumerate(rows[first_of].tolist()):
+            g = int(gate_key[at])
+            if g not in gated:
+                gated[g] = _gated(lights, int(row[at]), bool(sky[at]), bool(base.lit[at]))
+            cand = _reachable(lights, int(leaf[at]), gated[g]) if inside[at] else gated[g]
+            styles = lights.style[gated[g]]
+            mask = np.bitwise_or.reduce(np.left_shift(np.uint64(1), styles[styles != 0].astype(np.uint64)))
+            mask_of_key[k] = mask if styles.size else 0
+            list_of_key[k] = list_ids.setdefault(cand.tobytes(), len(lists))
+            if list_of_key[k] == len(lists):
+                lists.append(cand)
+        style_mask[rows] = mask_of_key[inverse]
+        point_list = list_of_key[inverse]
+        order = rows[np.argsort(point_list, kind="stable")]
+        sorted_lists = np.sort(point_list, kind="stable")
+        group_starts = np.flatnonzero(np.diff(sorted_lists, prepend=-1))
         bounds = [*group_starts.tolist(), len(order)]
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             for begin, end in itertools.pairwise(bounds):
                 members = order[begin:end]
-                first = members[0]
-                cand = _gated(lights, int(row[first]), bool(sky[first]), bool(base.lit[first]))
-                styles = lights.style[cand]
-                mask = np.bitwise_or.reduce(np.left_shift(np.uint64(1), styles[styles != 0].astype(np.uint64)))
-                style_mask[members] = mask if styles.size else 0
+                cand = lists[int(sorted_lists[begin])]
                 if cand.size == 0:
                     continue
                 step = max(1, _PASS_ELEMENTS // cand.size)
@@ -390,14 +442,15 @@ def _rank_and_fold(
         cube[idx] = ambient
         return
     # Every fold term c_ch * t (0.0 where not folded or t <= 0: adding 0.0 changes no bit of a sum
-    # that starts at a non-negative cube value), then add.accumulate along the lights: unlike
-    # add.reduce (pairwise), accumulate adds strictly in order, so the sum is the spec's, bit for bit.
+    # that starts at a non-negative cube value), added light by light in list order (one += per
+    # light over every point of the pass), so the sum is the spec's, bit for bit.
     t = np.stack([ux[:, cols], -ux[:, cols], uy[:, cols], -uy[:, cols], uz[:, cols], -uz[:, cols]], axis=2)
-    keep = fold[:, cols, None] & (t > 0)
-    terms = np.where(keep[:, :, :, None], colour[:, cols, None, :] * t[:, :, :, None], 0.0)  # [n, m, 6, 3]
-    start = ambient.astype(np.float64)[:, None, :]
-    stacked = np.concatenate([start, terms.reshape(len(points), cols.size, 18)], axis=1)
-    cube[idx] = np.add.accumulate(stacked, axis=1)[:, -1].astype(np.float32)
+    keep = fold[:, cols, None] & (t > 0)  # [n, m, 6]
+    acc = ambient.astype(np.float64)
+    for c in range(cols.size):
+        term = np.where(keep[:, c, :, None], colour[:, cols[c], None, :] * t[:, c, :, None], 0.0)  # [n, 6, 3]
+        acc += term.reshape(len(points), 18)
+    cube[idx] = acc.astype(np.float32)
 
 
 def light_scores(

@@ -112,25 +112,95 @@ def sample_cubes(
 
     The inverse-squared-distance weighted average over every sample of the leaf's source leaf:
     ``w = 1 / (|p - pos|^2 + 1)``, accumulated in sample order.
+
+    Two ways to the same bits, chosen by how many points share a leaf: a leaf holding at least
+    :data:`DENSE_MIN` of the points is done densely (each sample's position and colours broadcast over
+    those points, no gathers); the other points are done :data:`CHUNK` at a time, gathering each
+    point's sample per step. Each point's sums run in sample order either way, with the same
+    operations, so the result does not depend on the mix (nor on the chunk size).
     """
     prep = _prepared(arrays)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     count = len(points)
+    leaves = np.asarray(leaves).astype(np.int64, copy=False)
     ambient = prep.ambient[leaves]
-    source, first, sample_count = ambient[:, 0], ambient[:, 1], ambient[:, 2]
-    lit = (source >= 0) & (sample_count > 0) & np.all(np.isfinite(points), axis=1)
-    # Lit rows sorted by sample count, most first: the rows still accumulating at slot k are then a
-    # prefix, so each pass works on contiguous slices instead of scattering into the whole batch.
+    lit = (ambient[:, 0] >= 0) & (ambient[:, 2] > 0) & np.all(np.isfinite(points), axis=1)
+    cube = np.zeros((count, 18), dtype=np.float32)
     rows = np.flatnonzero(lit)
-    rows = rows[np.argsort(-sample_count[rows], kind="stable")]
-    counts = sample_count[rows]
+    if rows.size == 0:
+        return lit, cube.reshape(count, 6, 3)
+    key = leaves[rows]
+    # A stable sort by leaf (a radix sort for 16-bit keys); each leaf's points are then one slice.
+    rows = rows[np.argsort(key.astype(np.uint16) if len(prep.ambient) <= 1 << 16 else key, kind="stable")]
+    key = leaves[rows]
     p = points[rows]
-    starts = first[rows]
-    mins = prep.bounds[source[rows], :3]
-    span = prep.bounds[source[rows], 3:] - mins
-    acc = np.zeros((len(rows), 18), dtype=np.float64)
-    sum_w = np.zeros(len(rows), dtype=np.float64)
-    active = len(rows)
+    got = np.empty((rows.size, 18), dtype=np.float32)  # the cubes of ``rows``, in their order
+    starts = np.flatnonzero(np.diff(key, prepend=-1))
+    ends = np.append(starts[1:], rows.size)
+    dense = (ends - starts) >= DENSE_MIN
+    few = np.ones(rows.size, dtype=bool)
+    for begin, end in zip(starts[dense].tolist(), ends[dense].tolist(), strict=True):
+        few[begin:end] = False
+        for b0 in range(begin, end, DENSE_BLOCK):
+            b1 = min(b0 + DENSE_BLOCK, end)
+            got[b0:b1] = _dense_leaf(prep, p[b0:b1], int(key[b0]))
+    spread = np.flatnonzero(few)
+    for part in range(0, spread.size, CHUNK):
+        at = spread[part : part + CHUNK]
+        got[at] = _gathered(prep, p[at], ambient[rows[at]])
+    cube[rows] = got
+    return lit, cube.reshape(count, 6, 3)
+
+
+DENSE_MIN: Final = 64  # points in one leaf from which broadcasting its samples beats gathering them
+DENSE_BLOCK: Final = 8192  # points of one leaf per dense pass (bench/speedups.py-style trials: 2k-16k alike)
+
+
+def _dense_leaf(prep: PreparedArrays, p: np.ndarray, leaf: int) -> np.ndarray:
+    """The cubes (float32 [n, 18]) of points ``p`` [n, 3], all in lit leaf ``leaf``: the operations of
+    :func:`_gathered`, in place, with each sample's position and colours broadcast."""
+    source, first, sample_count = (int(v) for v in prep.ambient[leaf])
+    mins = prep.bounds[source, :3]
+    span = prep.bounds[source, 3:] - mins
+    n = len(p)
+    x, y, z = p[:, 0].copy(), p[:, 1].copy(), p[:, 2].copy()
+    acc = np.zeros((n, 18), dtype=np.float64)
+    sum_w = np.zeros(n, dtype=np.float64)
+    term = np.empty((n, 18), dtype=np.float64)
+    d2, sq, w = np.empty(n), np.empty(n), np.empty(n)
+    for s in range(first, first + sample_count):
+        pos = mins + (prep.positions[s] / 255) * span
+        np.subtract(x, pos[0], out=sq)
+        np.multiply(sq, sq, out=d2)
+        np.subtract(y, pos[1], out=sq)
+        np.multiply(sq, sq, out=sq)
+        d2 += sq
+        np.subtract(z, pos[2], out=sq)
+        np.multiply(sq, sq, out=sq)
+        d2 += sq  # (dx*dx + dy*dy) + dz*dz, as _gathered
+        np.add(d2, 1, out=w)
+        np.divide(1, w, out=w)
+        sum_w += w
+        np.multiply(w[:, None], prep.colors[s], out=term)
+        acc += term
+    out: np.ndarray = (acc / sum_w[:, None]).astype(np.float32)
+    return out
+
+
+def _gathered(prep: PreparedArrays, p: np.ndarray, ambient: np.ndarray) -> np.ndarray:
+    """The cubes (float32 [n, 18]) of lit points ``p`` [n, 3] with their leafs' ``ambient`` rows [n, 3]."""
+    source, first, sample_count = ambient[:, 0], ambient[:, 1], ambient[:, 2]
+    # Rows sorted by sample count, most first: the rows still accumulating at slot k are then a
+    # prefix, so each pass works on contiguous slices instead of scattering into the whole batch.
+    order = np.argsort(-sample_count, kind="stable")
+    counts = sample_count[order]
+    p = p[order]
+    starts = first[order]
+    mins = prep.bounds[source[order], :3]
+    span = prep.bounds[source[order], 3:] - mins
+    acc = np.zeros((len(order), 18), dtype=np.float64)
+    sum_w = np.zeros(len(order), dtype=np.float64)
+    active = len(order)
     k = 0
     while active:
         s = starts[:active] + k
@@ -142,25 +212,24 @@ def sample_cubes(
         acc[:active] += w[:, None] * prep.colors[s]
         k += 1
         active = int(np.count_nonzero(counts > k))
-    cube = np.zeros((count, 18), dtype=np.float32)
-    cube[rows] = (acc / sum_w[:, None]).astype(np.float32)
-    return lit, cube.reshape(count, 6, 3)
+    out = np.empty((len(order), 18), dtype=np.float32)
+    out[order] = (acc / sum_w[:, None]).astype(np.float32)
+    return out
 
 
 def lookup(arrays: SidecarArrays | PreparedArrays, points: np.ndarray, chunk: int = CHUNK) -> LookupResult:
     """Leaf, lit flag, ambient cube and solid flag for each point (float64 [N, 3] Source units).
 
-    Points are processed ``chunk`` at a time so the temporaries stay in cache; the result does
-    not depend on the chunk size.
+    The tree walk goes ``chunk`` points at a time so its temporaries stay in cache; the cubes are
+    then sampled over all points at once, grouped by leaf (:func:`sample_cubes`). The result does not
+    depend on the chunk size.
     """
     prep = _prepared(arrays)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     leaves = np.empty(len(points), dtype=np.int32)
-    lit = np.empty(len(points), dtype=bool)
-    cube = np.empty((len(points), 6, 3), dtype=np.float32)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # NaN/inf positions: unlit
         for start in range(0, len(points), chunk):
             part = slice(start, start + chunk)
             leaves[part] = find_leaves(prep, points[part])
-            lit[part], cube[part] = sample_cubes(prep, points[part], leaves[part])
+        lit, cube = sample_cubes(prep, points, leaves)
     return LookupResult(leaves, lit, cube, prep.solid[leaves])

@@ -32,6 +32,7 @@ from leafcube.errors import FlavourError
 from leafcube.reference.lighting import SCORE_RTOL, compute_lighting, light_scores
 from leafcube.reference.lookup import LookupResult, lookup
 from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.verify.props import PROP_STAGE, check_props
 from leafcube.verify.trace import Trace, TraceIdentity
 
 STAGES = ("leaf", "lit", "borrowed leaf", "cube", "lights", "folded cube")
@@ -55,6 +56,8 @@ class Mismatch:
     recorded_lights: list[int] | None = None
     expected_folded: list[float] | None = None
     recorded_folded: list[float] | None = None
+    prop: int | None = None  # a static prop's record (verify/props.py); its lighting origin by the BSP:
+    expected_position: list[float] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         expected: dict[str, Any] = {"leaf": self.expected_leaf, "lit": self.expected_lit, "cube": self.expected_cube}
@@ -62,6 +65,9 @@ class Mismatch:
         if self.recorded_lights is not None:
             expected.update(lights=self.expected_lights, foldedCube=self.expected_folded)
             recorded.update(lights=self.recorded_lights, foldedCube=self.recorded_folded)
+        if self.prop is not None:
+            expected.update(prop=self.prop, position=self.expected_position)
+            recorded.update(prop=self.prop, position=list(self.position))
         return {
             "index": self.index,
             "stage": self.stage,
@@ -110,9 +116,14 @@ class _Build:
         return flavour
 
 
-def _build(bsp_path: str | os.PathLike[str], flavour: FlavourChoice, compression: str = "none") -> _Build:
+GameDir = str | os.PathLike[str] | None  # the game folder the sidecar's props were built with (build --game-dir)
+
+
+def _build(
+    bsp_path: str | os.PathLike[str], flavour: FlavourChoice, compression: str = "none", game_dir: GameDir = None
+) -> _Build:
     """Read and flatten the BSP (one read) and encode it as ``build`` would, in memory."""
-    result = build_in_memory(bsp_path, flavour=flavour, compression=compression)
+    result = build_in_memory(bsp_path, flavour=flavour, compression=compression, game_dir=game_dir)
     data = result.files.manifest_bytes
     return _Build(result.arrays, json.loads(data), hashlib.sha256(data).hexdigest())
 
@@ -121,7 +132,7 @@ _Identified = tuple[dict[str, Any], SidecarArrays, FlavourChoice]  # the report'
 
 
 def identify_sidecar(
-    bsp_path: str | os.PathLike[str], trace: Trace, *, flavour: FlavourChoice | None = None
+    bsp_path: str | os.PathLike[str], trace: Trace, *, flavour: FlavourChoice | None = None, game_dir: GameDir = None
 ) -> _Identified:
     """Whether the trace's sidecar was built from this BSP; the arrays to replay against and their flavour choice.
 
@@ -130,12 +141,16 @@ def identify_sidecar(
     (default: the sidecar's own). The returned dict is the report's ``sidecar``.
     """
     if trace.identity is not None:
-        return _identify_by_content(bsp_path, trace.identity, trace.manifest_sha256, flavour)
-    return _identify_by_manifest(bsp_path, trace, flavour)
+        return _identify_by_content(bsp_path, trace.identity, trace.manifest_sha256, flavour, game_dir)
+    return _identify_by_manifest(bsp_path, trace, flavour, game_dir)
 
 
 def _identify_by_content(
-    bsp_path: str | os.PathLike[str], ident: TraceIdentity, manifest_sha256: str, forced: FlavourChoice | None
+    bsp_path: str | os.PathLike[str],
+    ident: TraceIdentity,
+    manifest_sha256: str,
+    forced: FlavourChoice | None,
+    game_dir: GameDir = None,
 ) -> _Identified:
     """Rebuild the sidecar's own flavour once and compare what it holds: the uncompressed buffer's
     sha256 (the arrays: compression and zstd level never change it) and the source BSP's sha256.
@@ -150,16 +165,16 @@ def _identify_by_content(
     choice: FlavourChoice = forced or own
     lacks = False  # the BSP has no side of the sidecar's flavour
     try:
-        replayed = _build(bsp_path, choice)
+        replayed = _build(bsp_path, choice, game_dir=game_dir)
     except FlavourError:
         if forced is not None:
             raise
         lacks, choice = True, "auto"
-        replayed = _build(bsp_path, choice)
+        replayed = _build(bsp_path, choice, game_dir=game_dir)
     reference = None if lacks else replayed  # this BSP built in the sidecar's flavour
     if not lacks and choice != own and replayed.flavour != ident.flavour:  # forced to another flavour
         try:
-            reference = _build(bsp_path, own)
+            reference = _build(bsp_path, own, game_dir=game_dir)
         except FlavourError:
             lacks, reference = True, None
     source = replayed.manifest["source"]
@@ -211,7 +226,9 @@ def _identify_by_content(
     return sidecar, replayed.arrays, choice
 
 
-def _identify_by_manifest(bsp_path: str | os.PathLike[str], trace: Trace, forced: FlavourChoice | None) -> _Identified:
+def _identify_by_manifest(
+    bsp_path: str | os.PathLike[str], trace: Trace, forced: FlavourChoice | None, game_dir: GameDir = None
+) -> _Identified:
     """A legacy trace (1.0, 1.1) names its sidecar by the manifest sha256 alone: rebuild the
     manifest of every flavour the map has, uncompressed and zstd at the default level, until one
     has that sha256. The manifest holds the stored (compressed) buffer's size and sha256, so a
@@ -223,7 +240,7 @@ def _identify_by_manifest(bsp_path: str | os.PathLike[str], trace: Trace, forced
     """
     target = trace.manifest_sha256
     first_choice: FlavourChoice = forced or "auto"
-    first = _build(bsp_path, first_choice)
+    first = _build(bsp_path, first_choice, game_dir=game_dir)
     present = first.manifest["lighting"]["flavoursPresent"]
     version = first.manifest["formatVersion"]
 
@@ -246,13 +263,13 @@ def _identify_by_manifest(bsp_path: str | os.PathLike[str], trace: Trace, forced
     for choice in dict.fromkeys(candidates):
         if choice != "auto" and (choice not in present or choice in tried):
             continue
-        build = first if choice == first_choice else _build(bsp_path, choice)
+        build = first if choice == first_choice else _build(bsp_path, choice, game_dir=game_dir)
         if build.flavour in tried:  # auto builds what an explicit choice already built
             continue
         tried.add(build.flavour)
         if build.sha256 == target:
             return found(build, choice, "none")
-        if _build(bsp_path, choice, "zstd").sha256 == target:
+        if _build(bsp_path, choice, "zstd", game_dir).sha256 == target:
             return found(build, choice, "zstd")
     reason = (
         "stale or foreign sidecar: no build of this BSP at the default options has this manifest (a legacy "
@@ -292,6 +309,9 @@ def compare(arrays: SidecarArrays, trace: Trace, limit: int = 5) -> tuple[dict[s
     stage[cube_bad & borrowing] = "borrowed leaf"
     stage[lit_bad] = "lit"
     stage[leaf_bad] = "leaf"
+    props = check_props(arrays, trace)  # None without prop records
+    if props is not None:
+        stage[props.bad] = PROP_STAGE  # a prop lit elsewhere than its lighting origin, first of all
     recorded_lights = None
     if trace.lighting is not None:
         ok = stage == ""
@@ -299,7 +319,8 @@ def compare(arrays: SidecarArrays, trace: Trace, limit: int = 5) -> tuple[dict[s
         stage[ok & lights_bad] = "lights"
         stage[ok & ~lights_bad & folded_bad] = "folded cube"
         recorded_lights = trace.lighting.lights
-    counts = {name: int(np.count_nonzero(stage == name)) for name in STAGES}
+    stages = STAGES if props is None else (PROP_STAGE, *STAGES)
+    counts = {name: int(np.count_nonzero(stage == name)) for name in stages}
     shown = []
     for i in np.flatnonzero(stage != "")[:limit]:
         shown.append(
@@ -321,6 +342,8 @@ def compare(arrays: SidecarArrays, trace: Trace, limit: int = 5) -> tuple[dict[s
                 recorded_folded=None
                 if trace.lighting is None
                 else [float(v) for v in trace.lighting.lit_cube[i].ravel()],
+                prop=None if trace.prop is None or trace.prop[i] < 0 else int(trace.prop[i]),
+                expected_position=None if props is None else props.expected_position(int(i)),
             )
         )
     return counts, shown
@@ -369,15 +392,22 @@ class _Expected:
 
 
 def replay(
-    bsp_path: str | os.PathLike[str], trace: Trace, *, flavour: FlavourChoice | None = None, limit: int = 5
+    bsp_path: str | os.PathLike[str],
+    trace: Trace,
+    *,
+    flavour: FlavourChoice | None = None,
+    limit: int = 5,
+    game_dir: GameDir = None,
 ) -> ReplayReport:
     """Recompute every lookup of ``trace`` from the BSP and compare.
 
     The flavour is the one of the sidecar the trace names (``flavour`` forces another); the arrays
     that identify the sidecar are the ones the lookups are compared against (a trace 1.2 reads the
-    BSP once). With a stale or foreign sidecar the report fails whatever the lookups say.
+    BSP once). With a stale or foreign sidecar the report fails whatever the lookups say. ``game_dir``: the
+    game folder the sidecar was built with (``build --game-dir``), whose MDLs its props' lighting origins
+    came from: without it the rebuilt props differ and the sidecar reads as stale.
     """
-    sidecar, arrays, _ = identify_sidecar(bsp_path, trace, flavour=flavour)
+    sidecar, arrays, _ = identify_sidecar(bsp_path, trace, flavour=flavour, game_dir=game_dir)
     counts, shown = compare(arrays, trace, limit)
     return ReplayReport(str(bsp_path), trace.count, sidecar, counts, shown)
 
@@ -405,6 +435,9 @@ def format_report(report: ReplayReport) -> str:
         lines.append(f"  #{m.index} [{m.stage}] at ({m.position[0]:.6g}, {m.position[1]:.6g}, {m.position[2]:.6g}):")
         lines.append(f"      expected leaf {m.expected_leaf} lit {m.expected_lit} cube {_cube_text(m.expected_cube)}")
         lines.append(f"      recorded leaf {m.recorded_leaf} lit {m.recorded_lit} cube {_cube_text(m.recorded_cube)}")
+        if m.stage == PROP_STAGE:
+            where = "no such prop in this BSP" if m.expected_position is None else f"at {m.expected_position}"
+            lines.append(f"      static prop {m.prop}: its lighting origin is {where}")
         if m.recorded_lights is not None and m.stage in ("lights", "folded cube"):
             assert m.expected_folded is not None and m.recorded_folded is not None
             lines.append(f"      expected lights {m.expected_lights} folded {_cube_text(m.expected_folded)}")
