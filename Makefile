@@ -22,10 +22,11 @@ help:
 	@echo "make sidecars MAPS=dir OUT=dir  build every MAPS/*.bsp into OUT/<map>/ (make -j safe)"
 	@echo "make verify                   every shared map: build, JS lookups (100k points + entities), replay"
 	@echo "make test-browser             the real-browser test alone (installs Debian chromium if missing)"
-	@echo "make view [MAP=x.bsp] [PORT=8000]  build a map's sidecar and serve the viewer on 127.0.0.1"
+	@echo "make view [MAP=x.bsp] [PORT=8000]  build a map's sidecar and world preview, serve the viewer on 127.0.0.1"
 	@echo "make bench                    benchmarks against peers and the floor -> bench/results.md"
 	@echo "make fuzz [FUZZ_SECONDS=60]   atheris fuzzing of the BSP reader and sidecar build"
 	@echo "make generate                 rewrite the copies of the sidecar declaration (JS table, schema, README)"
+	@echo "make consistency [MAPS=dir]   ambient cubes against the lightmaps, per shared map -> bench/results.md"
 	@echo "make clean                    remove build outputs"
 
 $(STAMP): pyproject.toml
@@ -73,7 +74,9 @@ OUT ?= $(BUILD)/sidecars
 SIDECAR_MANIFESTS := $(patsubst $(MAPS)/%.bsp,$(OUT)/%/manifest.json,$(wildcard $(MAPS)/*.bsp))
 LEAFCUBE_SOURCES := $(shell find pipeline/leafcube -name '*.py')
 
-SIDECAR_OPTIONS := --flavour $(FLAVOUR) --compress $(COMPRESS)
+# GAME_DIR=dir: the game folder the static props' models are looked up in (leafcube build --game-dir); a
+# change of GAME_DIR rebuilds every map, a change of the model files under it does not (make clean OUT first).
+SIDECAR_OPTIONS := --flavour $(FLAVOUR) --compress $(COMPRESS)$(if $(GAME_DIR), --game-dir $(GAME_DIR))
 # The options of the last `make sidecars` into OUT, in OUT/.leafcube-options: rewritten (a new mtime, so
 # every sidecar is rebuilt) when FLAVOUR or COMPRESS change. Read here, written only by its recipe (make -n
 # writes nothing). Missing (the first make run into OUT), it is made with an old mtime, order-only: the
@@ -105,7 +108,7 @@ $(OUT)/%/manifest.json: $(MAPS)/%.bsp $(LEAFCUBE_SOURCES) $(OPTIONS_PREREQ) | $(
 	$(LEAFCUBE) build $< -o $(OUT)/$* $(SIDECAR_OPTIONS) -q
 else
 sidecars:
-	@echo "usage: make sidecars MAPS=dir-of-bsp-files OUT=output-dir [FLAVOUR=auto|hdr|ldr] [COMPRESS=none|zstd]" >&2
+	@echo "usage: make sidecars MAPS=dir-of-bsp-files OUT=output-dir [FLAVOUR=auto|hdr|ldr] [COMPRESS=none|zstd] [GAME_DIR=dir]" >&2
 	@exit 2
 endif
 
@@ -125,6 +128,12 @@ clean:
 generate: $(STAMP)
 	$(PY) scripts/generate.py
 
+# --- the cubes against the walls: rank correlation of each cube face with the lightmaps it faces --------
+# A diagnostic (scripts/consistency.py): the table on stdout and in bench/results.md under its own heading.
+.PHONY: consistency
+consistency: $(STAMP)
+	$(PY) scripts/consistency.py $(if $(MAPS),$(MAPS)) --results bench/results.md
+
 # --- the whole loop on every shared map: build, JS client lookups, replay against the BSP -----------
 .PHONY: verify
 verify: $(STAMP) client/node_modules/.package-lock.json
@@ -141,10 +150,16 @@ VIEW_SIDECAR = $(BUILD)/view/$(basename $(notdir $(MAP)))
 # What the server suggests when PORT is taken: this command again ({port}: a free port), with the MAP given.
 VIEW_AGAIN = make view$(if $(filter-out file,$(origin MAP)), MAP=$(MAP)) PORT={port}
 
+# The world beside the sidecar: build/view/<map>.glb (leafcube preview). The sample map is viewed with walls (its
+# rooms' walls lit by their own cubes, leafcube.testing.faces), written to build/view/leafcube_sample.bsp.
+VIEW_BSP = $(if $(filter $(SAMPLE_BSP),$(MAP)),$(BUILD)/view/leafcube_sample.bsp,$(MAP))
+VIEW_WORLD = $(VIEW_SIDECAR).glb
+
 view: $(STAMP) client/node_modules/.package-lock.json
-	@if [ "$(MAP)" = "$(SAMPLE_BSP)" ]; then $(LEAFCUBE) sample -o $(SAMPLE_BSP); fi
-	$(LEAFCUBE) build $(MAP) -o $(VIEW_SIDECAR) --flavour $(FLAVOUR) -q
-	node client/viewer/server.mjs --sidecar $(VIEW_SIDECAR) --port $(PORT) --port-hint '$(VIEW_AGAIN)'
+	@if [ "$(MAP)" = "$(SAMPLE_BSP)" ]; then $(PY) -m leafcube.testing.faces $(VIEW_BSP); fi
+	$(LEAFCUBE) build $(VIEW_BSP) -o $(VIEW_SIDECAR) --flavour $(FLAVOUR) -q
+	$(LEAFCUBE) preview $(VIEW_BSP) -o $(VIEW_WORLD) --flavour $(FLAVOUR) -q
+	node client/viewer/server.mjs --sidecar $(VIEW_SIDECAR) --world $(VIEW_WORLD) --port $(PORT) --port-hint '$(VIEW_AGAIN)'
 
 # Chromium: CHROMIUM=path uses another build (no install). When missing, Debian's chromium and only what it depends
 # on (no recommends: headless rendering uses the SwiftShader WebGL bundled in the package) are installed with apt;
@@ -186,3 +201,6 @@ fuzz: $(STAMP)
 	$(PY) fuzz/fuzz_bsp.py --make-corpus $(FUZZ_DIR)/corpus
 	$(PY) fuzz/fuzz_bsp.py $(FUZZ_DIR)/corpus -max_total_time=$(FUZZ_SECONDS) -timeout=10 \
 		-rss_limit_mb=$(FUZZ_RSS_MB) -print_final_stats=1 -artifact_prefix=$(FUZZ_DIR)/
+	$(PY) fuzz/fuzz_props_files.py --make-corpus $(FUZZ_DIR)/props-corpus
+	$(PY) fuzz/fuzz_props_files.py $(FUZZ_DIR)/props-corpus -max_total_time=$(FUZZ_SECONDS) -timeout=10 \
+		-rss_limit_mb=$(FUZZ_RSS_MB) -print_final_stats=1 -artifact_prefix=$(FUZZ_DIR)/props-

@@ -13,5 +13,7 @@
 export * from './src/core.js';
 export * from './src/space.js';
 export * from './src/recorder.js';
+export * from './src/props.js';
 export * from './src/loader.js';
 export * from './src/three/index.js';
+export * from './src/three/props.js';

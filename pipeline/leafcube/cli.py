@@ -26,11 +26,12 @@ from leafcube import __version__
 from leafcube.bsp.world import FLAVOUR_CHOICES
 from leafcube.errors import LeafcubeError
 from leafcube.points import read_points
+from leafcube.preview.command import add_parser as add_preview_parser
+from leafcube.preview.command import run as run_preview
 from leafcube.sidecar.write import DEFAULT_ZSTD_LEVEL
 
 if TYPE_CHECKING:
-    from leafcube.build import BuildResult
-    from leafcube.reference.lighting import LightingResult
+    from leafcube.reference.lighting import LightingResult, StyleSetting
     from leafcube.reference.lookup import LookupResult
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -93,34 +94,38 @@ def _add_build(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help="write nothing; exit 1 when an existing sidecar differs from a fresh build made with the "
         "options the sidecar records (or those given)",
     )
+    p.add_argument(
+        "--game-dir",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="a game folder (holding models/...) where the static props' model files are looked up after the "
+        "map's pakfile; without it, props whose MDL is not packed are lit at a fallback point (with a warning)",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
-
-
-def _build_one(bsp: Path, out: Path, args: argparse.Namespace) -> tuple[BuildResult, str, list[str]]:
-    """Build (or with --check, compare) one map: the result, a status line and any staleness found."""
-    from leafcube.build import build, check_with_options
-
-    if args.check:
-        result, problems, used = check_with_options(
-            bsp, out, flavour=args.flavour, compression=args.compress, zstd_level=args.zstd_level
-        )
-        level = f" level {used.zstd_level}" if used.compression == "zstd" and used.zstd_level is not None else ""
-        told = f"compared with a build --flavour {used.flavour} --compress {used.compression}{level}"
-        told += f", {' and '.join(used.recorded)} as the sidecar records" if used.recorded else ""
-        return result, f"up to date, {told}" if not problems else told, problems
-    result = build(
-        bsp,
-        out,
-        flavour=args.flavour or "auto",
-        compression=args.compress or "none",
-        zstd_level=args.zstd_level if args.zstd_level is not None else DEFAULT_ZSTD_LEVEL,
+    p.add_argument(
+        "-j",
+        "--jobs",
+        type=_jobs_argument,
+        default=None,
+        metavar="N",
+        help="build up to N maps at once, each in a worker process (default: the CPUs available); "
+        "progress and the summary stay in the order the maps were given",
     )
-    m = result.files.manifest
-    status = (
-        f"{m.lighting.flavour or 'unlit'}, {m.counts['nodes']} nodes, {m.counts['leafs']} leafs, "
-        f"{m.counts['samples']} samples, {m.buffer.stored_byte_length:,} bytes"
+    p.add_argument(
+        "--shard",
+        metavar="K/N",
+        default=None,
+        help="build only shard K of N (with --out-root): each map's shard is fixed by its name, so N CI "
+        "jobs given the same list build every map exactly once; then `leafcube index` writes one index",
     )
-    return result, status, []
+
+
+def _jobs_argument(text: str) -> int:
+    """``--jobs N``: an integer >= 1."""
+    if not (text.isascii() and text.isdigit()) or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of jobs >= 1, got {text!r}")
+    return int(text)
 
 
 def _batch_targets(maps: list[Path], out_root: Path) -> list[Path]:
@@ -141,36 +146,61 @@ def _batch_targets(maps: list[Path], out_root: Path) -> list[Path]:
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
+    from leafcube.batch import BuildTask, MapOutcome, default_jobs, parse_shard, run_batch, select_shard
+
     maps: list[Path] = args.bsp
     if args.output is not None and len(maps) > 1:
         _err("build: -o takes one map; use --out-root DIR for several")
         return EXIT_USAGE
+    if args.shard is not None and args.output is not None:
+        _err("build: --shard takes --out-root DIR (each shard writes its part of one site), not -o")
+        return EXIT_USAGE
+    if args.game_dir is not None and not args.game_dir.is_dir():
+        _err(f"build: --game-dir {args.game_dir} is not a folder; nothing was built")
+        return EXIT_USAGE
     targets = [args.output] if args.output is not None else _batch_targets(maps, args.out_root)
+    if args.shard is not None:  # after the same-name check: every shard refuses the same lists
+        shard, count = parse_shard(args.shard)
+        chosen = set(select_shard(maps, shard, count))
+        pairs = [(bsp, out) for bsp, out in zip(maps, targets, strict=True) if bsp in chosen]
+        if not args.quiet:
+            print(f"shard {shard}/{count}: {len(pairs)} of {len(maps)} maps", file=sys.stderr)
+        maps, targets = [bsp for bsp, _ in pairs], [out for _, out in pairs]
     failures: list[tuple[Path, str]] = []
     errors = 0  # failures that are errors (exit 2 for one map), not stale sidecars (exit 1)
     total = len(maps)
+    sharded = args.shard is not None
     start = time.perf_counter()
-    for n, (bsp, out) in enumerate(zip(maps, targets, strict=True), 1):
-        t0 = time.perf_counter()
-        try:
-            result, status, problems = _build_one(bsp, out, args)
-        except LeafcubeError as exc:
-            failures.append((bsp, str(exc)))
+
+    def report(i: int, outcome: MapOutcome) -> None:
+        nonlocal errors
+        n, bsp, out, status, problems = i + 1, outcome.bsp, outcome.out, outcome.status, outcome.problems
+        if outcome.error is not None:
+            failures.append((bsp, outcome.error))
             errors += 1
             if not args.quiet or total == 1:
-                print(f"[{n}/{total}] FAILED {exc}" if total > 1 else f"leafcube: {exc}", file=sys.stderr)
-            continue
-        for warning in result.warnings:
+                one = total == 1 and not sharded
+                print(f"leafcube: {outcome.error}" if one else f"[{n}/{total}] FAILED {outcome.error}", file=sys.stderr)
+            return
+        for warning in outcome.warnings:
             print(f"leafcube: warning: {warning}", file=sys.stderr)
         if problems:
             failures.append((bsp, "stale sidecar: " + "; ".join(problems)))
             print(f"leafcube: {bsp.name}: stale sidecar: " + "; ".join(problems) + f" ({status})", file=sys.stderr)
         elif not args.quiet:
-            print(f"[{n}/{total}] {bsp.name} -> {out} ({status}) {time.perf_counter() - t0:.2f}s", file=sys.stderr)
-    if total > 1:
+            print(f"[{n}/{total}] {bsp.name} -> {out} ({status}) {outcome.seconds:.2f}s", file=sys.stderr)
+
+    tasks = [
+        BuildTask(bsp, out, args.flavour, args.compress, args.zstd_level, args.check, args.game_dir)
+        for bsp, out in zip(maps, targets, strict=True)
+    ]
+    jobs = args.jobs if args.jobs is not None else default_jobs()
+    run_batch(tasks, jobs, report)
+    if total > 1 or sharded:
         verb = "checked" if args.check else "built"
         print(
             f"{verb} {total - len(failures)} of {total} maps in {time.perf_counter() - start:.1f}s"
+            + (f" ({min(jobs, max(total, 1))} jobs)" if jobs > 1 and total > 1 else "")
             + (f"; {len(failures)} failed:" if failures else ""),
             file=sys.stderr,
         )
@@ -179,6 +209,28 @@ def _cmd_build(args: argparse.Namespace) -> int:
     if total == 1 and errors:
         return EXIT_USAGE
     return EXIT_FAILED if failures else EXIT_OK
+
+
+def _add_index(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "index",
+        help="write one index of every sidecar under some --out-root folders (the merge step of shards)",
+        description="List every sidecar folder directly under each ROOT (name, path, source BSP name, sha256 "
+        "and size, format version, flavour, manifest and buffer sizes) in one JSON file, sorted by name, for "
+        "a web client to find them. Deterministic; written atomically.",
+        epilog="CI: N jobs run `leafcube build ... --out-root site --shard K/N`, a last job gathers their "
+        "site folders and runs `leafcube index site -o site/index.json` (see README, Building many maps).",
+    )
+    p.add_argument("root", type=Path, nargs="+", help="a folder of sidecars (an --out-root of leafcube build)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="FILE", help="the index file to write")
+
+
+def _cmd_index(args: argparse.Namespace) -> int:
+    from leafcube.batch import write_index
+
+    entries = write_index(args.root, args.output)
+    print(f"indexed {len(entries)} sidecars -> {args.output}", file=sys.stderr)
+    return EXIT_OK
 
 
 def _point_argument(text: str) -> tuple[float, float, float]:
@@ -234,6 +286,16 @@ def _write_lookup_json(
     if lighting is not None and values is not None:
         head.update(time=seconds, styleValues=_json_list(values))
     stream.write(json.dumps(head, allow_nan=False)[:-1] + ', "points": [')
+    columns = _lookup_columns(points, result, lighting)
+    names = list(columns)
+    encode = json.JSONEncoder(allow_nan=False).encode
+    for i, row in enumerate(zip(*columns.values(), strict=True)):
+        stream.write(("\n" if i == 0 else ",\n") + encode(dict(zip(names, row, strict=True))))
+    stream.write("\n]}\n" if len(points) else "]}\n")
+
+
+def _lookup_columns(points: np.ndarray, result: LookupResult, lighting: LightingResult | None) -> dict[str, list[Any]]:
+    """The per-point JSON fields of a lookup (``leafcube lookup --json``; ``leafcube props --json`` too)."""
     n = len(points)
     columns: dict[str, list[Any]] = {
         "position": _json_list(points),
@@ -248,14 +310,10 @@ def _write_lookup_json(
         columns["lights"] = lighting.lights.astype(np.int64).tolist()
         columns["scores"] = _json_list(lighting.scores.astype(np.float64))
         columns["litCube"] = _json_list(lighting.cube.astype(np.float32).astype(np.float64).reshape(n, 6, 3))
-    names = list(columns)
-    encode = json.JSONEncoder(allow_nan=False).encode
-    for i, row in enumerate(zip(*columns.values(), strict=True)):
-        stream.write(("\n" if i == 0 else ",\n") + encode(dict(zip(names, row, strict=True))))
-    stream.write("\n]}\n" if n else "]}\n")
+    return columns
 
 
-def _sidecar_argument(path: Path) -> Path:
+def _sidecar_argument(path: Path, command: str = "lookup") -> Path:
     """``path`` as a sidecar folder; a BSP map there is told to build its sidecar first."""
     head = b""
     if path.is_file():
@@ -264,26 +322,35 @@ def _sidecar_argument(path: Path) -> Path:
     if head in (b"VBSP", b"PSBV") or (path.is_file() and path.suffix.lower() == ".bsp"):
         folder = path.with_suffix("")
         raise LeafcubeError(
-            f"{path}: is a BSP map; lookup reads a sidecar folder: build its sidecar first "
-            f"(leafcube build {shlex.quote(str(path))} -o {shlex.quote(str(folder))}) and look up in that folder"
+            f"{path}: is a BSP map; {command} reads a sidecar folder: build its sidecar first "
+            f"(leafcube build {shlex.quote(str(path))} -o {shlex.quote(str(folder))}) and "
+            + ("look up in that folder" if command == "lookup" else f"give {command} that folder")
         )
     return path
 
 
-def _cmd_lookup(args: argparse.Namespace) -> int:
-    from leafcube.reference.lighting import StyleSetting, compute_lighting, parse_style_setting, style_values_after
-    from leafcube.reference.lookup import lookup
-    from leafcube.sidecar.read import read_sidecar
-    from leafcube.sidecar.write import write_file_atomic
+def _style_settings(args: argparse.Namespace) -> list[StyleSetting]:
+    """--style/--on/--off (:func:`_add_style_options`) as StyleSettings, in command-line order."""
+    from leafcube.reference.lighting import StyleSetting, parse_style_setting
 
-    # Everything the command line alone decides is checked first, in trace.mjs's order.
-    seconds = _time_argument(args.time)
     settings = [
         parse_style_setting(text) if kind == "style" else StyleSetting(kind, text) for kind, text in args.settings
     ]
     for kind, text in args.settings:
         if kind != "style" and not text:
             raise LeafcubeError(f"--{kind} needs a style number or targetname")
+    return settings
+
+
+def _cmd_lookup(args: argparse.Namespace) -> int:
+    from leafcube.reference.lighting import compute_lighting, style_values_after
+    from leafcube.reference.lookup import lookup
+    from leafcube.sidecar.read import read_sidecar
+    from leafcube.sidecar.write import write_file_atomic
+
+    # Everything the command line alone decides is checked first, in trace.mjs's order.
+    seconds = _time_argument(args.time)
+    settings = _style_settings(args)
     extra = [_point_argument(text) for text in args.point]
     if args.points is None and not extra:
         raise LeafcubeError("lookup: no points: give POINTS (a .npy or raw float64 file) and/or --point X,Y,Z")
@@ -343,11 +410,17 @@ def _cmd_sample(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_props(args: argparse.Namespace) -> int:
+    from leafcube.props_cli import cmd_props
+
+    return cmd_props(args)
+
+
 def _cmd_replay(args: argparse.Namespace) -> int:
     from leafcube.verify.replay import format_report, replay
     from leafcube.verify.trace import read_trace
 
-    report = replay(args.bsp, read_trace(args.trace), flavour=args.flavour, limit=args.show)
+    report = replay(args.bsp, read_trace(args.trace), flavour=args.flavour, limit=args.show, game_dir=args.game_dir)
     print(json.dumps(report.to_dict(), indent=2) if args.json else format_report(report))
     return EXIT_OK if report.ok else EXIT_FAILED
 
@@ -409,6 +482,13 @@ def _add_lookup(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         "-o", "--output", type=Path, default=None, metavar="OUT", help="the .npz, written at exactly OUT, atomically"
     )
     p.add_argument("--json", action="store_true", help="print the lookups as one JSON document on stdout")
+    _add_style_options(p)
+    # "--point -5,0,0" and "--time -1": a value, not an option (lookup has no option that looks like a number).
+    p._negative_number_matcher = re.compile(r"^-[0-9.]")
+
+
+def _add_style_options(p: argparse.ArgumentParser) -> None:
+    """--time, --style, --on and --off, as ``lookup`` (and ``props``) take them."""
     p.add_argument(
         "--time",
         default=None,
@@ -430,8 +510,6 @@ def _add_lookup(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
             metavar=metavar,
             help=f"{what}; STYLE a number 0..63 or a light targetname; repeatable, applied in order",
         )
-    # "--point -5,0,0" and "--time -1": a value, not an option (lookup has no option that looks like a number).
-    p._negative_number_matcher = re.compile(r"^-[0-9.]")
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -442,7 +520,11 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"leafcube {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_build(sub)
+    _add_index(sub)
     _add_lookup(sub)
+    from leafcube.props_cli import add_props_parser  # its handler lives beside the static-props reference
+
+    add_props_parser(sub)
     p = sub.add_parser(
         "inspect",
         help="summary of a BSP or a sidecar",
@@ -457,7 +539,8 @@ def make_parser() -> argparse.ArgumentParser:
         "leaf and lit exactly, cube to float32 precision. Exit 0 only when all match and the "
         "trace's sidecar was built from this BSP: a trace 1.2 names it by content (its buffer, "
         "source BSP and flavour; any compression), a legacy trace by its manifest sha256 (found only "
-        "among builds at the default options).",
+        "among builds at the default options). Recorded static-prop lighting (the recorder's recordProps) must "
+        "also be at each prop's lighting origin by this BSP (stage 'prop').",
     )
     p.add_argument("bsp", type=Path, help="MAP.bsp the sidecar was built from")
     p.add_argument("trace", type=Path, help="TRACE.msgpack written by the client's recorder")
@@ -467,19 +550,30 @@ def make_parser() -> argparse.ArgumentParser:
         default=None,
         help="replay with this flavour (default: the one the trace's sidecar was built with)",
     )
+    p.add_argument(
+        "--game-dir",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="the game folder the sidecar was built with (build --game-dir): its props' lighting origins depend on it",
+    )
     p.add_argument("--show", type=int, default=5, help="mismatches to show (default 5)")
     p.add_argument("--json", action="store_true", help="machine-readable report")
     p = sub.add_parser("sample", help="write the built-in sample map (a BSP made by leafcube's own builder)")
     p.add_argument("-o", "--output", type=Path, help="where to write it (default ./leafcube_sample.bsp)")
+    add_preview_parser(sub)
     return parser
 
 
 COMMANDS = {
     "build": _cmd_build,
+    "index": _cmd_index,
     "lookup": _cmd_lookup,
+    "props": _cmd_props,
     "inspect": _cmd_inspect,
     "replay": _cmd_replay,
     "sample": _cmd_sample,
+    "preview": run_preview,
 }
 
 
