@@ -64,5 +64,6 @@ def test_make_test_sends_the_node_tap_to_files_and_summarises_each_suite() -> No
     out = done.stdout
     assert "node client/test/summarize.mjs --name client --log build/test-client.tap -- npm --prefix client test" in out
     assert "node client/test/summarize.mjs --name browser --log build/test-browser.tap -- make" in out
-    assert "node --test --test-concurrency=1 test/browser/*.test.mjs" in out, "the browser run, as the sub-make would run it"
+    browser_run = "node --test --test-concurrency=1 test/browser/*.test.mjs"
+    assert browser_run in out, "the browser run, as the sub-make would run it"
     assert out.index("pytest -q") < out.index("--name client") < out.index("--name browser")

@@ -95,7 +95,9 @@ describe('format 1.1: parsing', () => {
   it('parses the light arrays into zero-copy views, after which the 1.0 arrays follow', async () => {
     const { built, sidecar: s } = await sidecarWith(randomLights(1, 12));
     assert.equal(s.formatVersion, '1.1');
-    assert.deepEqual({ ...s.counts }, { planes: 4, nodes: 4, leafs: 5, samples: 3, lights: 12, clusters: 3, visibleLights: s.counts.visibleLights });
+    // A 1.1 sidecar's counts of newer arrays read as 0 (their zero fill means what 1.1 meant: no props).
+    assert.deepEqual({ ...s.counts }, { planes: 4, nodes: 4, leafs: 5, samples: 3, lights: 12, clusters: 3,
+      visibleLights: s.counts.visibleLights, staticProps: 0, bakedMeshes: 0, bakedVertices: 0 });
     assert.ok(s.counts.visibleLights > 12, 'row 0 and the cluster lists');
     assert.equal(s.lightCount, 12);
     assert.equal(s.hasLights, true);

@@ -55,8 +55,7 @@ def test_js_culling_is_bit_identical(bsp: Path | None, tmp_path: Path) -> None:
     assert bsp is not None
     node = _node()
     result = build(bsp, tmp_path / "sidecar")
-    if len(result.arrays.lightParams) == 0:
-        pytest.skip(f"{bsp.name} has no world lights")
+    # A map without world lights (l4d2_tooltextures) runs too: both paths must give the cube alone.
     points = _points(result.arrays, seed=4)
     (tmp_path / "points.bin").write_bytes(np.ascontiguousarray(points, dtype="<f8").tobytes())
     proc = subprocess.run(

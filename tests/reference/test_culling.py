@@ -62,9 +62,11 @@ def test_culled_lighting_is_bit_identical(bsp: Path | None) -> None:
     assert bsp is not None
     result = build_in_memory(bsp)
     arrays = result.arrays
-    if len(arrays.lightParams) == 0:
-        pytest.skip(f"{bsp.name} has no world lights")
     points = _points(arrays)
+    if len(arrays.lightParams) == 0:  # l4d2_tooltextures: no lists to cull; lighting is the cube alone
+        got = L.compute_lighting(arrays, points, np.ones(L.STYLE_COUNT))
+        assert not np.any(got.candidates), f"{bsp.name} has no world lights, yet lights were candidates"
+        return
     for values in (L.style_values(result.world.light_styles, 0.0), np.ones(L.STYLE_COUNT)):
         got = L.compute_lighting(arrays, points, values)
         cube, local, scores, candidates = _full_list_lighting(arrays, points, values)
@@ -81,8 +83,9 @@ def test_per_leaf_lists_never_drop_a_contributing_light(bsp: Path | None) -> Non
     result = build_in_memory(bsp)
     arrays = result.arrays
     lights = L._Lights.from_arrays(arrays)
-    if lights is None:
-        pytest.skip(f"{bsp.name} has no world lights")
+    if lights is None:  # no world lights: nothing a list could drop
+        assert len(arrays.lightParams) == 0, f"{bsp.name}: lights in the sidecar, yet none read"
+        return
     values = np.ones(L.STYLE_COUNT)
     rng = np.random.default_rng(5)
     b = lights.leaf_bounds
