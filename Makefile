@@ -26,7 +26,7 @@ help:
 	@echo "make bench                    benchmarks against peers and the floor -> bench/results.md"
 	@echo "make fuzz [FUZZ_SECONDS=60]   atheris fuzzing of the BSP reader and sidecar build"
 	@echo "make generate                 rewrite the copies of the sidecar declaration (JS table, schema, README)"
-	@echo "make consistency [MAPS=dir]   ambient cubes against the lightmaps, per shared map -> bench/results.md"
+	@echo "make consistency [MAPS=dir]   ambient cubes against the lightmaps, per shared map -> bench/consistency.md"
 	@echo "make clean                    remove build outputs"
 
 $(STAMP): pyproject.toml
@@ -129,10 +129,10 @@ generate: $(STAMP)
 	$(PY) scripts/generate.py
 
 # --- the cubes against the walls: rank correlation of each cube face with the lightmaps it faces --------
-# A diagnostic (scripts/consistency.py): the table on stdout and in bench/results.md under its own heading.
+# A diagnostic (scripts/consistency.py): the table on stdout and in bench/consistency.md (results.md links to it).
 .PHONY: consistency
 consistency: $(STAMP)
-	$(PY) scripts/consistency.py $(if $(MAPS),$(MAPS)) --results bench/results.md
+	$(PY) scripts/consistency.py $(if $(MAPS),$(MAPS)) --output bench/consistency.md
 
 # --- the whole loop on every shared map: build, JS client lookups, replay against the BSP -----------
 .PHONY: verify

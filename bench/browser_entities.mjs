@@ -14,13 +14,11 @@
  */
 
 import { writeFileSync } from 'node:fs';
-import { dirname, join, resolve } from 'node:path';
+import { dirname, join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 
 const HERE = dirname(fileURLToPath(import.meta.url));
-const CLIENT = resolve(HERE, '..', 'client');
-const { launchChromium } = await import(join(CLIENT, 'test', 'browser', 'harness.mjs'));
-const { startServer } = await import(join(CLIENT, 'viewer', 'server.mjs'));
+const { openTestPage } = await import(join(HERE, '..', 'client', 'test', 'browser', 'harness.mjs'));
 
 const args = process.argv.slice(2);
 const quick = args.includes('--quick');
@@ -32,13 +30,10 @@ const median = (v) => {
   return s.length % 2 ? s[s.length >> 1] : (s[s.length / 2 - 1] + s[s.length / 2]) / 2;
 };
 
-const server = await startServer({ root: CLIENT });
-const browser = await launchChromium();
+const opened = await openTestPage('test/browser/bench.html');
+const { page, consoleProblems } = opened;
 const runs = [];
 try {
-  const page = await browser.context.newPage();
-  await page.goto(new URL('test/browser/bench.html', server.url).href);
-  await page.waitForFunction(() => window.leafcubeTestReady === true, null, { timeout: 30_000 });
   for (const material of ['lambert', 'shader']) {
     for (const count of [1000, 10000]) {
       // Both scenes at once, measured alternately (round by round): the machine's load moves both alike.
@@ -68,10 +63,11 @@ try {
     }
   }
   const revision = await page.evaluate(() => window.leafcubeBench.REVISION);
+  // A page that logged errors (a shader that failed to compile, a 404) measured something else: say so.
+  if (consoleProblems.length > 0) throw new Error(`browser entities: the page logged problems:\n${consoleProblems.join('\n')}`);
   const text = `${JSON.stringify({ three: revision, rounds, frames, runs }, null, 1)}\n`;
   if (out) writeFileSync(out, text);
   else process.stdout.write(text);
 } finally {
-  await browser.close();
-  await server.close();
+  await opened.close();
 }

@@ -1,5 +1,8 @@
 """Render bench/results.json into bench/results.md and bench/scaling.png (no measuring here).
 
+results.md is rewritten whole; what other tools measure lives in files of their own that it links to
+(bench/consistency.md, written by `make consistency`), so a bench run erases none of it.
+
 `python bench/run.py --report-only` re-renders from the last results.json.
 """
 
@@ -616,6 +619,79 @@ def render_lighting(r: dict[str, Any]) -> list[str]:
     return lines
 
 
+# `make consistency` (scripts/consistency.py --output bench/consistency.md) writes this file beside results.md; a
+# bench run only links to it, so neither erases the other's numbers.
+CONSISTENCY_FILE = "consistency.md"
+
+
+def render_consistency(out_dir: Path) -> list[str]:
+    """The consistency diagnostic's place in results.md: a link to its own file (not measured by `make bench`)."""
+    lines = ["## Consistency: ambient cubes against the lightmaps", ""]
+    where = f"[{CONSISTENCY_FILE}]({CONSISTENCY_FILE})"
+    if (out_dir / CONSISTENCY_FILE).exists():
+        lines.append(
+            "Not part of `make bench`: `make consistency` (scripts/consistency.py) writes the rank correlation of each "
+            f"ambient cube face with the lightmaps it faces, per shared map, and what was found, to {where}."
+        )
+    else:
+        lines.append(f"Not part of `make bench`, and not run in this checkout: `make consistency` writes {where}.")
+    return [*lines, ""]
+
+
+def render_browser_entities(r: dict[str, Any]) -> list[str]:
+    """Entities in headless Chromium (bench/browser_entities.mjs): a shared leafcube material vs a clone per entity."""
+    be = r.get("browser_entities")
+    if not be:
+        return []
+    lines = ["### Entities in headless Chromium: one shared material against a clone per entity", ""]
+    if be.get("error") or not be.get("runs"):
+        return [*lines, f"Not measured: {short(be.get('error') or 'no runs', 300)}.", ""]
+    lines += [
+        f"`bench/browser_entities.mjs` (page `client/test/browser/bench.page.js`), three r{be['three']}, software "
+        "WebGL2: N spheres, each with its own ambient cube, drawn with ONE leafcube material shared by all (`shared`) "
+        "or a material clone per entity (`clone`), for the patched MeshLambertMaterial (a std140 block per entity) and "
+        "a ShaderMaterial with the leafcube chunks (plain uniforms). Both scenes of a pair are built first, then "
+        f"measured alternately, {be['rounds']} rounds of {be['frames']} frames: medians (min). A frame is waited for "
+        "with a 1-pixel readPixels; render() CPU is the JS time of `renderer.render`; the first frame includes "
+        "compiling and uploads; JS heap: growth while building the scene (negative when a garbage collection ran "
+        "meanwhile: no ratio then).",
+        "",
+    ]
+    body = []
+    for e in be["runs"]:
+        body.append(
+            [
+                e["material"],
+                f"{e['count']:,}",
+                e["mode"],
+                f"{e['frameMs']:.1f} ({e['frameMsMin']:.1f})",
+                f"{e['renderCpuMs']:.1f} ({e['renderCpuMsMin']:.1f})",
+                f"{e['firstFrameMs']:.0f}",
+                e["programs"],
+                f"{e['materials']:,}",
+                f"{e['calls']:,}",
+                f"{e['uniformBlocks']:,} ({nbytes(e['uniformBlockBytes'])})",
+                f"{e['heapBytes'] / 1e6:.1f} MB",
+                f"**{e['glError']}**" if e["glError"] else "0",
+            ]
+        )
+    header = ["material", "entities", "mode", "frame (ms)", "render() CPU (ms)", "first frame (ms)", "programs"]
+    header += ["materials", "draw calls", "uniform blocks (bytes)", "JS heap growth", "GL error"]
+    lines += [*table(header, body), ""]
+    # clone / shared of each (material, count) pair: what one shared material saves
+    pairs = {(e["material"], e["count"], e["mode"]): e for e in be["runs"]}
+    ratios = [
+        f"{m} {n:,}: frame {ratio(c['frameMs'], s['frameMs'])}x, first frame "
+        f"{ratio(c['firstFrameMs'], s['firstFrameMs'])}x, JS heap "
+        + (f"{ratio(c['heapBytes'], s['heapBytes'])}x" if min(c["heapBytes"], s["heapBytes"]) > 0 else "–")
+        for (m, n, mode), s in pairs.items()
+        if mode == "shared" and (c := pairs.get((m, n, "clone")))
+    ]
+    if ratios:
+        lines += ["Clone per entity / shared material: " + "; ".join(ratios) + ".", ""]
+    return lines
+
+
 def render(r: dict[str, Any], out_dir: Path) -> None:
     lines: list[str] = []
     mach = r["machine"]
@@ -1045,6 +1121,8 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
                 "",
             ]
 
+    lines += render_browser_entities(r)
+
     # replay
     rp = r.get("replay")
     if rp:
@@ -1185,6 +1263,7 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
         lines += [*table(["function", "map", "original (ms)", "candidate (ms)", "gain", "same result"], body), ""]
 
     lines += render_lighting(r)
+    lines += render_consistency(out_dir)
 
     lines += ["## What was not measured", ""]
     notes = [

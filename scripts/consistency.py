@@ -2,11 +2,11 @@
 """`make consistency`: how well each shared map's ambient cubes agree with its lightmaps (leafcube.preview.consistency).
 
 Prints a Markdown table (Spearman's rank correlation per map, overall and per cube face) on stdout, progress on
-stderr. With --results FILE (make consistency: bench/results.md) the table also goes into FILE under the heading
-"## Consistency: ambient cubes against the lightmaps", replacing that section when it is there and appending it
-otherwise; the rest of the file is kept as it is.
+stderr. With --output FILE (make consistency: bench/consistency.md) the table, what it measures and what was found
+are also written to FILE, a Markdown file of their own (atomically, replacing it whole), which bench/results.md
+links to: `make bench` rewrites results.md and never this file, and this script never touches results.md.
 
-    .venv/bin/python scripts/consistency.py [MAPS_DIR] [--results bench/results.md] [--samples 200] [--rays 64]
+    .venv/bin/python scripts/consistency.py [MAPS_DIR] [--output bench/consistency.md] [--samples 200] [--rays 64]
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from leafcube.errors import LeafcubeError
 from leafcube.preview.consistency import Consistency, check_map, format_table
 
 ROOT = Path(__file__).resolve().parent.parent
-HEADING = "## Consistency: ambient cubes against the lightmaps"
+HEADING = "# Consistency: ambient cubes against the lightmaps"
 ABOUT = (
     "Spearman's rank correlation, over up to SAMPLES ambient samples a map (the build's flavour), between each cube "
     "face's luminance and the cosine-weighted mean of the reflectivity-weighted lightmap brightness of the faces hit "
@@ -51,19 +51,18 @@ FINDINGS = """Where they disagree (looked into on 2026-12-22, with the table abo
 """
 
 
-def replace_section(text: str, section: str) -> str:
-    """``text`` with the section under HEADING replaced by ``section`` (appended when absent)."""
-    start = text.find(HEADING + "\n")
-    if start < 0:
-        return text.rstrip("\n") + "\n\n" + section
-    end = text.find("\n## ", start + len(HEADING))
-    return text[:start] + section + (text[end + 1 :] if end >= 0 else "")
+def render(table: str, samples: int, rays: int) -> str:
+    """The whole --output file: HEADING, what is measured (with these SAMPLES and RAYS), the table, the findings."""
+    about = ABOUT.replace("SAMPLES", str(samples)).replace("RAYS", str(rays))
+    return f"{HEADING}\n\n{about}\n\n{table}\n\n{FINDINGS}"
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("maps", nargs="?", type=Path, default=ROOT.parent / "shared" / "maps")
-    parser.add_argument("--results", type=Path, default=None, help="also write the table into this Markdown file")
+    parser.add_argument(
+        "-o", "--output", type=Path, default=None, help="also write the table and findings to this Markdown file"
+    )
     parser.add_argument("--samples", type=int, default=200)
     parser.add_argument("--rays", type=int, default=64)
     args = parser.parse_args(argv)
@@ -86,14 +85,10 @@ def main(argv: list[str] | None = None) -> int:
         )
     table = format_table(results)
     print(table)
-    if args.results is not None:
-        about = ABOUT.replace("SAMPLES", str(args.samples)).replace("RAYS", str(args.rays))
-        section = f"{HEADING}\n\n{about}\n\n{table}\n\n{FINDINGS}"
-        old = args.results.read_text() if args.results.exists() else ""
-        new = replace_section(old, section)
-        tmp = args.results.with_name(f".{args.results.name}.tmp")
-        tmp.write_text(new)
-        tmp.replace(args.results)
+    if args.output is not None:
+        tmp = args.output.with_name(f".{args.output.name}.tmp")
+        tmp.write_text(render(table, args.samples, args.rays))
+        tmp.replace(args.output)
     return 0
 
 

@@ -5,8 +5,11 @@ never run by tests)."""
 from __future__ import annotations
 
 import hashlib
+import importlib
+import importlib.util
 import sys
 from pathlib import Path
+from typing import Any
 
 from leafcube.build import build_in_memory
 from leafcube.sidecar.write import layout_buffer
@@ -53,3 +56,130 @@ def test_round2_rows_run_on_the_sample_map(tmp_path: Path) -> None:
     assert all(len(row) == 5 for row in rows)
     batch_row = next(row for row in rows if "--jobs 2" in row[0] and "17 shared maps" in row[0])
     assert batch_row[3] == "met" or batch_row[3].startswith("missed by")
+
+
+def _bench_module(name: str) -> Any:
+    sys.path.insert(0, str(ROOT))
+    try:
+        return importlib.import_module(f"bench.{name}")
+    finally:
+        sys.path.remove(str(ROOT))
+
+
+def _consistency_script() -> Any:
+    spec = importlib.util.spec_from_file_location("consistency_script", ROOT / "scripts" / "consistency.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+# The least results.json report.render takes (a run whose every section failed or was not run).
+MINIMAL_RESULTS: dict[str, Any] = {
+    "machine": {
+        "versions": {},
+        "date": "2026-12-22",
+        "leafcube_commit": "0000000",
+        "cpu": "cpu",
+        "nproc": 2,
+        "memory": "1 GiB",
+        "kernel": "6",
+        "python": "3.11",
+        "node": "22",
+    },
+    "maps": [],
+    "elapsed_s": {},
+    "zstd_level": 19,
+    "errors": {},
+}
+
+
+def _entities_run(material: str, count: int, mode: str, frame: float, heap: int) -> dict[str, Any]:
+    """One run of bench/browser_entities.mjs, as it writes it."""
+    return {
+        "material": material,
+        "count": count,
+        "mode": mode,
+        "rounds": 3,
+        "frames": 2,
+        "setupMs": 5.0,
+        "firstFrameMs": 100.0 if mode == "shared" else 250.0,
+        "programs": 1,
+        "calls": count,
+        "materials": 1 if mode == "shared" else count + 1,
+        "uniformBlocks": count + 1,
+        "uniformBlockBytes": 432 * (count + 1),
+        "geometries": 1,
+        "textures": 0,
+        "heapBytes": heap,
+        "centre": [0, 0, 0, 255],
+        "frameMs": frame,
+        "frameMsMin": frame - 1,
+        "renderCpuMs": frame / 4,
+        "renderCpuMsMin": frame / 5,
+        "glError": 0,
+    }
+
+
+def test_report_keeps_the_browser_entities_and_consistency_sections(tmp_path: Path) -> None:
+    """results.md is rewritten whole by every bench run: the browser entities numbers (results.json) are rendered
+    into it, and the consistency diagnostic lives in its own file (written by `make consistency`), which the
+    report links to and neither tool's run erases."""
+    report = _bench_module("report")
+    consistency = _consistency_script()
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    (maps / "leafcube_sample.bsp").write_bytes(sample_map_bytes())
+    out = tmp_path / "bench"
+    out.mkdir()
+    heading = "## Consistency: ambient cubes against the lightmaps"
+
+    results = {**MINIMAL_RESULTS, "browser_entities": {"error": "browser_entities.mjs exit 1: no chromium"}}
+    report.render(results, out)
+    text = (out / "results.md").read_text()
+    assert "### Entities in headless Chromium" in text and "Not measured: browser_entities.mjs exit 1" in text
+    assert f"{heading}\n\nNot part of `make bench`, and not run in this checkout" in text
+
+    # make consistency writes its own file, whole, and leaves results.md as it is
+    before = (out / "results.md").read_bytes()
+    written = out / report.CONSISTENCY_FILE
+    argv = [str(maps), "--output", str(written), "--samples", "20", "--rays", "8"]
+    assert consistency.main(argv) == 0
+    assert (out / "results.md").read_bytes() == before
+    table = written.read_text()
+    assert table.startswith(consistency.HEADING + "\n") and "| leafcube_sample.bsp |" in table
+    assert consistency.main(argv) == 0 and written.read_text() == table  # replaced whole, not appended to
+
+    runs = [
+        _entities_run("lambert", 1000, "shared", 40.0, 10_000_000),
+        _entities_run("lambert", 1000, "clone", 44.0, 20_000_000),
+        _entities_run("shader", 1000, "shared", 30.0, 5_000_000),
+        _entities_run("shader", 1000, "clone", 30.0, -1_000_000),  # a collection ran: no heap ratio
+    ]
+    results = {**MINIMAL_RESULTS, "browser_entities": {"three": "187", "rounds": 3, "frames": 2, "runs": runs}}
+    report.render(results, out)
+    assert written.read_text() == table  # the bench run leaves the consistency file alone
+    text = (out / "results.md").read_text()
+    assert f"{heading}\n\nNot part of `make bench`: `make consistency`" in text
+    assert f"[{report.CONSISTENCY_FILE}]({report.CONSISTENCY_FILE})" in text
+    rows = [line for line in text.splitlines() if line.startswith(("| lambert |", "| shader |"))]
+    blocks = "1,001 (422.3 KiB)"
+    assert rows == [
+        f"| lambert | 1,000 | shared | 40.0 (39.0) | 10.0 (8.0) | 100 | 1 | 1 | 1,000 | {blocks} | 10.0 MB | 0 |",
+        f"| lambert | 1,000 | clone | 44.0 (43.0) | 11.0 (8.8) | 250 | 1 | 1,001 | 1,000 | {blocks} | 20.0 MB | 0 |",
+        f"| shader | 1,000 | shared | 30.0 (29.0) | 7.5 (6.0) | 100 | 1 | 1 | 1,000 | {blocks} | 5.0 MB | 0 |",
+        f"| shader | 1,000 | clone | 30.0 (29.0) | 7.5 (6.0) | 250 | 1 | 1,001 | 1,000 | {blocks} | -1.0 MB | 0 |",
+    ]
+    assert (
+        "Clone per entity / shared material: lambert 1,000: frame 1.10x, first frame 2.50x, JS heap 2.00x; "
+        "shader 1,000: frame 1.00x, first frame 2.50x, JS heap \u2013." in text
+    )
+    # the section sits in the client part, before the verifier's, and the consistency link before the closing notes
+    assert text.index("### Entities in headless Chromium") < text.index(heading) < text.index("## What was not")
+
+
+def test_make_consistency_writes_the_file_the_report_links_to() -> None:
+    report = _bench_module("report")
+    recipe = (ROOT / "Makefile").read_text().split("\nconsistency:", 1)[1].split("\n\n", 1)[0]
+    assert f"--output bench/{report.CONSISTENCY_FILE}" in recipe
+    assert "results.md" not in recipe

@@ -511,5 +511,3 @@ window.leafcubeTest = {
   renderGrid, renderLights, renderStyleSwitch, timeLocalLights, naiveSharedUniform, instancedWithoutAttributesThrows, REVISION: THREE.REVISION,
 };
 window.leafcubeTestReady = true;
-// props.page.js (another owner's) still imports these from here; they live in common.js.
-export { handLighting, makeRenderer, readPixels, resultToJson, toBase64, RADIUS, CELL_PX } from './common.js';

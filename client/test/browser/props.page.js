@@ -14,7 +14,7 @@ import {
   staticPropsOf,
 } from 'leafcube-client';
 
-import { makeRenderer, readPixels, resultToJson } from './page.js';
+import { disposeRenderer, makeRenderer, readPixels, resultToJson } from './common.js';
 
 /**
  * Each prop of `props` alone (the other instances and models hidden, its own lighting as StaticPropInstances
@@ -64,8 +64,7 @@ async function renderInstances(spec) {
   }
   const gl = renderer.getContext();
   const result = { views, count: instances.props.count, meshes: instances.meshes.size, glError: gl.getError() };
-  renderer.dispose();
-  renderer.domElement.remove();
+  disposeRenderer(renderer);
   return result;
 }
 
@@ -112,10 +111,9 @@ async function renderBaked(spec) {
     colors: Array.from(/** @type {Float32Array} */ (color.array)), sharedPosition: mesh.geometry.getAttribute('position') === geometry.getAttribute('position'),
     modelName: props.modelName(spec.prop), glError: renderer.getContext().getError(),
   };
-  renderer.dispose();
-  renderer.domElement.remove();
+  disposeRenderer(renderer);
   return result;
 }
 
 window.leafcubeProps = { renderInstances, renderBaked, REVISION: THREE.REVISION };
-window.leafcubePropsReady = true;
+window.leafcubeTestReady = true;

@@ -19,20 +19,24 @@
 
 import assert from 'node:assert/strict';
 import { existsSync, mkdirSync, readFileSync, writeFileSync } from 'node:fs';
-import { dirname, join, resolve } from 'node:path';
+import { join } from 'node:path';
 import { after, before, describe, it } from 'node:test';
-import { fileURLToPath } from 'node:url';
 
 import { parseSidecar } from '../../src/core.js';
 import { StaticPropLighting, staticPropsOf } from '../../src/props.js';
-import { startServer } from '../../viewer/server.mjs';
-import { buildSidecar, encodePng, flipRows, launchChromium, linearToSrgb8, sourceAmbient, sourceLocalLights } from './harness.mjs';
+import {
+  LEAFCUBE,
+  OUT,
+  REPO,
+  buildSidecar,
+  encodePng,
+  flipRows,
+  linearToSrgb8,
+  openTestPage,
+  sourceAmbient,
+  sourceLocalLights,
+} from './harness.mjs';
 
-const HERE = dirname(fileURLToPath(import.meta.url));
-const CLIENT = resolve(HERE, '../..');
-const REPO = resolve(CLIENT, '..');
-const OUT = join(REPO, 'build', 'browser');
-const LEAFCUBE = join(REPO, '.venv', 'bin', 'leafcube');
 const SHARED_MAPS = process.env.LEAFCUBE_SHARED_MAPS ?? join(REPO, '..', 'shared', 'maps');
 const MAP_NAME = 'itemtest';
 const MAP_BSP = join(SHARED_MAPS, `${MAP_NAME}.bsp`);
@@ -46,12 +50,12 @@ const DIRECTION = [1, 1.1, 0.9]; // three world: the camera sees the box's +X, +
 const EDGE_PX = 1.5; // pixels this close to a face's boundary are not compared (the rasterised edge may be either face)
 const PROPS_DRAWN = 12;
 
-let browser;
-let server;
+/** @type {Awaited<ReturnType<typeof openTestPage>> | undefined} */
+let opened;
 let page;
+let consoleProblems;
 let sidecar = null;
 let skipReason = null;
-const consoleProblems = [];
 const report = { map: MAP_NAME, props: [], baked: null };
 
 before(async () => {
@@ -64,25 +68,13 @@ before(async () => {
   const dir = join(OUT, `${MAP_NAME}-props`);
   buildSidecar(LEAFCUBE, MAP_BSP, dir);
   sidecar = parseSidecar(readFileSync(join(dir, 'manifest.json')), readFileSync(join(dir, 'arrays.bin')));
-  server = await startServer({ root: CLIENT, mounts: { '/map/': dir } });
-  browser = await launchChromium();
-  page = await browser.context.newPage();
-  page.on('console', (m) => {
-    if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
-    if (m.type() === 'error' || m.type() === 'warning') consoleProblems.push(`${m.type()}: ${m.text()}`);
-  });
-  page.on('pageerror', (e) => consoleProblems.push(`pageerror: ${e.message}`));
-  page.on('response', (r) => {
-    if (r.status() >= 400) consoleProblems.push(`http ${r.status()}: ${r.url()}`);
-  });
-  await page.goto(new URL('test/browser/props.html', server.url).href);
-  await page.waitForFunction(() => window.leafcubePropsReady === true, null, { timeout: 30_000 });
+  opened = await openTestPage('test/browser/props.html', { mounts: { '/map/': dir } });
+  ({ page, consoleProblems } = opened);
 });
 
 after(async () => {
   if (sidecar !== null) writeFileSync(join(OUT, 'props-report.json'), `${JSON.stringify(report, null, 1)}\n`);
-  await browser?.close();
-  await server?.close();
+  await opened?.close();
 });
 
 /** @param {string} b64 */
