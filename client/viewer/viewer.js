@@ -11,12 +11,16 @@
  *
  * The world is drawn unlit with its lightmap colours (the GLB's `_LIGHTMAP` attribute: linear light, not clamped)
  * and the same tone mapping as the entities, so the exposure control (+/-, the slider) changes both alike and their
- * brightness can be compared. With a format 1.2 sidecar that has static props, each prop is a small lit marker
- * (StaticPropInstances: lit at its lighting origin).
+ * brightness can be compared. With a format 1.2 sidecar that has static props, each prop is a small lit marker at its
+ * origin (StaticPropInstances: lit at its lighting origin, StaticPropLighting) with a yellow line to its lighting
+ * origin and a dot there; a click on a marker lists the prop in the prop panel (right, under the toggles): its index, model,
+ * skin, flags (STATIC_PROP_* names), lighting origin and where it came from (stored, illumposition, fallback),
+ * whether it is baked, the leaf at its lighting origin and its local lights (index, type, colour, score).
  *
  * Controls: a fly camera (WASD, Q/E down/up, shift faster, drag to look); the probe moves with the arrow keys and
  * PageUp/PageDown, a click on a surface puts it just above the point (16 units along the surface's normal), a click
- * on a sample jumps to it; toggles (panel or keys 1-4) for the world, the samples, wireframe and the props.
+ * on a sample jumps to it, a click on a prop's marker shows the prop; toggles (panel or keys 1-4) for the world, the
+ * samples, wireframe and the props (off: the prop panel closes).
  *
  * URL parameters: `sidecar` (the sidecar folder URL, default /sidecar/), `world` (the preview GLB's URL; none: no
  * world), `exposure` (default 1: no tone mapping, the exact linear -> sRGB values), `animate=0` to start with the
@@ -30,24 +34,31 @@
 
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
-import * as client from 'leafcube-client';
 import {
   AmbientCubeEntity,
   AmbientSidecarLoader,
+  LIGHTING_ORIGIN_FALLBACK,
+  LIGHTING_ORIGIN_ILLUMPOSITION,
+  LIGHTING_ORIGIN_STORED,
   SOURCE_UNITS_PER_METRE,
+  STATIC_PROP_FLAGS,
+  StaticPropInstances,
   describeLocalLight,
   patchAmbientCubeMaterial,
   setInstanceCube,
   setupInstanceCubes,
+  staticPropMatrix,
   sourceToThreeDirection,
   sourceToThreePosition,
   threeToSourcePosition,
 } from 'leafcube-client';
+import { INSTANCE_CUBE_ATTRIBUTES } from '../src/three/glsl.js'; // the per-instance cube's attribute names (for the test hook)
 
 /** @typedef {import('leafcube-client').AmbientSidecar} AmbientSidecar */
 
 const SCALE = SOURCE_UNITS_PER_METRE; // Source units per scene unit (metres)
 const FACE_NAMES = ['+X', '-X', '+Y', '-Y', '+Z', '-Z'];
+const PROP_MARKER = 8; // Source units: a prop marker's half size (times the prop's scale)
 const BACKGROUND = 0x161616;
 const params = new URLSearchParams(location.search);
 const hud = /** @type {HTMLElement} */ (document.getElementById('hud'));
@@ -75,6 +86,24 @@ const state = {
   props: 0,
   /** Why the props are not drawn (null when they are, or the sidecar has none). */
   propsError: /** @type {string | null} */ (null),
+  /** The prop shown in the prop panel (a click on its marker), -1: none. */
+  selectedProp: -1,
+  /** The prop panel's lines (empty when no prop is selected). */
+  propPanel: /** @type {string[]} */ ([]),
+  /** Shows prop i in the prop panel (-1 hides it). @throws RangeError for a prop the map does not have */
+  selectProp: /** @type {(i: number) => void} */ (() => {}),
+  /** What the last click (or placeAt) hit: a prop, the world, a sample, or nothing. */
+  lastPick: /** @type {{ kind: 'prop', prop: number } | { kind: 'world' | 'sample' | 'none' } | null} */ (null),
+  /** Points the camera at prop i's origin from `distance` metres along the Source direction (dx, dy, dz). */
+  lookAtProp: /** @type {(i: number, dx: number, dy: number, dz: number, distance: number) => void} */ (() => {}),
+  /** Points the camera at the Source position p from `distance` metres along the Source direction (dx, dy, dz). */
+  lookAtSource: /** @type {(p: number[], dx: number, dy: number, dz: number, distance: number) => void} */ (() => {}),
+  /** Prop i's origin on the canvas (CSS pixels). */
+  propOnScreen: /** @type {(i: number) => { x: number, y: number }} */ (() => ({ x: 0, y: 0 })),
+  /** The cube (18 floats, Source faces) uploaded for prop i's marker instance, or null when it is not drawn. */
+  propInstanceCube: /** @type {(i: number) => number[] | null} */ (() => null),
+  /** A Source position on the canvas (CSS pixels). */
+  sourceOnScreen: /** @type {(x: number, y: number, z: number) => { x: number, y: number }} */ (() => ({ x: 0, y: 0 })),
   /** What the toggles show. */
   show: { world: true, samples: true, wireframe: false, props: true },
   exposure: 1,
@@ -132,12 +161,18 @@ async function main() {
       showLights();
       showHud();
     }
+    // The props re-lit by the styles they touched; the panel shows the selected one's new lights.
+    if (props.instances !== null && props.instances.refresh() > 0 && state.selectedProp >= 0) showProp(sidecar, props, state.selectedProp);
   };
-  const toggles = setUpToggles(view, world, samples, props, showHud);
+  state.selectProp = (i) => showProp(sidecar, props, i);
+  const toggles = setUpToggles(view, world, samples, props, () => {
+    if (!state.show.props) showProp(sidecar, props, -1);
+    showHud();
+  });
   const keys = bindKeys(sidecar, view, probe, lights, ui, showHud, relightForStyles, toggles);
-  bindPointer(view, controls, world, samples, probe);
+  bindPointer(view, controls, world, samples, props, probe);
   bindResize(view);
-  exposeForTests(view, controls, probe, toggles);
+  exposeForTests(view, controls, probe, props, toggles);
   startFrameLoop(sidecar, view, controls, lights, keys, moves, relightForStyles);
 
   moves.moved();
@@ -382,34 +417,157 @@ function addLightsDisplay(scene, sidecar) {
 
 /** @typedef {ReturnType<typeof addLightsDisplay>} LightsDisplay */
 
-// --- static props (format 1.2): a small lit marker per prop, lit at its lighting origin -----------------------------
+// --- static props (format 1.2): a lit marker per prop, its lighting origin, the clicked prop's panel ---------------
+
+/** propInfo column 3's codes (LIGHTING_ORIGIN_*) in words, for the prop panel. */
+const LIGHTING_ORIGIN_NAMES = Object.freeze({
+  [LIGHTING_ORIGIN_STORED]: 'stored (info_lighting)',
+  [LIGHTING_ORIGIN_ILLUMPOSITION]: 'illumposition (MDL)',
+  [LIGHTING_ORIGIN_FALLBACK]: 'fallback (no MDL)',
+});
 
 /**
- * The sidecar's static props as small octahedra, one InstancedMesh lit per instance at each prop's lighting origin
- * (the client's StaticPropInstances); nothing before format 1.2 or when the map's props were not decoded.
+ * The SDK's name of each STATIC_PROP_FLAGS key (gamebspfile.h): `STATIC_PROP_<key>`, except that 0x1 is spelled
+ * STATIC_PROP_FLAG_FADES there.
+ * @param {string} key
+ */
+const flagName = (key) => (key === 'FADES' ? 'STATIC_PROP_FLAG_FADES' : `STATIC_PROP_${key}`);
+
+/**
+ * A prop's flags as the panel lists them: the hex value and each set bit's SDK name (an unknown bit as its hex).
+ * @param {number} flags unsigned
+ * @returns {string} e.g. "0x00000041 STATIC_PROP_FLAG_FADES STATIC_PROP_NO_PER_VERTEX_LIGHTING"
+ */
+function describePropFlags(flags) {
+  const names = [];
+  let rest = flags >>> 0;
+  for (const [key, bit] of Object.entries(STATIC_PROP_FLAGS)) {
+    if (rest & bit) names.push(flagName(key));
+    rest &= ~bit;
+  }
+  for (let bit = 0; bit < 32; bit++) if ((rest >>> bit) & 1) names.push(`0x${(2 ** bit).toString(16)}`);
+  return `0x${(flags >>> 0).toString(16).padStart(8, '0')} ${names.join(' ') || '(none)'}`;
+}
+
+/**
+ * The prop panel's lines for prop i, one fact a line, as the browser test checks them against the Node client:
+ * index, model path (and where its MDL was found), skin and scale, flags, origin and angles, the lighting origin and
+ * its source, baked or not, the leaf at the lighting origin and its local lights (index, type, colour, score:
+ * describeLocalLight, as the probe's HUD lists them).
+ * @param {AmbientSidecar} sidecar
+ * @param {import('leafcube-client').StaticProps} props
+ * @param {import('leafcube-client').StaticPropLighting} lighting
+ * @param {number} i
+ * @returns {string[]}
+ */
+function propPanelLines(sidecar, props, lighting, i) {
+  const v3 = (/** @type {Float32Array} */ a) => `(${[0, 1, 2].map((k) => a[3 * i + k].toFixed(1)).join(', ')})`;
+  const model = props.model(i);
+  const file = props.manifestInfo?.modelFiles?.[model];
+  const mdl = !file ? 'unknown' : file.foundIn === 'pakfile' ? 'in the pakfile' : file.foundIn === 'gameDir' ? 'in the game folder'
+    : `none${file.problem ? `: ${file.problem}` : ''}`;
+  const source = props.lightingOriginSource(i);
+  const r = lighting.result(i);
+  const lines = [
+    `prop     ${i} of ${props.count}`,
+    `model    ${model} ${props.modelName(i)}`,
+    `mdl      ${mdl}`,
+    `skin     ${props.skin(i)}   scale ${props.scales[i].toFixed(3)}`,
+    `flags    ${describePropFlags(props.flags(i))}`,
+    `origin   Source ${v3(props.origins)}   angles ${v3(props.angles)}`,
+    `lit at   Source ${v3(props.lightingOrigins)}   ${/** @type {Record<number, string>} */ (LIGHTING_ORIGIN_NAMES)[source] ?? `source ${source}`}`,
+    props.isBaked(i)
+      ? `baked    yes: ${props.bakedMeshesOf(i).length} meshes, ${props.bakedVertexCount(i)} vertices at LOD 0 ` +
+        '(the engine: these colours plus styled lights; the marker shows the lighting below)'
+      : 'baked    no: lit at its lighting origin',
+    `leaf     ${r.leaf}   ${sidecar.isSolidLeaf(r.leaf) ? 'in solid   ' : ''}lit ${r.lit}`,
+  ];
+  if (sidecar.hasLights) {
+    lines.push(`local    ${r.count} of ${r.candidates} candidates (folded ${r.folded})`);
+    for (let k = 0; k < r.count; k++) lines.push(`  ${describeLocalLight(r, k)}`);
+  }
+  return lines;
+}
+
+/**
+ * The sidecar's static props: each a small octahedron at its origin (placed by its angles and scale), one
+ * InstancedMesh lit per instance at the prop's lighting origin (StaticPropInstances, StaticPropLighting), a line
+ * from its origin to its lighting origin and a dot there. Nothing before format 1.2 or when the map's props were not
+ * decoded. A baked prop's marker shows the lighting at its lighting origin too (the viewer has no model geometry for
+ * its vertex colours); the panel says it is baked.
  * @param {THREE.Scene} scene
  * @param {AmbientSidecar} sidecar
  */
 function addProps(scene, sidecar) {
   const group = new THREE.Group();
+  group.name = 'props';
   scene.add(group);
-  const Instances = /** @type {any} */ (client).StaticPropInstances;
-  const count = /** @type {any} */ (sidecar).staticProps?.count ?? 0;
-  if (!Instances || count === 0) return { group, instances: null };
-  const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }));
+  /** The selected prop's outline: a wireframe octahedron around its marker (hidden while none is selected). */
+  const outline = new THREE.Mesh(new THREE.OctahedronGeometry((1.6 * PROP_MARKER) / SCALE),
+    new THREE.MeshBasicMaterial({ color: 0xffffff, wireframe: true }));
+  outline.matrixAutoUpdate = false;
+  outline.visible = false;
+  group.add(outline);
+  const empty = { group, outline, instances: /** @type {StaticPropInstances | null} */ (null), meshes: /** @type {THREE.InstancedMesh[]} */ ([]) };
+  let props;
   try {
-    const instances = new Instances(sidecar, { geometry: () => new THREE.OctahedronGeometry(8 / SCALE), material, scale: SCALE });
+    props = sidecar.staticProps;
+    if (props.count === 0) return empty;
+    const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }));
+    const marker = new THREE.OctahedronGeometry(PROP_MARKER / SCALE);
+    const instances = new StaticPropInstances(sidecar, { geometry: () => marker, material, scale: SCALE });
     group.add(instances.group);
-    state.props = count;
-    return { group, instances };
+    // Origin -> lighting origin: one segment and one dot per prop (scene metres).
+    const segments = new Float32Array(6 * props.count);
+    const v = new THREE.Vector3();
+    for (let i = 0; i < props.count; i++) {
+      const o = props.origins;
+      const l = props.lightingOrigins;
+      sourceToThreePosition(o[3 * i], o[3 * i + 1], o[3 * i + 2], v, SCALE);
+      segments.set([v.x, v.y, v.z], 6 * i);
+      sourceToThreePosition(l[3 * i], l[3 * i + 1], l[3 * i + 2], v, SCALE);
+      segments.set([v.x, v.y, v.z], 6 * i + 3);
+    }
+    const lineGeometry = new THREE.BufferGeometry().setAttribute('position', new THREE.BufferAttribute(segments, 3));
+    group.add(new THREE.LineSegments(lineGeometry, new THREE.LineBasicMaterial({ color: 0xffd24d, transparent: true, opacity: 0.7 })));
+    const dots = new THREE.BufferGeometry().setAttribute('position', new THREE.BufferAttribute(segments.filter((_, j) => j % 6 >= 3), 3));
+    group.add(new THREE.Points(dots, new THREE.PointsMaterial({ color: 0xffd24d, size: 3, sizeAttenuation: false })));
+    state.props = props.count;
+    return { group, outline, instances, meshes: [...instances.meshes.values()] };
   } catch (e) {
     // The props are an extra: a failure to draw them leaves the rest of the viewer working, and says why.
     state.propsError = e instanceof Error ? e.message : String(e);
-    return { group, instances: null };
+    return empty;
   }
 }
 
 /** @typedef {ReturnType<typeof addProps>} Props */
+
+/**
+ * Shows prop i in the prop panel (and `state.propPanel`) and outlines its marker, or hides both for -1.
+ * @param {AmbientSidecar} sidecar
+ * @param {Props} props
+ * @param {number} i
+ */
+function showProp(sidecar, props, i) {
+  const panel = /** @type {HTMLElement} */ (document.getElementById('prop'));
+  const instances = props.instances;
+  if (instances === null || i < 0) {
+    state.selectedProp = -1;
+    state.propPanel = [];
+    panel.hidden = true;
+    props.outline.visible = false;
+    return;
+  }
+  if (!(Number.isInteger(i) && i < instances.props.count)) throw new RangeError(`no prop ${i}: the map has ${instances.props.count}`);
+  state.selectedProp = i;
+  staticPropMatrix(instances.props, i, SCALE, props.outline.matrix);
+  props.outline.matrixWorldNeedsUpdate = true;
+  props.outline.visible = true;
+  state.propPanel = propPanelLines(sidecar, instances.props, instances.lighting, i);
+  panel.textContent = state.propPanel.join('\n');
+  panel.hidden = false;
+}
 
 // --- the start position and the probe's moves -----------------------------------------------------------------------
 
@@ -734,16 +892,18 @@ function bindKeys(sidecar, view, probe, lights, ui, showHud, relightForStyles, t
 }
 
 /**
- * Puts the probe 16 Source units above the visible world surface under the canvas pixel (x, y), or on the sample
- * there (16 units above it); a drag turns the fly camera instead.
+ * A click at the canvas pixel (x, y): on a prop's marker (props shown) it shows the prop in the prop panel; on a
+ * sample it puts the probe 16 units above it; on the world it puts the probe 16 Source units above the surface along
+ * its normal. The nearest hit wins. `state.lastPick` says what was hit.
  * @param {View} view
  * @param {World} world
  * @param {Samples} samples
+ * @param {Props} props
  * @param {number} x CSS pixels
  * @param {number} y
  * @returns {boolean} whether something was hit
  */
-function placeProbeAt(view, world, samples, x, y) {
+function pickAt(view, world, samples, props, x, y) {
   const rect = view.renderer.domElement.getBoundingClientRect();
   const pointer = new THREE.Vector2(((x - rect.left) / rect.width) * 2 - 1, -((y - rect.top) / rect.height) * 2 + 1);
   const raycaster = new THREE.Raycaster();
@@ -752,10 +912,25 @@ function placeProbeAt(view, world, samples, x, y) {
   const targets = [];
   if (state.show.samples) targets.push(samples.mesh);
   if (state.show.world) targets.push(...world.meshes);
+  if (state.show.props) targets.push(...props.meshes);
   const hit = raycaster.intersectObjects(targets, false)[0];
-  if (!hit) return false;
+  if (!hit) {
+    state.lastPick = { kind: 'none' };
+    return false;
+  }
+  const instances = props.instances;
+  if (instances !== null && hit.object instanceof THREE.InstancedMesh && hit.instanceId !== undefined && hit.object !== samples.mesh) {
+    for (const [model, mesh] of instances.meshes) {
+      if (mesh !== hit.object) continue;
+      const prop = /** @type {Int32Array} */ (instances.propsOf.get(model))[hit.instanceId];
+      state.lastPick = { kind: 'prop', prop };
+      state.selectProp(prop);
+      return true;
+    }
+  }
   if (hit.object === samples.mesh && hit.instanceId !== undefined) {
     const s = hit.instanceId;
+    state.lastPick = { kind: 'sample' };
     state.moveToSource(samples.source[3 * s], samples.source[3 * s + 1], samples.source[3 * s + 2] + 16);
     return true;
   }
@@ -764,19 +939,21 @@ function placeProbeAt(view, world, samples, x, y) {
   const src = threeToSourcePosition(at.x, at.y, at.z, { x: 0, y: 0, z: 0 }, SCALE);
   const point = threeToSourcePosition(hit.point.x, hit.point.y, hit.point.z, { x: 0, y: 0, z: 0 }, SCALE);
   state.lastPlacement = { hit: [point.x, point.y, point.z], normal: [normal.x, -normal.z, normal.y] };
+  state.lastPick = { kind: 'world' };
   state.moveToSource(src.x, src.y, src.z);
   return true;
 }
 
 /**
- * A click (not a drag) places the probe ({@link placeProbeAt}); a drag turns the fly camera.
+ * A click (not a drag) picks a prop or places the probe ({@link pickAt}); a drag turns the fly camera.
  * @param {View} view
  * @param {FlyCamera} fly
  * @param {World} world
  * @param {Samples} samples
+ * @param {Props} props
  * @param {Probe} probe
  */
-function bindPointer(view, fly, world, samples, probe) {
+function bindPointer(view, fly, world, samples, props, probe) {
   const canvas = view.renderer.domElement;
   /** @type {number[] | null} */
   let downAt = null;
@@ -794,20 +971,22 @@ function bindPointer(view, fly, world, samples, probe) {
   canvas.addEventListener('pointerup', (e) => {
     const click = downAt && Math.hypot(e.clientX - downAt[0], e.clientY - downAt[1]) <= 4;
     downAt = last = null;
-    if (click) placeProbeAt(view, world, samples, e.clientX, e.clientY);
+    if (click) pickAt(view, world, samples, props, e.clientX, e.clientY);
   });
-  state.placeAt = (x, y) => placeProbeAt(view, world, samples, x, y);
+  state.placeAt = (x, y) => pickAt(view, world, samples, props, x, y);
   void probe;
 }
 
 /**
- * What the browser test drives: the camera aimed at the probe, toggles, and the canvas' pixels after a render.
+ * What the browser test drives: the camera aimed at the probe or a prop, toggles, and the canvas' pixels after a
+ * render.
  * @param {View} view
  * @param {FlyCamera} fly
  * @param {Probe} probe
+ * @param {Props} props
  * @param {Toggles} toggles
  */
-function exposeForTests(view, fly, probe, toggles) {
+function exposeForTests(view, fly, probe, props, toggles) {
   const { renderer, scene, camera } = view;
   state.set = (name, value) => toggles.set(name, value);
   state.lookAtProbe = (dx, dy, dz, distance) => {
@@ -815,11 +994,42 @@ function exposeForTests(view, fly, probe, toggles) {
     camera.position.copy(probe.group.position).addScaledVector(d, distance);
     fly.lookAt(probe.group.position);
   };
-  state.probeOnScreen = () => {
-    const v = probe.group.position.clone().project(camera);
+  /** @param {THREE.Vector3} at scene position @returns {{ x: number, y: number }} CSS pixels */
+  const onScreen = (at) => {
+    const v = at.clone().project(camera);
     const rect = renderer.domElement.getBoundingClientRect();
     return { x: rect.left + ((v.x + 1) / 2) * rect.width, y: rect.top + ((1 - v.y) / 2) * rect.height };
   };
+  state.probeOnScreen = () => onScreen(probe.group.position);
+  state.sourceOnScreen = (x, y, z) => onScreen(sourceToThreePosition(x, y, z, new THREE.Vector3(), SCALE));
+  /** @param {number} i */
+  const propOrigin = (i) => {
+    const instances = props.instances;
+    if (instances === null || !(Number.isInteger(i) && i >= 0 && i < instances.props.count)) throw new RangeError(`no prop ${i}`);
+    const o = instances.props.origins;
+    return sourceToThreePosition(o[3 * i], o[3 * i + 1], o[3 * i + 2], new THREE.Vector3(), SCALE);
+  };
+  state.propOnScreen = (i) => onScreen(propOrigin(i));
+  state.propInstanceCube = (i) => {
+    const instances = props.instances;
+    const k = instances === null ? -1 : instances.instanceOf[i] ?? -1;
+    const mesh = instances?.meshes.get(instances.props.model(i));
+    if (k < 0 || !mesh) return null;
+    const cube = [];
+    for (const name of INSTANCE_CUBE_ATTRIBUTES) {
+      const a = mesh.geometry.getAttribute(name);
+      cube.push(a.getX(k), a.getY(k), a.getZ(k));
+    }
+    return cube;
+  };
+  /** @param {THREE.Vector3} at @param {number} dx @param {number} dy @param {number} dz @param {number} distance */
+  const lookAt = (at, dx, dy, dz, distance) => {
+    const d = sourceToThreeDirection(dx, dy, dz, new THREE.Vector3()).normalize();
+    camera.position.copy(at).addScaledVector(d, distance);
+    fly.lookAt(at);
+  };
+  state.lookAtProp = (i, dx, dy, dz, distance) => lookAt(propOrigin(i), dx, dy, dz, distance);
+  state.lookAtSource = (p, dx, dy, dz, distance) => lookAt(sourceToThreePosition(p[0], p[1], p[2], new THREE.Vector3(), SCALE), dx, dy, dz, distance);
   const bg = [(BACKGROUND >> 16) & 255, (BACKGROUND >> 8) & 255, BACKGROUND & 255]; // sRGB bytes as drawn
   state.readPixels = (x, y, w, h) => {
     renderer.render(scene, camera);

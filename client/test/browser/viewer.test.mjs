@@ -9,13 +9,21 @@
  * click on a surface puts the probe just above it, in an open leaf; the keys move the probe (one lookup a move); the
  * HUD shows the world, the probe's leaf and cube, and with a 1.1 sidecar its local lights (L animates the styles).
  *
+ * Static props (format 1.2), on itemtest (140 props, all at the fallback lighting origin, 138 baked) and on
+ * elc_servers (../shared/props, built with --game-dir: 27 props at their MDL's illumposition): a mouse click on a
+ * prop's marker (the camera aimed at its origin, world shown) selects that prop, and the prop panel's lines equal
+ * what the Node client's StaticProps and StaticPropLighting say of it, written out here independently of the viewer
+ * (the SDK's STATIC_PROP_* flag names, the lighting-origin source, baked, the leaf at the lighting origin, each local
+ * light's index, type, colour and score); the marker's pixels are drawn and go with the props toggle.
+ *
  * Screenshots in build/browser/: viewer-<map>.png, viewer-<map>-dark.png, viewer-<map>-bright.png,
- * viewer-<map>-placed.png (and viewer-<map>-lights.png with world lights).
+ * viewer-<map>-placed.png (and viewer-<map>-lights.png with world lights), viewer-<map>-prop-<i>.png.
  *
  *     node --test client/test/browser/viewer.test.mjs      (or: make test-browser)
  *
  * Needs /usr/bin/chromium (LEAFCUBE_CHROMIUM overrides), .venv (leafcube and its Python) and the shared maps
- * (../shared/maps, LEAFCUBE_SHARED_MAPS overrides; CI=true makes their absence a failure, else the real map skips).
+ * (../shared/maps, LEAFCUBE_SHARED_MAPS overrides) and props (../shared/props, LEAFCUBE_SHARED_PROPS overrides);
+ * CI=true makes their absence a failure, else the real maps skip.
  */
 
 import assert from 'node:assert/strict';
@@ -26,6 +34,7 @@ import { after, before, describe, it } from 'node:test';
 import { fileURLToPath } from 'node:url';
 
 import { LightingResult, parseSidecar } from '../../src/core.js';
+import { StaticPropLighting, staticPropsOf } from '../../src/props.js';
 import { startServer } from '../../viewer/server.mjs';
 import { buildSidecar, launchChromium, runLeafcube, sourceAmbient, sourceLocalLights } from './harness.mjs';
 
@@ -38,6 +47,9 @@ const PYTHON = join(REPO, '.venv', 'bin', 'python');
 const SHARED_MAPS = process.env.LEAFCUBE_SHARED_MAPS ?? join(REPO, '..', 'shared', 'maps');
 const MAP_NAME = 'itemtest';
 const MAP_BSP = join(SHARED_MAPS, `${MAP_NAME}.bsp`);
+const SHARED_PROPS = process.env.LEAFCUBE_SHARED_PROPS ?? join(REPO, '..', 'shared', 'props');
+const PROPS_MAP = 'elc_servers';
+const PROPS_BSP = join(SHARED_PROPS, 'maps', `${PROPS_MAP}.bsp`);
 const IN_CI = (process.env.CI ?? '').toLowerCase() === 'true';
 const WIDTH = 960;
 const HEIGHT = 600;
@@ -45,14 +57,18 @@ const HEIGHT = 600;
 /** @type {Record<string, { sidecar: any, query: string } | null>} */
 const maps = { sample: null, [MAP_NAME]: null };
 let mapSkipReason = null;
+/** @type {{ sidecar: any, query: string } | null} elc_servers, its props lit at their MDLs' illumposition */
+let propsMap = null;
+let propsSkipReason = null;
 let browser;
 let server;
 
 /** Builds the map's sidecar and preview into OUT/viewer/<name>/ and returns the parsed sidecar. */
-function prepare(name, bsp) {
+function prepare(name, bsp, buildArgs = []) {
   const dir = join(OUT, 'viewer', name);
   mkdirSync(dir, { recursive: true });
-  buildSidecar(LEAFCUBE, bsp, join(dir, 'sidecar'));
+  if (buildArgs.length === 0) buildSidecar(LEAFCUBE, bsp, join(dir, 'sidecar'));
+  else runLeafcube(LEAFCUBE, ['build', bsp, '-o', join(dir, 'sidecar'), '-q', ...buildArgs]);
   runLeafcube(LEAFCUBE, ['preview', bsp, '-o', join(dir, `${name}.glb`), '-q']);
   return parseSidecar(readFileSync(join(dir, 'sidecar', 'manifest.json')), readFileSync(join(dir, 'sidecar', 'arrays.bin')));
 }
@@ -74,6 +90,18 @@ before(async () => {
     throw new Error(`viewer test: ${MAP_BSP} not found: CI must run the real map`);
   } else {
     mapSkipReason = `${MAP_BSP} not found`;
+  }
+  if (existsSync(PROPS_BSP)) {
+    propsMap = {
+      sidecar: prepare(PROPS_MAP, PROPS_BSP, ['--game-dir', SHARED_PROPS]),
+      query: `?sidecar=/props/&world=/world/props/${PROPS_MAP}.glb&animate=0`,
+    };
+    mounts['/props/'] = join(OUT, 'viewer', PROPS_MAP, 'sidecar');
+    mounts['/world/props/'] = join(OUT, 'viewer', PROPS_MAP);
+  } else if (IN_CI) {
+    throw new Error(`viewer test: ${PROPS_BSP} not found: CI must run the props map`);
+  } else {
+    propsSkipReason = `${PROPS_BSP} not found`;
   }
   server = await startServer({ root: CLIENT, mounts });
   browser = await launchChromium();
@@ -294,6 +322,168 @@ describe('the viewer (make view) with the world preview', () => {
         assert.equal(inSolid.solid, true, 'far below the map is solid');
         assert.match(await viewer.locator('#hud').innerText(), /PROBE IN SOLID/);
         assert.doesNotMatch(hud, /PROBE IN SOLID/); // the HUD read in the open said nothing of the kind
+        assert.deepEqual(problems, []);
+      } finally {
+        await viewer.close();
+      }
+    });
+  }
+});
+
+// --- static props: a click on a marker lists the prop ---------------------------------------------------------------
+
+/** gamebspfile.h (Source SDK 2013): each STATIC_PROP_* flag's bit, in bit order (the reference's table). */
+const SDK_PROP_FLAGS = [
+  [0x1, 'STATIC_PROP_FLAG_FADES'], [0x2, 'STATIC_PROP_USE_LIGHTING_ORIGIN'], [0x4, 'STATIC_PROP_NO_DRAW'],
+  [0x8, 'STATIC_PROP_IGNORE_NORMALS'], [0x10, 'STATIC_PROP_NO_SHADOW'], [0x20, 'STATIC_PROP_SCREEN_SPACE_FADE'],
+  [0x40, 'STATIC_PROP_NO_PER_VERTEX_LIGHTING'], [0x80, 'STATIC_PROP_NO_SELF_SHADOWING'],
+  [0x100, 'STATIC_PROP_NO_PER_TEXEL_LIGHTING'],
+];
+/** propInfo column 3 (README, "Static props"): 0 stored, 1 illumposition, 2 fallback. */
+const SOURCE_WORDS = ['stored', 'illumposition', 'fallback'];
+const LIGHT_TYPES = ['surface', 'point', 'spot', 'sun'];
+
+/**
+ * The prop panel's lines for prop i as the Node client gives its facts, each a string the line must equal or a
+ * RegExp it must match.
+ */
+function expectedPanel(sidecar, props, lighting, i) {
+  const v3 = (a) => `(${[0, 1, 2].map((k) => a[3 * i + k].toFixed(1)).join(', ')})`;
+  const esc = (t) => t.replace(/[.*+?^${}()|[\]\\]/g, '\\$&');
+  const flags = props.flags(i) >>> 0;
+  const names = SDK_PROP_FLAGS.filter(([bit]) => flags & bit).map(([, name]) => name);
+  assert.equal(flags & ~0x1ff, 0, `prop ${i}: flags 0x${flags.toString(16)} beyond the SDK's`);
+  const r = lighting.result(i);
+  const file = props.manifestInfo.modelFiles[props.model(i)];
+  const lines = [
+    `prop     ${i} of ${props.count}`,
+    `model    ${props.model(i)} ${props.modelName(i)}`,
+    new RegExp(`^mdl      ${{ pakfile: 'in the pakfile', gameDir: 'in the game folder' }[file.foundIn] ?? 'none'}`),
+    new RegExp(`^skin     ${props.skin(i)}   scale ${props.scales[i].toFixed(3)}$`),
+    `flags    0x${flags.toString(16).padStart(8, '0')} ${names.join(' ') || '(none)'}`,
+    `origin   Source ${v3(props.origins)}   angles ${v3(props.angles)}`,
+    new RegExp(`^lit at   Source ${esc(v3(props.lightingOrigins))}   ${SOURCE_WORDS[props.lightingOriginSource(i)]} `),
+    props.isBaked(i)
+      ? new RegExp(`^baked    yes: ${props.bakedMeshesOf(i).length} meshes, ${props.bakedVertexCount(i)} vertices at LOD 0 `)
+      : /^baked    no/,
+    `leaf     ${r.leaf}   ${sidecar.isSolidLeaf(r.leaf) ? 'in solid   ' : ''}lit ${r.lit}`,
+  ];
+  if (sidecar.hasLights) {
+    lines.push(`local    ${r.count} of ${r.candidates} candidates (folded ${r.folded})`);
+    for (let k = 0; k < r.count; k++) {
+      const c = [0, 1, 2].map((j) => r.color[3 * k + j].toFixed(3)).join(' ');
+      lines.push(`  #${r.index[k]} ${LIGHT_TYPES[r.type[k]]} rgb ${c} score ${Number(r.score[k]).toPrecision(4)}`);
+    }
+  }
+  return lines;
+}
+
+/** The lit cube (ambient + folded lights) the Node client gives at prop i's origin itself (not its lighting origin). */
+function cubeAt(sidecar, origins, i) {
+  const r = new LightingResult();
+  sidecar.computeLighting(origins[3 * i], origins[3 * i + 1], origins[3 * i + 2], r);
+  return Array.from(r.cube);
+}
+
+/** The props a map's test clicks: the unbaked one with the most local lights, and the first baked one. */
+function propsToClick(props, lighting) {
+  let unbaked = -1;
+  let baked = -1;
+  for (let i = 0; i < props.count; i++) {
+    if (props.isBaked(i)) {
+      if (baked < 0) baked = i;
+    } else if (unbaked < 0 || lighting.result(i).count > lighting.result(unbaked).count) {
+      unbaked = i;
+    }
+  }
+  return [unbaked, baked].filter((i) => i >= 0);
+}
+
+describe('the viewer\'s static props', () => {
+  for (const which of [MAP_NAME, PROPS_MAP]) {
+    it(`${which}: a click on a prop's marker lists it as the Node client lights it`, async (t) => {
+      const map = which === PROPS_MAP ? propsMap : maps[which];
+      if (!map) {
+        t.skip(which === PROPS_MAP ? propsSkipReason : mapSkipReason);
+        return;
+      }
+      const props = staticPropsOf(map.sidecar);
+      const lighting = new StaticPropLighting(map.sidecar, props);
+      assert.ok(props.count > 0, `${which} has props`);
+      if (which === PROPS_MAP) assert.equal(props.manifestInfo.lightingOriginSources.illumposition, props.count, 'built with --game-dir');
+      const viewer = await browser.context.newPage();
+      const problems = [];
+      viewer.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
+      viewer.on('console', (m) => {
+        if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
+        if (m.type() === 'error' || m.type() === 'warning') problems.push(`${m.type()}: ${m.text()}`);
+      });
+      try {
+        await viewer.setViewportSize({ width: WIDTH, height: HEIGHT });
+        await viewer.goto(new URL(`viewer/${map.query}`, server.url).href);
+        await viewer.waitForFunction(() => window.leafcubeViewer?.ready === true || window.leafcubeViewer?.error,
+          null, { timeout: 60_000 });
+        const state = await viewer.evaluate(viewerState);
+        assert.equal(state.error, null);
+        assert.equal(state.propsError, null);
+        assert.equal(state.props, props.count);
+        assert.equal(await viewer.locator('#prop').isVisible(), false, 'no prop selected yet');
+        await viewer.evaluate(() => window.leafcubeViewer.set('samples', false));
+        await viewer.keyboard.press('KeyB'); // the probe's leaf box off: its edges may cross a prop's pixels
+        const chosen = propsToClick(props, lighting);
+        let litElsewhere = 0; // chosen props whose cube at the lighting origin is not the one at their origin
+        for (const i of chosen) {
+          // From above and a little aside, 0.8 m (31 units) away: the marker's top stands out of the floor it is on.
+          await viewer.evaluate((p) => window.leafcubeViewer.lookAtProp(p, 0.3, 0.2, 1, 0.8), i);
+          const at = await viewer.evaluate((p) => window.leafcubeViewer.propOnScreen(p), i);
+          const moves = await viewer.evaluate(() => window.leafcubeViewer.moves);
+          await viewer.mouse.click(at.x, at.y);
+          const pick = await viewer.evaluate(() => window.leafcubeViewer.lastPick);
+          assert.deepEqual(pick, { kind: 'prop', prop: i }, `${which}: the click at prop ${i}'s origin`);
+          assert.equal(await viewer.evaluate(() => window.leafcubeViewer.moves), moves, 'a prop click does not move the probe');
+          const lines = (await viewer.locator('#prop').innerText()).split('\n');
+          assert.deepEqual(lines, await viewer.evaluate(() => window.leafcubeViewer.propPanel));
+          const expected = expectedPanel(map.sidecar, props, lighting, i);
+          assert.equal(lines.length, expected.length, lines.join('\n'));
+          for (let k = 0; k < expected.length; k++) {
+            if (expected[k] instanceof RegExp) assert.match(lines[k], expected[k], `prop ${i} line ${k}`);
+            else assert.equal(lines[k], expected[k], `prop ${i} line ${k}`);
+          }
+          await viewer.screenshot({ path: join(OUT, `viewer-${which}-prop-${i}.png`) });
+          // The marker is lit at the lighting origin: its instance holds the Node client's cube there, bit for bit.
+          const uploaded = await viewer.evaluate((p) => window.leafcubeViewer.propInstanceCube(p), i);
+          assert.deepEqual(uploaded, Array.from(lighting.result(i).cube), `prop ${i}: the marker's cube`);
+          litElsewhere += uploaded.some((x, k) => x !== cubeAt(map.sidecar, props.origins, i)[k]) ? 1 : 0;
+          // The marker's pixels and the dot at the lighting origin (the Node client's; world hidden): drawn with the
+          // props, gone without them.
+          // The dot is seen from aside (from above it may lie behind the camera), the camera aimed at it.
+          const lo = Array.from(props.lightingOrigins.subarray(3 * i, 3 * i + 3));
+          const read = (c, half) => viewer.evaluate(([q, h]) => window.leafcubeViewer.readPixels(q.x - h, q.y - h, 2 * h, 2 * h), [c, half]);
+          const dotView = () => viewer.evaluate((p) => {
+            window.leafcubeViewer.lookAtSource(p, 1, -0.7, 0.3, 1.5);
+            return window.leafcubeViewer.sourceOnScreen(p[0], p[1], p[2]);
+          }, lo);
+          const propView = () => viewer.evaluate((p) => window.leafcubeViewer.lookAtProp(p, 0.3, 0.2, 1, 0.8), i);
+          await viewer.evaluate(() => window.leafcubeViewer.set('world', false));
+          const dot = await dotView();
+          assert.ok(Math.abs(dot.x - WIDTH / 2) < 1 && Math.abs(dot.y - HEIGHT / 2) < 1, `the dot at the centre: ${JSON.stringify(dot)}`);
+          const shown = [await read(at, 2), await read(dot, 1)];
+          await propView();
+          shown[0] = await read(at, 2);
+          await viewer.evaluate(() => window.leafcubeViewer.set('props', false));
+          const hidden = [await read(at, 2)];
+          await dotView();
+          hidden.push(await read(dot, 1));
+          assert.ok(shown[0].drawn > 0.9 && hidden[0].drawn < 0.1, `prop ${i}: marker drawn ${shown[0].drawn}, without props ${hidden[0].drawn}`);
+          assert.ok(shown[1].drawn > 0.7 && hidden[1].drawn < 0.3,
+            `prop ${i}: lighting origin ${lo} drawn ${shown[1].drawn}, without props ${hidden[1].drawn}`);
+          assert.equal(await viewer.locator('#prop').isVisible(), false, 'the props toggle closes the panel');
+          await viewer.evaluate(() => {
+            window.leafcubeViewer.set('props', true);
+            window.leafcubeViewer.set('world', true);
+          });
+        }
+        assert.ok(litElsewhere > 0, `${which}: every chosen prop's cube at its lighting origin equals the one at its origin`);
         assert.deepEqual(problems, []);
       } finally {
         await viewer.close();
