@@ -692,6 +692,142 @@ def render_browser_entities(r: dict[str, Any]) -> list[str]:
     return lines
 
 
+FIRST_ANSWER_LABEL = {  # bench/first_answer/page.js's variants, in the order rendered
+    "sidecar-fzstd": "zstd sidecar, fzstd (the default decoder)",
+    "sidecar-dszstd": "zstd sidecar, DecompressionStream('zstd')",
+    "sidecar-identity": "uncompressed sidecar, no Content-Encoding",
+    "sidecar-gzip": "uncompressed sidecar, Content-Encoding: gzip (level 9)",
+    "sidecar-br": "uncompressed sidecar, Content-Encoding: br (quality 11)",
+    "sidecar-ce-zstd": "uncompressed sidecar, Content-Encoding: zstd (the sidecar's own frame)",
+    "bsp-range": "BSP peer, range requests (header, lumps, the leaf's samples)",
+    "bsp-whole": "BSP peer, the whole file",
+    "mem-fzstd": "in memory: zstd sidecar (loader.parse, fzstd)",
+    "mem-identity": "in memory: uncompressed sidecar (loader.parse)",
+    "mem-bsp": "in memory: BSP peer",
+    "sidecar-fzstd@head": "zstd sidecar, fzstd: the last commit's loader",
+    "sidecar-identity@head": "uncompressed sidecar: the last commit's loader",
+    "sidecar-br@head": "uncompressed sidecar, br: the last commit's loader",
+}
+
+
+def _fa_ms(s: dict[str, float] | None) -> str:
+    """'median (min–max)' of a first_answer summary, already in milliseconds."""
+    if not s:
+        return "–"
+
+    def f(v: float) -> str:
+        return f"{v:.{3 if v < 1 else 2 if v < 10 else 1 if v < 100 else 0}f}"
+
+    return f"{f(s['median'])} ({f(s['min'])}–{f(s['max'])})"
+
+
+def first_answer_verdict(r: dict[str, Any]) -> tuple[str, str, str] | None:
+    """(measured, verdict, why) of issue 16's browser row from `first_answer`, or None when it was not measured."""
+    fa = r.get("first_answer")
+    if not fa or fa.get("error") or not fa.get("variants"):
+        return None
+    v = fa["variants"]
+    ok = {k: e for k, e in v.items() if "coldMs" in e}
+    sidecars = [k for k in ok if k.startswith("sidecar-") and not k.endswith("@head")]
+    peers = [k for k in ok if k.startswith("bsp-")]
+    if not sidecars or not peers:
+        return None
+
+    def best(keys: list[str], when: str) -> str:
+        return min(keys, key=lambda k: ok[k][when]["median"])
+
+    parts, met = [], []
+    for when in ("coldMs", "warmMs"):
+        s, b = best(sidecars, when), best(peers, when)
+        sm, bm = ok[s][when]["median"], ok[b][when]["median"]
+        met.append(sm <= bm)
+        parts.append(f"{when[:4]}: best sidecar {s} {sm:.1f} ms vs best peer {b} {bm:.1f} ms ({bm / sm:.1f}x)")
+    if "sidecar-fzstd" in ok:
+        fz, peer = ok["sidecar-fzstd"]["coldMs"]["median"], min(ok[k]["coldMs"]["median"] for k in peers)
+        parts.append(f"the zstd sidecar with fzstd: cold {fz:.1f} ms ({'no slower' if fz <= peer else 'slower'})")
+    mem = {k: ok[k] for k in ("mem-identity", "mem-fzstd", "mem-bsp") if k in ok}
+    if len(mem) == 3:
+        wc = [f"{mem[k]['warmMs']['median']:.2f} / {mem[k]['coldMs']['median']:.1f} ms" for k in mem]
+        parts.append(
+            f"bytes in memory to the answer (warm / cold): uncompressed sidecar {wc[0]}, zstd {wc[1]}, peer {wc[2]}"
+        )
+    sent = ("sidecar-br", "sidecar-fzstd", "bsp-range", "bsp-whole")
+    byte_parts = [f"{k} {nbytes(ok[k]['coldBytes']['median'])}" for k in sent if k in ok]
+    measured = "; ".join(parts) + "; bytes: " + ", ".join(byte_parts)
+    verdict = "met (from the first fetch), warm and cold" if all(met) else (
+        "missed "
+        + " and ".join(w for w, m in zip(("cold", "warm"), met, strict=True) if not m)
+        + " (from the first fetch)"
+    )
+    if len(mem) == 3:
+        slow = [
+            f"{w} {mem['mem-identity'][k]['median'] / mem['mem-bsp'][k]['median']:.1f}x"
+            for w, k in (("warm", "warmMs"), ("cold", "coldMs"))
+            if mem["mem-identity"][k]["median"] > mem["mem-bsp"][k]["median"]
+        ]
+        verdict += "; from bytes already in memory: " + (f"missed ({', '.join(slow)} slower)" if slow else "met")
+    why = (
+        "from the first fetch the peer pays three sequential round trips (header, lumps, the leaf's samples) or the "
+        "whole 3.5 MB file; from bytes in memory it reads one leaf, while the sidecar's constructor (lookup.js) "
+        "validates every index and decodes all sample colours into float64 (most of its warm time), and fzstd's cold "
+        "decode is the largest single cost of the zstd sidecar: serving the uncompressed buffer with Content-Encoding "
+        "br or gzip decodes natively (section First answer in the browser)"
+    )
+    return measured, verdict, why
+
+
+def render_first_answer(r: dict[str, Any]) -> list[str]:
+    """Issue 16's browser row measured (bench/first_answer/run.mjs): fetch start to the first computeLighting answer."""
+    fa = r.get("first_answer")
+    if not fa:
+        return []
+    lines = ["### First answer in the browser: the sidecar against a lazy reader of the BSP's own lumps", ""]
+    if fa.get("error") or not fa.get("variants"):
+        return [*lines, f"Not measured: {short(fa.get('error') or 'no variants', 300)}.", ""]
+    sz = fa["sizes"]
+    lines += [
+        f"`bench/first_answer/run.mjs` in headless Chromium {fa['browser']} (`/usr/bin/chromium`, pages from "
+        f"127.0.0.1, cross-origin isolated: {fa['crossOriginIsolated']}, so the timer steps by 5 us), map {fa['map']} "
+        f"({kb(sz['bsp'])}), point {' '.join(str(c) for c in fa['point'])} (info_player_start at eye height). Time "
+        "from the first fetch to the first `computeLighting` answer. Cold: a new browser context per run (empty HTTP "
+        f"cache, page modules loaded before the clock starts), {fa['reps']['cold']} runs; warm: one page, each variant "
+        f"run once to fill the cache, then {fa['reps']['warm']} runs (an HTTP-cache hit, JIT-warm code, nothing kept "
+        "in JS). The variants alternate within every repetition, side by side in one run on this shared 2-core machine "
+        "(its load moves every figure; compare within the table). Bytes: the response bodies the server sent in a cold "
+        f"run. `Accept-Encoding` sent by Chromium: {', '.join(fa.get('acceptEncoding') or ['–'])}. "
+        f"DecompressionStream('zstd'): {'supported' if fa.get('decompressionStreamZstd') else 'not supported'}. "
+        f"Sizes: manifest {nbytes(sz['manifest'])} (gzip {nbytes(sz['gzip']['manifest'])}, br "
+        f"{nbytes(sz['br']['manifest'])}), arrays.bin {kb(sz['arrays'])} (zstd-19 {kb(sz['arraysZst'])}, gzip "
+        f"{kb(sz['gzip']['arrays'])}, br {kb(sz['br']['arrays'])}).",
+        "",
+    ]
+    body = []
+    for key, label in FIRST_ANSWER_LABEL.items():
+        e = fa["variants"].get(key)
+        if e is None:
+            continue
+        if "unsupported" in e:
+            body.append([label, "–", "–", f"not measured: {e['unsupported']}"])
+            continue
+        body.append([label, nbytes(e["coldBytes"]["median"]), _fa_ms(e["coldMs"]), _fa_ms(e["warmMs"])])
+    lines += [*table(["how", "bytes (cold)", "cold (ms)", "warm (ms)"], body), ""]
+    check = fa.get("peerCheck") or {}
+    lines += [
+        "Same answer: every variant's LightingResult (every field, bit for bit) equals the uncompressed sidecar's"
+        + (f" except {', '.join(fa['mismatched'])}" if fa.get("mismatched") else "")
+        + f"; the peer (whole file) against the sidecar at {check.get('points', 0):,} points: "
+        f"{check.get('mismatches', '–')} differ. The in-memory rows start from bytes already fetched (their bytes are "
+        "what was fetched before the clock started). Over 127.0.0.1 bytes cost almost nothing, so the uncompressed "
+        "buffer with no Content-Encoding is the quickest here; over a real link every 100 kB is about 8 ms at 100 "
+        "Mbit/s, and br / gzip send 3.5x / 2.9x fewer bytes than it for a native decode.",
+        "",
+    ]
+    verdict = first_answer_verdict(r)
+    if verdict:
+        lines += [f"Verdict: {verdict[1]}. {verdict[0]}.", ""]
+    return lines
+
+
 def render(r: dict[str, Any], out_dir: Path) -> None:
     lines: list[str] = []
     mach = r["machine"]
@@ -1122,6 +1258,7 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
             ]
 
     lines += render_browser_entities(r)
+    lines += render_first_answer(r)
 
     # replay
     rp = r.get("replay")

@@ -938,6 +938,20 @@ def bench_browser_entities(quick: bool) -> dict[str, Any]:
         return dict(json.loads(out.read_text()))
 
 
+def bench_first_answer(quick: bool) -> dict[str, Any]:
+    """Headless Chromium: bench/first_answer/run.mjs (fetch start to the first answer, sidecar vs the BSP peer)."""
+    node = shutil.which("node")
+    if node is None:
+        return {"error": "node not found on PATH"}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out.json"
+        cmd = [node, str(BENCH / "first_answer" / "run.mjs"), str(out), *(["--quick"] if quick else [])]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            return {"error": f"first_answer/run.mjs exit {proc.returncode}: {proc.stderr.strip()[-500:]}"}
+        return dict(json.loads(out.read_text()))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions and points (a trial run)")
@@ -999,6 +1013,7 @@ def main() -> int:
     browser_maps = [m for m in (median_map, scaling[-1] if scaling else None) if m is not None]
     section("browser", bench_browser, browser_maps, client_points, client_reps)
     section("browser_entities", bench_browser_entities, args.quick)
+    section("first_answer", bench_first_answer, args.quick)
     replay_maps = [m for m in (median_map, largest_shared) if m is not None] + scaling
     section("replay", bench_replay, replay_maps, 200_000 if args.quick else 1_000_000, 2 if args.quick else 3)
     section(

@@ -5,13 +5,21 @@
  */
 
 import { FileLoader, Loader, LoaderUtils } from 'three';
-import { checkZstdDecoder } from './buffer.js';
+import { checkZstdDecoder, sha256Hex } from './buffer.js';
 import { parseSidecarAsync } from './core.js';
 import { SidecarError, withUrl } from './errors.js';
 import { isPlainFileName, parseLayout } from './manifest.js';
 
 const PREFIX = 'AmbientSidecarLoader: ';
 const MANIFEST_NAME = 'manifest.json';
+
+/**
+ * The sha256 of a manifest's bytes, started by `load` as soon as its layout is checked so that it runs while the
+ * buffer downloads, by the layout it is of; `parse` of that layout takes it instead of hashing after the decode (the
+ * same `manifestSha256`, one asynchronous WebCrypto round trip fewer on the way to the first answer).
+ * @type {WeakMap<object, Promise<string>>}
+ */
+const manifestHashes = new WeakMap();
 
 /**
  * The error to report: a {@link SidecarError} as it is, with the URL of the file it is about (not for an option
@@ -164,6 +172,11 @@ export class AmbientSidecarLoader extends Loader {
           fail(loaderError(e, manifestUrl));
           return;
         }
+        if (layout.manifestBytes !== null && globalThis.crypto?.subtle) {
+          const hash = sha256Hex(layout.manifestBytes);
+          hash.catch(() => {}); // a failure is reported by parse, if the buffer arrives
+          manifestHashes.set(layout, hash);
+        }
         files.load(
           bufferUrl,
           (bufferData) => {
@@ -199,7 +212,10 @@ export class AmbientSidecarLoader extends Loader {
    */
   async parse(manifest, buffer) {
     try {
-      return await parseSidecarAsync(manifest, buffer, { verifySha256: this.verifySha256, zstdDecoder: this.zstdDecoder });
+      // The layout load() checked has its manifest hash under way (see manifestHashes); anything else is hashed here.
+      const hash = typeof manifest === 'object' && manifest !== null ? manifestHashes.get(manifest) : undefined;
+      const manifestSha256 = hash === undefined ? undefined : await hash;
+      return await parseSidecarAsync(manifest, buffer, { verifySha256: this.verifySha256, zstdDecoder: this.zstdDecoder, manifestSha256 });
     } catch (e) {
       throw loaderError(e, null);
     }
