@@ -18,7 +18,7 @@ all: help
 help:
 	@echo "make demo                     build the built-in sample map's sidecar and show it"
 	@echo "make test                     install what is needed, run every test and the linters"
-	@echo "make test-client              the client's node tests (TAP in build/test-client.tap) and typecheck"
+	@echo "make test-client              the client's node tests (TAP in build/test-client.tap), the bench's BSP peer, typecheck"
 	@echo "make sidecars MAPS=dir OUT=dir  build every MAPS/*.bsp into OUT/<map>/ (make -j safe)"
 	@echo "make verify                   every shared map: build, JS lookups (100k points + entities), replay"
 	@echo "make test-browser             the real-browser test alone (installs Debian chromium if missing)"
@@ -60,8 +60,9 @@ test: test-python test-client lint
 test-python: $(STAMP) client/node_modules/.package-lock.json
 	$(PY) -m pytest -q
 
-test-client: client/node_modules/.package-lock.json
+test-client: $(STAMP) client/node_modules/.package-lock.json
 	$(SUMMARIZE) --name client --log $(BUILD)/test-client.tap -- npm --prefix client test --silent
+	$(SUMMARIZE) --name bench-peer --log $(BUILD)/test-bench-peer.tap -- node --test bench/first_answer/peer.test.mjs
 	cd client && npm run --silent typecheck
 
 lint: $(STAMP)

@@ -271,12 +271,22 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
         )
     rows.append(
         [
-            "in-process build vs srctools / sourcepp typed API; sidecar size; browser first answer",
-            "≥ 10× / no slower / ≤ 2% / no slower than a lazy BSP reader",
+            "in-process build vs srctools / sourcepp typed API; sidecar size",
+            "≥ 10× / no slower / ≤ 2%",
             "see the goals table above",
             "not addressed in this round",
-            "this round worked on batches, culling and the verifier; the build path "
-            "and the browser loader are unchanged (their rows above are re-measured)",
+            "this round worked on batches, culling, the verifier and the browser's first answer; the build "
+            "path is unchanged (its rows above are re-measured)",
+        ]
+    )
+    from bench.report import first_answer_verdict  # the browser row, from the same run's first_answer section
+
+    browser = first_answer_verdict(r)
+    rows.append(
+        [
+            "browser: first computeLighting answer, pcollab (bench/first_answer)",
+            "no slower than a lazy BSP reader, warm and cold",
+            *(browser if browser is not None else ("not measured in this run", "not measured", "")),
         ]
     )
     return rows
