@@ -24,6 +24,7 @@ from designed_maps import build_rooms, write_map
 from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.world import read_world
 from leafcube.build import build, build_in_memory
+from leafcube.reference.lookup import lookup
 from leafcube.sidecar.flatten import flatten
 from leafcube.sidecar.format import FORMAT
 from leafcube.sidecar.manifest import Manifest
@@ -179,6 +180,11 @@ def test_every_shared_map_equals_a_frombuffer_reading(path: Path | None) -> None
         assert [f["foundIn"] for f in sp["modelFiles"]] == ["gameDir"] * len(want["models"])
     else:
         expected = rotation[:, :, 2] * FALLBACK_HEIGHT + origin  # the prop's up axis, FALLBACK_HEIGHT units
+        # A raised point in a solid leaf is moved out of it (the rule's later candidates are checked in
+        # tests/sidecar/test_props_fallback.py); here: those props moved, the others did not, and none is in solid.
+        moved = lookup(a, expected.astype(np.float32)).solid
+        assert not lookup(a, a.propLightingOrigins).solid.any(), "a fallback point lies in a solid leaf"
+        expected[moved] = a.propLightingOrigins[moved]
         np.testing.assert_array_equal(a.propInfo[:, 3], 2)
         assert sp["lightingOriginSources"]["fallback"] == want["count"]
         assert any("lit at the fallback point" in w for w in result.warnings)

@@ -111,9 +111,14 @@ The lighting origin, in the engine's order (Source SDK 2013 ``staticpropmgr.cpp`
    attachment) is not resolved: the prop gets the fallback and ``modelFiles[m].problem`` says so.
 2. else the fallback (``staticProps.fallback`` says it in words): when the MDL's header was read
    (the attachment case), ``M * (scale * (hull_min + hull_max) / 2) + origin``; otherwise
-   ``M * (0, 0, 16 * scale) + origin``, the origin raised 16 units along the prop's up axis (its
-   measured error is in the README's "Static props"). Never the bare origin: a prop's origin is on
-   the floor and often in its solid leaf.
+   the first of these points not in a solid leaf (the BSP tree's walk, on the point as stored in
+   float32): ``M * (0, 0, 16 * scale) + origin``, the origin raised 16 units along the prop's up
+   axis; the bare origin; ``M * (0, 0, -16 * scale) + origin``; the first point k/64 (k = 1..64) of
+   the way from the raised point to the box centre of the non-solid leaf of the prop's sprp leaf
+   list (its first 64 entries) whose box is nearest the raised point (ties: the lower leaf index);
+   else the raised point, with a warning (the order and its measured error are in the README's
+   "Static props"). A prop's origin is on the floor and often in its solid leaf; a wall sign's up
+   axis can point into its wall.
 
 ``M * p + o`` is summed as mathlib's VectorTransform: ``p.x * M[i][0] + p.y * M[i][1] + p.z *
 M[i][2] + o[i]`` for row i, with ``M`` from float64 sines and cosines of the angles in radians.

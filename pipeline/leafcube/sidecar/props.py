@@ -28,11 +28,24 @@ from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.mapflags import MapFlags, read_map_flags
 from leafcube.bsp.pakfile import Pakfile, open_pakfile, pakfile_where
 from leafcube.bsp.staticprops import StaticProps, read_static_props
-from leafcube.bsp.structs import LUMP_ENTITIES, STATIC_PROP_USE_LIGHTING_ORIGIN
+from leafcube.bsp.structs import (
+    DLEAF_T,
+    DLEAF_V0_T,
+    DMODEL_T,
+    DNODE_T,
+    DPLANE_T,
+    LUMP_ENTITIES,
+    LUMP_LEAFS,
+    LUMP_MODELS,
+    LUMP_NODES,
+    LUMP_PLANES,
+    STATIC_PROP_USE_LIGHTING_ORIGIN,
+)
 from leafcube.errors import BspFormatError
 from leafcube.model.baked import collect_baked
 from leafcube.model.files import ModelFiles
 from leafcube.model.mdl import MdlHeader, parse_mdl_header
+from leafcube.sidecar.format import CONTENTS_SOLID
 from leafcube.sidecar.manifest import (
     LIGHTING_ORIGIN_SOURCES,
     BakedInfo,
@@ -50,11 +63,26 @@ FLOAT32_MAX: Final = float(np.finfo(np.float32).max)
 # The fallback's height above the prop's origin along the prop's own up axis (Source units): see
 # FALLBACK_RULE and the README's "Static props" for how it was chosen and what it costs.
 FALLBACK_HEIGHT: Final = 16.0
+# The fallback's candidate points, tried in this order (ordered by their measured distance to the engine's
+# point, README "Static props"); the first whose leaf is not solid is the prop's lighting origin.
+FALLBACK_CANDIDATES: Final = ("raised", "origin", "lowered", "leaf walk")
+# The leaf walk's samples: k / FALLBACK_WALK_STEPS of the way from the raised point to a leaf's box centre.
+FALLBACK_WALK_STEPS: Final = 64
+# The leaf walk looks at the first FALLBACK_WALK_LEAVES entries of a prop's leaf list (the shared maps' longest
+# has 10) and walks WALK_CHUNK props at a time, so a lying lump cannot make it allocate much.
+FALLBACK_WALK_LEAVES: Final = 64
+WALK_CHUNK: Final = 4096
 FALLBACK_RULE: Final = (
     "A prop without flag 0x2 whose MDL is absent, refused or has an attachment-relative illumposition is lit "
     "at the centre of its MDL's hull box (hull_min..hull_max) through its transform when that header was "
-    f"read, else at its origin raised {FALLBACK_HEIGHT:g} units along its own up axis "
-    "(AngleMatrix(pitch, yaw, roll) x (0, 0, 16) + origin): the bare origin is often in the floor's solid leaf."
+    "read, else at the first of these points not in a solid leaf: its origin raised "
+    f"{FALLBACK_HEIGHT:g} units along its own up axis (AngleMatrix(pitch, yaw, roll) x (0, 0, "
+    f"{FALLBACK_HEIGHT:g}) x scale + origin); its bare origin; its origin lowered {FALLBACK_HEIGHT:g} units "
+    f"along that axis; the first of the points k/{FALLBACK_WALK_STEPS} (k = 1..{FALLBACK_WALK_STEPS}) of the way "
+    "from the raised point to the box centre of the non-solid leaf among the first "
+    f"{FALLBACK_WALK_LEAVES} of its sprp leaf list whose box is nearest the raised "
+    "point (ties: the lower leaf index). When every one is in a solid leaf (or the tree was not read), the "
+    "raised point."
 )
 MAX_LISTED: Final = 5  # props named in one warning
 
@@ -87,6 +115,166 @@ def transform_points(angles: np.ndarray, origins: np.ndarray, points: np.ndarray
     o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
     out: np.ndarray = p[:, 0:1] * m[:, :, 0] + p[:, 1:2] * m[:, :, 1] + p[:, 2:3] * m[:, :, 2] + o
     return out
+
+
+@dataclass(frozen=True)
+class SolidTree:
+    """The world's BSP tree, enough to tell which points are in a solid leaf: the fallback's only use of
+    the map's geometry. The walk is the sidecar's (``leafcube.reference.lookup.find_leaves``: from the
+    head node, ``n.x*p.x + n.y*p.y + n.z*p.z - dist >= 0`` goes front, float64 of the stored float32
+    planes), here on the lumps as stored, so a point gets the leaf a client's lookup gives it."""
+
+    node_planes: np.ndarray  # float64 [N, 4]: each node's plane
+    children: np.ndarray  # int64 [N, 2]: >= 0 a node, < 0 the leaf -1 - child
+    head: int
+    solid: np.ndarray  # bool [L]: contents & CONTENTS_SOLID
+    leaf_mins: np.ndarray  # float64 [L, 3]
+    leaf_maxs: np.ndarray  # float64 [L, 3]
+
+    def in_solid(self, points: np.ndarray) -> np.ndarray:
+        """bool [N]: whether each point (float64 [N, 3]) is in a solid leaf; a NaN or infinite point counts
+        as solid (it is no candidate)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        current = np.full(len(p), self.head, dtype=np.int64)
+        active = np.arange(len(p))
+        for _ in range(len(self.children)):  # bounded by the node count: ends for any tree
+            if active.size == 0:
+                break
+            plane = self.node_planes[current[active]]
+            q = p[active]
+            d = plane[:, 0] * q[:, 0] + plane[:, 1] * q[:, 1] + plane[:, 2] * q[:, 2] - plane[:, 3]
+            nxt = np.where(d >= 0, self.children[current[active], 0], self.children[current[active], 1])
+            current[active] = nxt
+            active = active[nxt >= 0]
+        out = np.ones(len(p), dtype=bool)  # a walk that did not end (a cycle) counts as solid
+        done = current < 0
+        out[done] = self.solid[-1 - current[done]]
+        out[~np.isfinite(p).all(axis=1)] = True
+        return out
+
+
+def read_solid_tree(bsp: BspFile) -> SolidTree:
+    """The :class:`SolidTree` of ``bsp``'s world (model 0's head node). Raises
+    :class:`~leafcube.errors.BspFormatError` naming the lump when an index points outside its lump."""
+    planes = bsp.lump_array(LUMP_PLANES, DPLANE_T)
+    nodes = bsp.lump_array(LUMP_NODES, DNODE_T)
+    leaf_version = bsp.entry(LUMP_LEAFS).version
+    if leaf_version not in (0, 1):
+        raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected lump version 0 or 1, found {leaf_version}")
+    leafs = bsp.lump_array(LUMP_LEAFS, DLEAF_V0_T if leaf_version == 0 else DLEAF_T)
+    models = bsp.lump_array(LUMP_MODELS, DMODEL_T)
+    head = int(models[0]["headnode"]) if len(models) else -1
+    if not 0 <= head < len(nodes):
+        raise BspFormatError(f"{bsp.where(LUMP_MODELS)}: world head node {head} is outside the {len(nodes)} nodes")
+    plane_index = nodes["planenum"].astype(np.int64)
+    if len(plane_index) and not (plane_index.min() >= 0 and plane_index.max() < len(planes)):
+        raise BspFormatError(f"{bsp.where(LUMP_NODES)}: a planenum is outside the {len(planes)} planes")
+    children = nodes["children"].astype(np.int64)
+    if len(children) and not (-len(leafs) <= children.min() and children.max() < len(nodes)):
+        raise BspFormatError(
+            f"{bsp.where(LUMP_NODES)}: a child is outside the {len(nodes)} nodes and {len(leafs)} leafs"
+        )
+    node_planes = np.concatenate(
+        [planes["normal"].astype(np.float64), planes["dist"].astype(np.float64)[:, None]], axis=1
+    )[plane_index]
+    return SolidTree(
+        node_planes=node_planes.reshape(-1, 4),
+        children=children.reshape(-1, 2),
+        head=head,
+        solid=np.bitwise_and(leafs["contents"].astype(np.int64), CONTENTS_SOLID) != 0,
+        leaf_mins=leafs["mins"].astype(np.float64),
+        leaf_maxs=leafs["maxs"].astype(np.float64),
+    )
+
+
+def _as_stored(points: np.ndarray) -> np.ndarray:
+    """The float64 value of each point as the sidecar stores it (float32): its leaf is the client's."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        out: np.ndarray = points.astype(np.float32).astype(np.float64)
+    return out
+
+
+def _leaf_walk(
+    tree: SolidTree, start: np.ndarray, first: np.ndarray, count: np.ndarray, leaves: np.ndarray
+) -> np.ndarray:
+    """float64 [K, 3]: for each start point (its prop's leaf list ``leaves[first:first + count]``), the
+    first point k / FALLBACK_WALK_STEPS (k = 1..) of the way to the box centre of the list's non-solid
+    leaf whose box is nearest ``start`` (ties: the lower leaf index) that is not in a solid leaf; NaN where
+    none is (no such leaf, or every sample is solid)."""
+    out = np.full((len(start), 3), np.nan)
+    k = len(start)
+    lengths = np.clip(count, 0, None)
+    row = np.repeat(np.arange(k), lengths)
+    if row.size == 0:
+        return out
+    offset = np.arange(row.size) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    leaf = leaves[first[row] + offset].astype(np.int64)
+    keep = (leaf < len(tree.solid)) & ~tree.solid[np.minimum(leaf, len(tree.solid) - 1)]
+    row, leaf = row[keep], leaf[keep]
+    if row.size == 0:
+        return out
+    mins, maxs = tree.leaf_mins[leaf], tree.leaf_maxs[leaf]
+    gap = np.linalg.norm(np.clip(start[row], mins, maxs) - start[row], axis=1)
+    order = np.lexsort((leaf, gap, row))  # per row: nearest box first, then the lower leaf index
+    row, leaf = row[order], leaf[order]
+    head = np.flatnonzero(np.r_[True, row[1:] != row[:-1]])
+    rows, target = row[head], (tree.leaf_mins[leaf[head]] + tree.leaf_maxs[leaf[head]]) / 2
+    t = np.arange(1, FALLBACK_WALK_STEPS + 1, dtype=np.float64) / FALLBACK_WALK_STEPS
+    a = start[rows]
+    samples = _as_stored(a[:, None, :] + t[None, :, None] * (target - a)[:, None, :])
+    clear = ~tree.in_solid(samples.reshape(-1, 3)).reshape(len(rows), FALLBACK_WALK_STEPS)
+    found = clear.any(axis=1)
+    pick = np.argmax(clear, axis=1)
+    out[rows[found]] = samples[found, pick[found]]
+    return out
+
+
+def fallback_points(
+    angles: np.ndarray,
+    origins: np.ndarray,
+    scale: np.ndarray,
+    tree: SolidTree | None,
+    first_leaf: np.ndarray,
+    leaf_count: np.ndarray,
+    leaves: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(float64 [R, 3] points, int8 [R] candidate) of the fallback without a hull box (FALLBACK_RULE):
+    the first of :data:`FALLBACK_CANDIDATES` whose point (as float32) is not in a solid leaf of ``tree``.
+    ``candidate`` indexes FALLBACK_CANDIDATES, -1 where every one is solid (the raised point is kept);
+    without a tree every prop gets the raised point (candidate 0). ``scale`` is float64 [R, 3]; the leaf
+    list is the sprp's (``leaves[first_leaf[i]:first_leaf[i] + leaf_count[i]]``, a range past its end
+    clipped to it)."""
+    count = len(origins)
+    up = np.tile([0.0, 0.0, FALLBACK_HEIGHT], (count, 1)) * scale
+    raised = transform_points(angles, origins, up)
+    chosen = np.zeros(count, dtype=np.int8)
+    if tree is None or count == 0:
+        return raised, chosen
+    out = raised.copy()
+    pending = tree.in_solid(_as_stored(raised))
+    chosen[pending] = -1
+    first = np.clip(first_leaf.astype(np.int64), 0, len(leaves))
+    count_in = np.clip(np.minimum(leaf_count.astype(np.int64), len(leaves) - first), 0, FALLBACK_WALK_LEAVES)
+    for index in range(1, len(FALLBACK_CANDIDATES)):
+        rows = np.flatnonzero(pending)
+        if rows.size == 0:
+            break
+        if index == 1:  # the bare origin
+            points = origins[rows]
+        elif index == 2:  # the origin lowered along the up axis
+            points = transform_points(angles[rows], origins[rows], -up[rows])
+        else:  # the leaf walk, WALK_CHUNK props at a time
+            points = np.concatenate(
+                [
+                    _leaf_walk(tree, raised[part], first[part], count_in[part], leaves)
+                    for part in np.array_split(rows, -(-rows.size // WALK_CHUNK))
+                ]
+            )
+        clear = ~tree.in_solid(_as_stored(points))
+        out[rows[clear]] = points[clear]
+        chosen[rows[clear]] = index
+        pending[rows[clear]] = False
+    return out, chosen
 
 
 @dataclass(frozen=True)
@@ -181,9 +369,11 @@ def _listed(indices: np.ndarray) -> str:
 
 
 def lighting_origins(
-    sp: StaticProps, models: list[ModelLookup], where: str
+    sp: StaticProps, models: list[ModelLookup], where: str, tree: SolidTree | None = None
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """(float32 [R, 3] lighting origins, int32 [R] sources, warnings) in the engine's order (module docstring)."""
+    """(float32 [R, 3] lighting origins, int32 [R] sources, warnings) in the engine's order (module docstring).
+    ``tree`` is the map's (:func:`read_solid_tree`): the fallback's raised point moves out of a solid leaf
+    (:func:`fallback_points`); without it the raised point is used as it is."""
     p = sp.props
     count = len(p) if sp.decoded else 0
     origins = p["origin"].astype(np.float64).reshape(count, 3)
@@ -249,6 +439,19 @@ def lighting_origins(
             "infinite lightingOrigin, which is not used: the MDL's illumposition or the fallback is"
         )
     fallback = source == ORIGIN_FALLBACK
+    # Only the raised-point fallback moves; the other rows keep their point bit for bit.
+    movable = np.flatnonzero(fallback & placed & ~beyond & ~has_hull)
+    if tree is not None and movable.size:
+        leaf_range = (p["firstLeaf"][movable], p["leafCount"][movable])
+        points, chosen = fallback_points(
+            angles[movable], origins[movable], scale[movable], tree, *leaf_range, sp.leaves
+        )
+        out[movable] = points
+        if (chosen < 0).any():
+            warnings.append(
+                f"{where}: {_props(movable[chosen < 0])} lit at the raised fallback point in a solid leaf: "
+                "the bare origin, the lowered point and the leaf walk are in solid leaves too"
+            )
     missing: list[int] = []
     for m in sorted({int(i) for i in model_index[fallback]}):
         rows = np.flatnonzero(fallback & (model_index == m))
@@ -405,7 +608,12 @@ def flatten_props(
     models, model_warnings = look_up_models(sp.models, files)
     warnings.extend(f"{where}: {w}" for w in model_warnings)
     arrays = prop_arrays(sp)
-    origins, source, origin_warnings = lighting_origins(sp, models, where)
+    try:
+        tree: SolidTree | None = read_solid_tree(bsp)
+    except BspFormatError as exc:  # the props still build: the fallback is then not moved out of solid
+        tree = None
+        warnings.append(f"{exc}; the fallback lighting origins are not tested against solid leaves")
+    origins, source, origin_warnings = lighting_origins(sp, models, where, tree)
     warnings.extend(origin_warnings)
     warnings.extend(files.warnings)
     arrays["propInfo"][:, 3] = source
