@@ -1012,3 +1012,162 @@ describe('leafcube-client/webgpu node materials (structure; pixels: test/browser
     assert.equal(webgpu.isLeafcubeNodeMaterial(new THREE.MeshLambertMaterial()), false);
   });
 });
+
+describe("patchAmbientCubeMaterial irradiance: 'vertexColor' (baked props)", () => {
+  it("leaves the default program as it was: 'cube' and no option compile the same shaders and key", () => {
+    for (const [Ctor, lib] of MATERIALS) {
+      for (const parameters of [{}, { instancing: true }]) {
+        const plain = compile(patchAmbientCubeMaterial(new Ctor()), lib, parameters);
+        const cube = compile(patchAmbientCubeMaterial(new Ctor(), { irradiance: 'cube' }), lib, parameters);
+        assert.equal(cube.vertexShader, plain.vertexShader, `${lib}: vertex`);
+        assert.equal(cube.fragmentShader, plain.fragmentShader, `${lib}: fragment`);
+        assert.ok(!plain.fragmentShader.includes('vLeafcubeVertexIrradiance') && !plain.vertexShader.includes('vLeafcubeVertexIrradiance'));
+      }
+      assert.equal(patchAmbientCubeMaterial(new Ctor(), { irradiance: 'cube' }).customProgramCacheKey(), 'leafcube-ambient-cube/4');
+    }
+  });
+
+  it('reads the color attribute in the vertex stage and adds it to the irradiance, in its own program', () => {
+    for (const [Ctor, lib] of MATERIALS) {
+      for (const localLightSpecular of [false, true]) {
+        const m = patchAmbientCubeMaterial(new Ctor(), { irradiance: 'vertexColor', localLightSpecular });
+        const s = compile(m, lib);
+        assert.match(s.vertexShader, /#if ! defined\( USE_COLOR \) && ! defined\( USE_COLOR_ALPHA \)\nin vec3 color;/);
+        assert.match(s.vertexShader, /vLeafcubeVertexIrradiance = color\.rgb;/);
+        const f = s.fragmentShader;
+        assert.match(f, /in vec3 vLeafcubeVertexIrradiance;/);
+        // After the cube (or cube + lights) is written, inside RE_IndirectDiffuse, before the lightmap adds.
+        const add = f.indexOf('irradiance += PI * vLeafcubeVertexIrradiance;');
+        const cube = localLightSpecular ? f.indexOf('irradiance = PI * leafcubeAmbientCube') : f.indexOf('irradiance = PI * leafcubeLighting');
+        assert.ok(cube > 0 && add > cube && add < f.indexOf('#include <lights_fragment_maps>'), `${lib}: order`);
+        assert.equal(m.customProgramCacheKey(), `leafcube-ambient-cube/4${localLightSpecular ? '+specular' : ''}+vertexColor`);
+        assert.equal(m.clone().customProgramCacheKey(), m.customProgramCacheKey(), 'a clone keeps it');
+      }
+    }
+  });
+
+  it('switches on a patched material (a new program), refuses unknown modes and vertexColors: true', () => {
+    const m = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial());
+    const version = m.version;
+    patchAmbientCubeMaterial(m, { irradiance: 'vertexColor' });
+    assert.equal(m.customProgramCacheKey(), 'leafcube-ambient-cube/4+vertexColor');
+    assert.ok(m.version > version, 'needsUpdate');
+    patchAmbientCubeMaterial(m, {});
+    assert.equal(m.customProgramCacheKey(), 'leafcube-ambient-cube/4+vertexColor', 'an absent option keeps it');
+    patchAmbientCubeMaterial(m, { irradiance: 'cube' });
+    assert.equal(m.customProgramCacheKey(), 'leafcube-ambient-cube/4');
+    for (const bad of ['vertexColors', 'color', 1, null]) {
+      assert.throws(() => patchAmbientCubeMaterial(new THREE.MeshLambertMaterial(), { irradiance: bad }),
+        /AmbientCubeMaterial: irradiance must be one of 'cube', 'vertexColor', got/);
+    }
+    const v = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ vertexColors: true }), { irradiance: 'vertexColor' });
+    assert.throws(() => compile(v, 'lambert'), /irradiance 'vertexColor' reads the color attribute as light: set the material's vertexColors to false \(found true\)/);
+  });
+
+  it('createBakedPropMesh binds options.lighting (cube and local lights) to the mesh', () => {
+    // A StaticProps stand-in with one baked prop of 3 vertices (the members createBakedPropMesh reads).
+    const props = {
+      origins: new Float32Array([10, 20, 30]), angles: new Float32Array(3), scales: new Float32Array([1]),
+      model: () => 0, modelName: () => 'models/x.mdl', bakedVertexCount: () => 3,
+      bakedLinearColors: () => new Float32Array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]),
+    };
+    const geometry = new THREE.BufferGeometry();
+    geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(9), 3));
+    const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial(), { irradiance: 'vertexColor' });
+    const r = createLightingResult();
+    r.cube.set(CUBE);
+    r.count = 1;
+    r.type[0] = 1;
+    r.position.set([1, 2, 3]);
+    r.color.set([4, 5, 6]);
+    r.attenuation.set([0, 0, 1, 0]);
+    r.cone.set([-2, -2, 1]);
+    const mesh = all.createBakedPropMesh(/** @type {any} */ (props), 0, geometry, material, { lighting: r, scale: 2 });
+    const u = getBoundAmbientCube(mesh);
+    assert.ok(u instanceof AmbientCubeUniforms);
+    assert.deepEqual(u.get(new Float32Array(18)), CUBE);
+    assert.equal(u.lightCount, 1);
+    assert.equal(u.lightInfo.y, 2, 'the scale');
+    assert.deepEqual(Array.from(mesh.geometry.getAttribute('color').array), Array.from(props.bakedLinearColors()));
+    assert.equal(getBoundAmbientCube(all.createBakedPropMesh(/** @type {any} */ (props), 0, geometry, material)), undefined,
+      'no binding without options.lighting');
+  });
+});
+
+describe("StaticPropInstances { baked }: baked props drawn with irradiance 'vertexColor' and bakedLighting", async () => {
+  const { StaticPropLighting } = await import('../src/props.js');
+  // The format 1.2 fixture of test/props.test.mjs (props 1 and 3 baked; style 32 lights baked prop 1), in brief.
+  const origins = [[10, 30, -60], [40, 50, -64], [-30, 10, -40], [8, -10, -50]];
+  const tree = {
+    ...lightTree([
+      light({ origin: [20, 40, 10], intensity: [400, 300, 200] }),
+      light({ origin: [50, 30, 0], intensity: [90, 90, 90], style: 32, cluster: 0 }),
+      light({ origin: [-40, 0, 30], intensity: [50, 60, 70], style: 33, cluster: 2 }),
+    ], { lightStyles: [{ style: 32, pattern: 'm', startsOn: true, targetnames: ['lamp'] },
+      { style: 33, pattern: 'mz', startsOn: true, targetnames: ['flicker'] }] }),
+    leafContents: [1, 0, 0, 0, 0],
+    propOrigins: origins,
+    propAngles: origins.map((_, i) => [0, 45 * i, 0]),
+    propScales: origins.map(() => 1),
+    propFades: origins.map(() => [-1, 0]),
+    propInfo: origins.map((_, i) => [[0, 1, 1, 0][i], i, 0, 0]),
+    propLightingOrigins: [[10, 30, 5], [40, 50, -20], [-30, 10, 20], [8, -10, 0]],
+    propBaked: [[0, 0], [0, 3], [0, 0], [3, 1]],
+    bakedMeshes: [[0, 0, 3], [1, 3, 2], [0, 5, 2], [0, 7, 1]],
+    bakedColors: Array.from({ length: 8 }, (_, v) => [v * 30, 255 - v * 20, 128, 255]),
+  };
+  const built = await buildSidecar(tree, { formatVersion: '1.2' });
+  const s = parseSidecar({ ...built.manifest, staticProps: {
+    lumpVersion: 10, recordSize: 72, compressed: false, reason: null, models: ['models/a.mdl', 'models/b.mdl'],
+    modelFiles: [{ foundIn: null, illumPosition: null, problem: 'not found' }, { foundIn: null, illumPosition: null, problem: 'not found' }],
+    lightingOriginSources: { stored: 4, illumposition: 0, fallback: 0 }, fallback: 'test',
+    baked: { flavour: 'hdr', props: 2, refused: [], missing: [], reason: null },
+  } }, built.stored);
+  const box = new THREE.BoxGeometry(1, 1, 1);
+  const lod0 = (n) => {
+    const g = new THREE.BufferGeometry();
+    g.setAttribute('position', new THREE.BufferAttribute(new Float32Array(3 * n), 3));
+    return g;
+  };
+
+  it('draws baked props as meshes of their own bound to bakedLighting, the others instanced', () => {
+    const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial());
+    const bakedMaterial = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial(), { irradiance: 'vertexColor' });
+    const asked = [];
+    const instances = new all.StaticPropInstances(s, { geometry: () => box, material, baked: {
+      material: bakedMaterial, geometry: (prop, model, name) => {
+        asked.push([prop, model, name]);
+        return lod0(s.staticProps.bakedVertexCount(prop, 0));
+      } } });
+    assert.deepEqual(asked, [[1, 1, 'models/b.mdl'], [3, 0, 'models/a.mdl']]);
+    assert.deepEqual([...instances.instanceOf], [0, -1, 0, -1], 'baked props are not instanced');
+    assert.deepEqual([...instances.bakedMeshes.keys()], [1, 3]);
+    const lighting = instances.lighting;
+    assert.ok(lighting instanceof StaticPropLighting);
+    for (const [i, mesh] of instances.bakedMeshes) {
+      assert.equal(mesh.material, bakedMaterial);
+      assert.ok(instances.group.children.includes(mesh));
+      const r = lighting.bakedLighting(i);
+      const u = getBoundAmbientCube(mesh);
+      assert.deepEqual(u.get(new Float32Array(18)), Float32Array.from(r.cube));
+      assert.equal(u.lightCount, r.count);
+    }
+    const u1 = getBoundAmbientCube(instances.bakedMeshes.get(1));
+    assert.ok(lighting.bakedLighting(1).count > 0, 'fixture: baked prop 1 has a styled light');
+    const before = u1.getLights(new Float32Array(84));
+    assert.equal(instances.refresh(), 0, 'nothing changed');
+    // Switching style 32 off re-uploads baked prop 1 (its uploaded mask had the style; the new result has not).
+    s.lightStyles.setValue(32, 0);
+    assert.ok(instances.refresh() >= 1);
+    assert.equal(u1.lightCount, lighting.bakedLighting(1).count);
+    assert.notDeepEqual(u1.getLights(new Float32Array(84)), before);
+    s.lightStyles.setValue(32, 1);
+    instances.refresh();
+    assert.deepEqual(u1.getLights(new Float32Array(84)), before, 'switched back on');
+    instances.dispose();
+    assert.equal(instances.group.children.length, 0);
+    assert.equal(instances.bakedMeshes.size, 0);
+    assert.throws(() => new all.StaticPropInstances(s, { geometry: () => box, material, baked: { material: bakedMaterial } }),
+      /StaticPropInstances: options.baked needs geometry/);
+  });
+});

@@ -92,6 +92,12 @@ export declare function patchAmbientCubeMaterial<M extends Material>(
     fallbackCube?: CubeValues;
     /** The local lights go through three's direct-light BRDF (Phong, Standard, Physical highlights); default false. */
     localLightSpecular?: boolean;
+    /**
+     * 'cube' (default): the cube plus the local lights. 'vertexColor': the geometry's `color` attribute (linear RGB
+     * irradiance per vertex, e.g. createBakedPropMesh's baked colours) adds to them: a baked prop bound to its
+     * `bakedLighting(i)` is lit as the engine lights it. The material's vertexColors must stay false.
+     */
+    irradiance?: 'cube' | 'vertexColor';
   },
 ): M;
 /** Whether a material was patched (or cloned from a patched one). */

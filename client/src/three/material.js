@@ -145,6 +145,35 @@ const FRAGMENT_IRRADIANCE = /* glsl */ `
 `;
 
 /**
+ * irradiance: 'vertexColor', inserted before FRAGMENT_IRRADIANCE's last #endif (inside RE_IndirectDiffuse): the baked
+ * light of the vertex colours (linear, interpolated per vertex as the engine's per-vertex lighting) adds to the bound
+ * lighting (a baked prop's: its styled lights alone). Only then: the default program's text stays as it was.
+ */
+const FRAGMENT_VERTEX_IRRADIANCE = /* glsl */ `
+	irradiance += PI * vLeafcubeVertexIrradiance;
+`;
+const FRAGMENT_IRRADIANCE_VERTEX_COLOR = FRAGMENT_IRRADIANCE.replace(/#endif\n$/, `${FRAGMENT_VERTEX_IRRADIANCE}#endif\n`);
+
+/** irradiance: 'vertexColor': the vertex stage reads the geometry's `color` attribute as irradiance. */
+const VERTEX_IRRADIANCE_DECLARATIONS = /* glsl */ `
+#define LEAFCUBE_VERTEX_IRRADIANCE
+#if ! defined( USE_COLOR ) && ! defined( USE_COLOR_ALPHA )
+in vec3 color; // three declares it itself when it uses vertex or instance colours
+#endif
+out vec3 vLeafcubeVertexIrradiance;
+`;
+const VERTEX_IRRADIANCE_COPY = /* glsl */ `
+	vLeafcubeVertexIrradiance = color.rgb;
+`;
+const FRAGMENT_IRRADIANCE_DECLARATIONS = /* glsl */ `
+#define LEAFCUBE_VERTEX_IRRADIANCE
+in vec3 vLeafcubeVertexIrradiance;
+`;
+
+/** The values of the patch's `irradiance` option. */
+const IRRADIANCE_MODES = Object.freeze(['cube', 'vertexColor']);
+
+/**
  * @param {string} source
  * @param {string} anchor
  * @param {string} where
@@ -343,6 +372,7 @@ export class AmbientCubeUniforms {
  * @property {string} previousKey the material's own program cache key part
  * @property {((...args: any[]) => void) | null} previousRender the material's own onBeforeRender
  * @property {boolean} specular localLightSpecular: the local lights go through three's direct-light BRDF
+ * @property {'cube' | 'vertexColor'} irradiance 'vertexColor': the `color` attribute adds to the irradiance
  * @property {{ value: import('three').Texture }} instanceLights the sampler uniform of instanced draws: the drawn
  *   InstancedMesh's lights texture (set per draw), else a 1x1 texture that means no lights
  */
@@ -376,16 +406,24 @@ function onBeforeCompileAmbientCube(shader, renderer) {
   // three defines USE_INSTANCING in the vertex shader only; the program parameters say it for both stages.
   const instanced = /** @type {any} */ (shader).instancing === true ? '#define LEAFCUBE_INSTANCED\n' : '';
   const specular = state?.specular === true ? '#define LEAFCUBE_LOCAL_SPECULAR\n' : '';
+  const vertexIrradiance = state?.irradiance === 'vertexColor';
+  if (vertexIrradiance && /** @type {any} */ (this).vertexColors === true) {
+    // three would also multiply the albedo by the colour (its USE_COLOR), and declare the attribute a second time.
+    throw new Error(`${PREFIX}irradiance 'vertexColor' reads the color attribute as light: set the material's ` +
+      'vertexColors to false (found true)');
+  }
   if (instanced !== '' && state !== undefined) {
     /** @type {any} */ (shader).uniforms ??= {};
     /** @type {any} */ (shader).uniforms[INSTANCE_LIGHTS_UNIFORM] = state.instanceLights;
   }
   shader.fragmentShader = shader.fragmentShader
-    .replace(FRAGMENT_COMMON, `${FRAGMENT_COMMON}\n${instanced}${specular}${FRAGMENT_DECLARATIONS}`)
-    .replace(FRAGMENT_ANCHOR, `${FRAGMENT_IRRADIANCE}\n${FRAGMENT_ANCHOR}`);
+    .replace(FRAGMENT_COMMON, `${FRAGMENT_COMMON}\n${instanced}${specular}${FRAGMENT_DECLARATIONS}` +
+      (vertexIrradiance ? FRAGMENT_IRRADIANCE_DECLARATIONS : ''))
+    .replace(FRAGMENT_ANCHOR, `${vertexIrradiance ? FRAGMENT_IRRADIANCE_VERTEX_COLOR : FRAGMENT_IRRADIANCE}\n${FRAGMENT_ANCHOR}`);
   shader.vertexShader = shader.vertexShader
-    .replace(VERTEX_COMMON, `${VERTEX_COMMON}\n${instanced}${LEAFCUBE_VERTEX_DECLARATIONS}`)
-    .replace(VERTEX_ANCHOR, `${VERTEX_ANCHOR}\n${LEAFCUBE_VERTEX_COPY}`);
+    .replace(VERTEX_COMMON, `${VERTEX_COMMON}\n${instanced}${LEAFCUBE_VERTEX_DECLARATIONS}` +
+      (vertexIrradiance ? VERTEX_IRRADIANCE_DECLARATIONS : ''))
+    .replace(VERTEX_ANCHOR, `${VERTEX_ANCHOR}\n${LEAFCUBE_VERTEX_COPY}${vertexIrradiance ? VERTEX_IRRADIANCE_COPY : ''}`);
 }
 
 /**
@@ -427,7 +465,8 @@ function onBeforeRenderAmbientCube(renderer, scene, camera, geometry, object, gr
  */
 function programCacheKeyAmbientCube() {
   const state = PATCHED.get(this);
-  const key = state?.specular === true ? `${CACHE_KEY}+specular` : CACHE_KEY;
+  let key = state?.specular === true ? `${CACHE_KEY}+specular` : CACHE_KEY;
+  if (state?.irradiance === 'vertexColor') key += '+vertexColor';
   return state && state.previousKey ? `${key}|${state.previousKey}` : key;
 }
 
@@ -442,7 +481,8 @@ function cloneAmbientCube() {
   const copy = new Ctor().copy(this);
   const cube = new Float32Array(18);
   state.fallback.get(cube);
-  return patchAmbientCubeMaterialWith(copy, cube, state.previousCompile, state.previousKey, state.previousRender, state.specular);
+  return patchAmbientCubeMaterialWith(copy, cube, state.previousCompile, state.previousKey, state.previousRender, state.specular,
+    state.irradiance);
 }
 
 /**
@@ -452,8 +492,9 @@ function cloneAmbientCube() {
  * @param {string} previousKey
  * @param {PatchState['previousRender']} previousRender
  * @param {boolean} specular
+ * @param {'cube' | 'vertexColor'} irradiance
  */
-function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, previousKey, previousRender, specular) {
+function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, previousKey, previousRender, specular, irradiance) {
   /** @type {any} */
   const m = material;
   const lib = SHADER_LIB_OF.find(([flag]) => m[flag] === true);
@@ -469,6 +510,7 @@ function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, p
     previousKey,
     previousRender,
     specular,
+    irradiance,
     instanceLights: { value: NO_INSTANCE_LIGHTS },
   };
   PATCHED.set(m, state);
@@ -489,13 +531,17 @@ function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, p
  * @template {import('three').Material} M
  * @param {M} material MeshLambertMaterial, MeshPhongMaterial, MeshToonMaterial, MeshStandardMaterial or
  *   MeshPhysicalMaterial
- * @param {{ fallbackCube?: ArrayLike<number>, localLightSpecular?: boolean }} [options] `fallbackCube`: 18 linear
- *   values (Source face order) for meshes drawn with no binding (default zeros: black ambient);
+ * @param {{ fallbackCube?: ArrayLike<number>, localLightSpecular?: boolean, irradiance?: 'cube' | 'vertexColor' }} [options]
+ *   `fallbackCube`: 18 linear values (Source face order) for meshes drawn with no binding (default zeros: black ambient);
  *   `localLightSpecular` (default false): the four local lights go through three's direct-light BRDF instead of the
  *   irradiance, so Phong, Standard and Physical show their highlights (diffuse then as three's own lights: Standard
- *   times 1 - F); Lambert and Toon look the same either way
+ *   times 1 - F); Lambert and Toon look the same either way; `irradiance` (default 'cube'): 'vertexColor' adds the
+ *   geometry's `color` attribute (linear RGB irradiance, interpolated per vertex) to the irradiance, as the engine
+ *   lights a prop VRAD baked: its baked vertex light plus the bound lighting, which for such a prop is
+ *   `StaticPropLighting#bakedLighting(i)` (its styled lights: the cube zero but for folded styled lights); the
+ *   material's `vertexColors` must stay false (the colour is light, not albedo; compiling throws otherwise)
  * @returns {M} material
- * @throws {TypeError} "AmbientCubeMaterial: ..." for another kind of material
+ * @throws {TypeError} "AmbientCubeMaterial: ..." for another kind of material or an unknown `irradiance`
  * @throws {Error} "AmbientCubeMaterial: ..." when three's shader source lacks what the patch needs
  * @example
  * const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff }));
@@ -503,8 +549,17 @@ function patchAmbientCubeMaterialWith(material, fallbackCube, previousCompile, p
  * entity.update(sidecar); // when the mesh moves
  */
 export function patchAmbientCubeMaterial(material, options = {}) {
+  const irradiance = options.irradiance;
+  if (irradiance !== undefined && !IRRADIANCE_MODES.includes(irradiance)) {
+    throw new TypeError(`${PREFIX}irradiance must be one of ${IRRADIANCE_MODES.map((m) => `'${m}'`).join(', ')}, ` +
+      `got ${JSON.stringify(irradiance)}`);
+  }
   const existing = PATCHED.get(material);
   if (existing !== undefined) {
+    if (irradiance !== undefined && irradiance !== existing.irradiance) {
+      existing.irradiance = irradiance;
+      material.needsUpdate = true;
+    }
     if (options.fallbackCube !== undefined) existing.fallback.set(options.fallbackCube);
     if (options.localLightSpecular !== undefined && (options.localLightSpecular === true) !== existing.specular) {
       existing.specular = options.localLightSpecular === true;
@@ -521,7 +576,7 @@ export function patchAmbientCubeMaterial(material, options = {}) {
     : '';
   const ownRender = m && m.onBeforeRender !== proto?.onBeforeRender ? m.onBeforeRender : null;
   return /** @type {M} */ (patchAmbientCubeMaterialWith(m, options.fallbackCube, ownCompile, ownKey, ownRender,
-    options.localLightSpecular === true));
+    options.localLightSpecular === true, irradiance ?? 'cube'));
 }
 
 /**

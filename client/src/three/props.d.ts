@@ -10,6 +10,7 @@
 import type { BufferAttribute, BufferGeometry, Group, InstancedMesh, Material, Matrix4, Mesh } from 'three';
 import type { AmbientSidecar } from '../lookup.js';
 import type { StaticPropLighting, StaticProps } from '../props.js';
+import type { LightingResultLike } from './lights.js';
 
 /** Prop i's model-to-scene matrix (AngleMatrix x scale in three's axes, then origin / scale). @returns out */
 export declare function staticPropMatrix(props: StaticProps, i: number, scale: number, out: Matrix4): Matrix4;
@@ -34,6 +35,16 @@ export declare class StaticPropInstances {
       lighting?: StaticPropLighting;
       /** Leave baked props out (draw them with createBakedPropMesh). */
       skipBaked?: boolean;
+      /**
+       * Draw baked props as the engine does [inferred]: each a Mesh (createBakedPropMesh) of this geometry (strip-group
+       * order at `lod`, default 0; null: not drawn) with this material (patched with `irradiance: 'vertexColor'`),
+       * lit by its baked colours plus `bakedLighting(i)`; refresh() re-uploads that when a style it touched changes.
+       */
+      baked?: {
+        geometry: (prop: number, model: number, name: string) => BufferGeometry | null;
+        material: Material;
+        lod?: number;
+      };
     },
   );
   readonly sidecar: AmbientSidecar;
@@ -45,6 +56,12 @@ export declare class StaticPropInstances {
   readonly meshes: Map<number, InstancedMesh>;
   /** Per prop: its instance in its model's mesh, -1 when not drawn. */
   readonly instanceOf: Int32Array;
+  /** With `baked`: the Mesh of each baked prop drawn, by prop. */
+  readonly bakedMeshes: Map<number, Mesh>;
+  /** Per prop: the LightStyles version its baked mesh's lighting is current for. */
+  readonly bakedVersion: Int32Array;
+  /** Per prop: the two style-mask words of the baked lighting last uploaded. */
+  readonly bakedStyleMask: Uint32Array;
   /** Per model drawn: the prop of each instance. */
   readonly propsOf: Map<number, Int32Array>;
   /** Uploads every drawn prop's current lighting. */
@@ -60,6 +77,8 @@ export declare function createBakedColorAttribute(props: StaticProps, i: number,
 
 /**
  * A Mesh of baked prop i: the geometry's attributes shared, its own `color` attribute, placed by staticPropMatrix.
+ * With `lighting` (e.g. `bakedLighting(i)`) an AmbientCubeUniforms of it is bound to the mesh, for a material patched
+ * with `{ irradiance: 'vertexColor' }` (albedo x (baked colour + the styled lights), as the engine).
  * @throws RangeError when the geometry's vertex count is not the baked vertex count at that LOD
  */
 export declare function createBakedPropMesh(
@@ -67,5 +86,5 @@ export declare function createBakedPropMesh(
   i: number,
   geometry: BufferGeometry,
   material: Material,
-  options?: { scale?: number; lod?: number },
+  options?: { scale?: number; lod?: number; lighting?: LightingResultLike },
 ): Mesh;

@@ -17,7 +17,16 @@
 import { BufferAttribute, BufferGeometry, Group, InstancedMesh, Matrix4, Mesh } from 'three';
 
 import { StaticPropLighting, staticPropsOf } from '../props.js';
-import { INSTANCE_CUBE_ATTRIBUTES, disposeInstanceLights, setInstanceLighting, setupInstanceLights } from './material.js';
+import { styleMaskChanged } from './lights.js';
+import {
+  AmbientCubeUniforms,
+  INSTANCE_CUBE_ATTRIBUTES,
+  bindAmbientCube,
+  disposeInstanceLights,
+  getBoundAmbientCube,
+  setInstanceLighting,
+  setupInstanceLights,
+} from './material.js';
 
 const PREFIX = 'StaticPropInstances: ';
 const DEG = Math.PI / 180;
@@ -80,7 +89,12 @@ function ownGeometry(geometry) {
 /**
  * The props of a sidecar drawn as one InstancedMesh per model (in `group`), lit per instance at each prop's lighting
  * origin. Props whose geometry the callback does not give (null) are not drawn; nor, with `skipBaked`, baked props
- * (draw those with {@link createBakedPropMesh}). The callback may give one geometry to several models (a box for
+ * (draw those with {@link createBakedPropMesh}). With `baked`, baked props are drawn as the engine lights them
+ * [inferred]: each its own Mesh ({@link createBakedPropMesh}, in `group` too, listed in `bakedMeshes`) of the
+ * geometry `baked.geometry` gives (its vertices in the strip-group order of `baked.lod`, default 0) with `baked.material`
+ * (patched with `irradiance: 'vertexColor'`), lit by its baked colours plus `bakedLighting(i)`, which `refresh()`
+ * re-uploads when a style it touched changes; a baked prop whose geometry is null is not drawn. The callback may
+ * give one geometry to several models (a box for
  * every prop): each mesh draws it through a geometry of its own that shares its attributes and index, so the
  * per-instance lighting of one model never lands on another's, and the caller's geometry is never changed.
  *
@@ -98,14 +112,20 @@ export class StaticPropInstances {
   /**
    * @param {import('../lookup.js').AmbientSidecar} sidecar
    * @param {{ geometry: (model: number, name: string) => BufferGeometry | null,
-   *   material: import('three').Material, scale?: number, lighting?: StaticPropLighting, skipBaked?: boolean }} options
+   *   material: import('three').Material, scale?: number, lighting?: StaticPropLighting, skipBaked?: boolean,
+   *   baked?: { geometry: (prop: number, model: number, name: string) => BufferGeometry | null,
+   *     material: import('three').Material, lod?: number } }} options
    *   `material`: a patched material ({@link patchAmbientCubeMaterial}), shared by every model; `scale`: Source
    *   units per scene unit (default 1); `lighting`: the props' lighting (default a new StaticPropLighting)
-   * @throws {TypeError} "StaticPropInstances: ..." for a missing geometry callback or material
+   * @throws {TypeError} "StaticPropInstances: ..." for a missing geometry callback or material (or baked's)
    */
   constructor(sidecar, options) {
     if (typeof options?.geometry !== 'function') throw new TypeError(`${PREFIX}options.geometry must be a function (model, name) => BufferGeometry | null`);
     if (options.material === undefined || options.material === null) throw new TypeError(`${PREFIX}options.material is required`);
+    const baked = options.baked;
+    if (baked !== undefined && (typeof baked?.geometry !== 'function' || baked.material === undefined || baked.material === null)) {
+      throw new TypeError(`${PREFIX}options.baked needs geometry (prop, model, name) => BufferGeometry | null and a material`);
+    }
     const scale = options.scale ?? 1;
     if (!(Number.isFinite(scale) && scale > 0)) throw new RangeError(`${PREFIX}scale must be a positive number, got ${scale}`);
     const props = staticPropsOf(sidecar);
@@ -127,11 +147,17 @@ export class StaticPropInstances {
     this.instanceOf = new Int32Array(props.count).fill(-1);
     /** @type {Map<number, Int32Array>} per model drawn: the prop of each instance */
     this.propsOf = new Map();
+    /** @type {Map<number, Mesh>} with `options.baked`: the Mesh of each baked prop drawn, by prop */
+    this.bakedMeshes = new Map();
+    /** Per prop: the LightStyles version its baked mesh's lighting is current for. */
+    this.bakedVersion = new Int32Array(props.count);
+    /** Per prop: two style-mask words of the baked lighting last uploaded (the styles it touched then). */
+    this.bakedStyleMask = new Uint32Array(2 * props.count);
 
     /** @type {Map<number, number[]>} */
     const byModel = new Map();
     for (let i = 0; i < props.count; i++) {
-      if (options.skipBaked && props.isBaked(i)) continue;
+      if ((options.skipBaked || baked !== undefined) && props.isBaked(i)) continue;
       const model = props.model(i);
       const list = byModel.get(model) ?? [];
       list.push(i);
@@ -154,6 +180,20 @@ export class StaticPropInstances {
       this.propsOf.set(model, which);
       this.group.add(mesh);
     }
+    if (baked !== undefined) {
+      const version = sidecar.lightStyles.version;
+      for (let i = 0; i < props.count; i++) {
+        if (!props.isBaked(i)) continue;
+        const model = props.model(i);
+        const geometry = baked.geometry(i, model, props.models[model] ?? '');
+        if (geometry === null || geometry === undefined) continue;
+        const mesh = createBakedPropMesh(props, i, geometry, baked.material,
+          { scale, lod: baked.lod ?? 0, lighting: this.lighting.bakedLighting(i) });
+        this.bakedMeshes.set(i, mesh);
+        this.bakedVersion[i] = version;
+        this.group.add(mesh);
+      }
+    }
     this.update();
   }
 
@@ -164,16 +204,40 @@ export class StaticPropInstances {
       const which = /** @type {Int32Array} */ (this.propsOf.get(model));
       for (let k = 0; k < which.length; k++) setInstanceLighting(mesh, k, this.lighting.result(which[k]), this.scale, version);
     }
+    for (const [i, mesh] of this.bakedMeshes) this.#uploadBaked(i, mesh);
+  }
+
+  /** @param {number} i @param {Mesh} mesh */
+  #uploadBaked(i, mesh) {
+    const r = this.lighting.bakedLighting(i);
+    /** @type {AmbientCubeUniforms} */ (getBoundAmbientCube(mesh)).set(r.cube).setLights(r, this.scale);
+    this.bakedVersion[i] = this.sidecar.lightStyles.version;
+    // The mask of what was uploaded: a style switched off leaves the new result's mask, not the old one's.
+    this.bakedStyleMask[2 * i] = r.styleMask[0];
+    this.bakedStyleMask[2 * i + 1] = r.styleMask[1];
   }
 
   /**
    * Re-lights the props whose touched styles changed ({@link StaticPropLighting#refresh}) and uploads those alone.
-   * Call every frame after advancing or switching styles. Allocates nothing.
+   * Call every frame after advancing or switching styles. Allocates nothing. With `options.baked`, the baked meshes'
+   * lighting too (`bakedLighting(i)`, when a style it touched changed; counted in the result).
    * @returns {number} how many props were re-lit
    */
   refresh() {
+    let relitBaked = 0;
+    if (this.bakedMeshes.size > 0) {
+      const styles = this.sidecar.lightStyles;
+      for (const [i, mesh] of this.bakedMeshes) {
+        if (styleMaskChanged(this.bakedStyleMask, 2 * i, styles, this.bakedVersion[i])) {
+          this.#uploadBaked(i, mesh);
+          relitBaked++;
+        } else {
+          this.bakedVersion[i] = styles.version;
+        }
+      }
+    }
     const n = this.lighting.refresh();
-    if (n === 0) return 0;
+    if (n === 0) return relitBaked;
     const relit = this.lighting.relit();
     const version = this.sidecar.lightStyles.version;
     const props = this.props;
@@ -184,7 +248,7 @@ export class StaticPropInstances {
       const mesh = /** @type {InstancedMesh} */ (this.meshes.get(props.model(i)));
       setInstanceLighting(mesh, k, this.lighting.result(i), this.scale, version);
     }
-    return n;
+    return n + relitBaked;
   }
 
   /**
@@ -200,6 +264,13 @@ export class StaticPropInstances {
       mesh.dispose();
     }
     this.meshes.clear();
+    for (const mesh of this.bakedMeshes.values()) {
+      this.group.remove(mesh);
+      /** @type {AmbientCubeUniforms | undefined} */ (getBoundAmbientCube(mesh))?.dispose();
+      bindAmbientCube(mesh, null);
+      mesh.geometry.dispose();
+    }
+    this.bakedMeshes.clear();
   }
 }
 
@@ -220,15 +291,20 @@ export function createBakedColorAttribute(props, i, lod = 0) {
 
 /**
  * A Mesh of a baked prop: `geometry`'s attributes and index shared (not copied) with its own `color` attribute of
- * the prop's baked colours, placed by {@link staticPropMatrix}. The material should have `vertexColors: true`; the
- * vertex colour is the light VRAD baked (every style-0 light, bounced), so an unlit material times the albedo shows
- * it (e.g. MeshBasicMaterial). The styled lights that still light a baked prop [inferred] are
- * `StaticPropLighting#bakedLighting(i)`, for a material that adds them.
+ * the prop's baked colours, placed by {@link staticPropMatrix}. The vertex colour is the light VRAD baked (every
+ * style-0 light, bounced). Two ways to draw it:
+ * - as the engine does: a material patched with `patchAmbientCubeMaterial(m, { irradiance: 'vertexColor' })`
+ *   (`vertexColors` false) and `options.lighting` = `StaticPropLighting#bakedLighting(i)`: albedo x (vertex colour +
+ *   the prop's styled lights [inferred]), the lighting bound to the mesh as an AmbientCubeUniforms (after a style
+ *   change: `getBoundAmbientCube(mesh).set(r.cube).setLights(r)` with the new `bakedLighting(i)`);
+ * - the baked light alone: an unlit material with `vertexColors: true` (e.g. MeshBasicMaterial), albedo x colour.
  * @param {import('../props.js').StaticProps} props
  * @param {number} i a baked prop
  * @param {BufferGeometry} geometry the model at `lod`, its vertices in the strip-group order (three axes, scene units)
  * @param {import('three').Material} material
- * @param {{ scale?: number, lod?: number }} [options] `scale`: Source units per scene unit (default 1)
+ * @param {{ scale?: number, lod?: number, lighting?: import('./lights.js').LightingResultLike }} [options] `scale`:
+ *   Source units per scene unit (default 1); `lighting`: bound to the mesh (its cube and local lights) for a patched
+ *   material
  * @returns {Mesh}
  * @throws {RangeError} "StaticPropInstances: ..." when the geometry's vertex count is not the baked count
  */
@@ -248,7 +324,11 @@ export function createBakedPropMesh(props, i, geometry, material, options = {}) 
   shared.setAttribute('color', colors);
   const mesh = new Mesh(shared, material);
   mesh.name = props.modelName(i);
-  staticPropMatrix(props, i, options.scale ?? 1, mesh.matrix);
+  const scale = options.scale ?? 1;
+  staticPropMatrix(props, i, scale, mesh.matrix);
   mesh.matrix.decompose(mesh.position, mesh.quaternion, mesh.scale);
+  if (options.lighting !== undefined) {
+    bindAmbientCube(mesh, new AmbientCubeUniforms(options.lighting.cube).setLights(options.lighting, scale));
+  }
   return mesh;
 }

@@ -9,7 +9,9 @@ import * as THREE from 'three';
 import {
   AmbientSidecarLoader,
   StaticPropInstances,
+  StaticPropLighting,
   createBakedPropMesh,
+  getBoundAmbientCube,
   patchAmbientCubeMaterial,
   staticPropsOf,
 } from 'leafcube-client';
@@ -115,5 +117,75 @@ async function renderBaked(spec) {
   return result;
 }
 
-window.leafcubeProps = { renderInstances, renderBaked, REVISION: THREE.REVISION };
+/**
+ * Baked prop `prop` at LOD 0 drawn as the engine lights it, on the grid of {@link renderBaked} with a normal per
+ * vertex (varied, all towards the camera), MeshLambertMaterial (white) patched with `irradiance: 'vertexColor'`,
+ * `vertexColors` false, through createBakedPropMesh with `lighting`. Variants (one readPixels each):
+ * - `baked`: `bakedLighting(prop)`, the prop's run-time lighting (its styled lights; none on itemtest);
+ * - `lights`: the prop's world lights at its lighting origin (`result(prop)`'s local lights, cube zeroed), standing
+ *   in for styled lights so that the local-light term is drawn on top of the vertex colours;
+ * - `cube`: the negative control: the patch's default (`irradiance: 'cube'`, a plain patched material) with
+ *   `result(prop)` bound: the cube and lights instead of the vertex colours.
+ * @param {{ url: string, prop: number }} spec
+ */
+async function renderBakedLit(spec) {
+  const sidecar = await new AmbientSidecarLoader().loadAsync(spec.url);
+  const props = staticPropsOf(sidecar);
+  const lighting = new StaticPropLighting(sidecar, props);
+  const n = props.bakedVertexCount(spec.prop, 0);
+  const width = Math.ceil(Math.sqrt(n));
+  const rows = Math.ceil(n / width);
+  const position = new Float32Array(3 * n);
+  const normal = new Float32Array(3 * n);
+  for (let v = 0; v < n; v++) {
+    position[3 * v] = (v % width) + 0.5 - width / 2;
+    position[3 * v + 1] = rows / 2 - Math.floor(v / width) - 0.5;
+    const nx = 0.6 * Math.sin(0.7 * v);
+    const ny = 0.6 * Math.cos(1.3 * v);
+    const len = Math.hypot(nx, ny, 1);
+    normal.set([nx / len, ny / len, 1 / len], 3 * v);
+  }
+  const index = [];
+  for (let v = 0; v + width + 1 < n; v++) {
+    if (v % width === width - 1) continue;
+    index.push(v, v + width, v + 1, v + 1, v + width, v + width + 1);
+  }
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.BufferAttribute(position, 3));
+  geometry.setAttribute('normal', new THREE.BufferAttribute(normal, 3));
+  geometry.setIndex(index);
+  const r = lighting.result(spec.prop);
+  const variants = {
+    baked: { irradiance: 'vertexColor', lighting: lighting.bakedLighting(spec.prop) },
+    lights: { irradiance: 'vertexColor', lighting: { ...r, cube: new Float32Array(18) } },
+    cube: { irradiance: undefined, lighting: r },
+  };
+  const renderer = makeRenderer(width, rows);
+  const out = {};
+  let matrixWorld = null;
+  for (const [name, v] of Object.entries(variants)) {
+    const options = v.irradiance === undefined ? {} : { irradiance: v.irradiance };
+    const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff, side: THREE.DoubleSide }), options);
+    const mesh = createBakedPropMesh(props, spec.prop, geometry, material, { lighting: v.lighting });
+    const scene = new THREE.Scene();
+    scene.add(mesh);
+    const camera = new THREE.OrthographicCamera(-width / 2, width / 2, rows / 2, -rows / 2, 0.5, 20);
+    camera.position.set(0, 0, 10);
+    mesh.add(camera);
+    mesh.frustumCulled = false;
+    scene.updateMatrixWorld(true);
+    renderer.render(scene, camera);
+    matrixWorld = mesh.matrixWorld.toArray();
+    out[name] = { pixels: readPixels(renderer), lighting: resultToJson(v.lighting), bound: getBoundAmbientCube(mesh) !== undefined };
+    material.dispose();
+  }
+  const result = {
+    prop: spec.prop, vertices: n, width, rows, matrixWorld, variants: out,
+    position: Array.from(position), normal: Array.from(normal), glError: renderer.getContext().getError(),
+  };
+  disposeRenderer(renderer);
+  return result;
+}
+
+window.leafcubeProps = { renderInstances, renderBaked, renderBakedLit, REVISION: THREE.REVISION };
 window.leafcubeTestReady = true;

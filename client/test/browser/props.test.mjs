@@ -6,7 +6,10 @@
  * prop's box (its instance matrix) for the face normal and the surface point; the cube and lights are the Node
  * client's StaticPropLighting, which must equal what the browser uploaded bit for bit. Then one baked prop is drawn
  * with createBakedPropMesh (createBakedColorAttribute) on a grid of its vertices, unlit (MeshBasicMaterial with
- * vertex colours): each vertex's pixel is its decoded colour, linear = (2c/255)^2.2, through three's sRGB output.
+ * vertex colours): each vertex's pixel is its decoded colour, linear = (2c/255)^2.2, through three's sRGB output;
+ * and drawn as the engine lights it (a Lambert material patched with `irradiance: 'vertexColor'`, its
+ * `bakedLighting(i)` bound): each vertex's pixel is albedo x (its colour + the cube + the local lights at its world
+ * position and normal), within 3/255, with negative controls (the cube instead of the colour, the lights left out).
  *
  * Outputs in build/browser/: props-<prop>.png, props-<prop>-error.png (|error| x 16), props-baked.png,
  * props-report.json.
@@ -291,6 +294,87 @@ describe('static props in Chromium (StaticPropInstances, createBakedPropMesh)', 
     console.log(`  baked prop ${prop} (${result.modelName}): ${compared} of ${result.vertices} vertices compared, max error ${maxError}/255`);
     assert.ok(compared > result.vertices / 2, `${compared} vertices compared`);
     assert.ok(maxError <= BAKED_MAX_ERROR, `baked colours within ${BAKED_MAX_ERROR}/255, found ${maxError}`);
+  });
+
+  it('lights a baked prop as the engine does (irradiance: \'vertexColor\'): vertex colour plus its styled lights', async (t) => {
+    if (sidecar === null) {
+      t.skip(skipReason);
+      return;
+    }
+    const props = staticPropsOf(sidecar);
+    const lighting = new StaticPropLighting(sidecar, props);
+    // The baked prop with world lights at its lighting origin (for the `lights` variant) and the most LOD-0 vertices
+    // that fit a 64 x 64 grid.
+    let prop = -1;
+    for (let i = 0; i < props.count; i++) {
+      const n = props.bakedVertexCount(i, 0);
+      if (n > 0 && n <= 4096 && lighting.result(i).count > 0 && (prop < 0 || n > props.bakedVertexCount(prop, 0))) prop = i;
+    }
+    assert.ok(prop >= 0, 'a baked prop with local lights at its lighting origin');
+    const result = await page.evaluate((spec) => window.leafcubeProps.renderBakedLit(spec), { url: '/map/', prop });
+    assert.equal(result.glError, 0);
+    // What the page bound is the Node client's lighting, bit for bit.
+    const baked = lighting.bakedLighting(prop);
+    const world = lighting.result(prop);
+    assert.deepEqual(result.variants.baked.lighting.cube, Array.from(baked.cube), 'bakedLighting cube');
+    assert.equal(result.variants.baked.lighting.count, baked.count, 'bakedLighting lights');
+    assert.deepEqual(result.variants.lights.lighting.position, Array.from(world.position), 'the lights variant: result(i) lights');
+    for (const v of Object.values(result.variants)) assert.equal(v.bound, true, 'createBakedPropMesh binds options.lighting');
+    const colors = props.bakedLinearColors(prop, 0);
+    const m = result.matrixWorld; // column-major: model -> three world (Source units: scale 1)
+    const { width, rows } = result;
+    /**
+     * Each inner vertex's pixel against albedo (white) x (vertex colour if `withColor` + the cube's Source
+     * evaluation + the local lights) at the vertex's world position and normal, sRGB.
+     */
+    const compare = (variant, L, withColor) => {
+      const rgba = decode(result.variants[variant].pixels.base64);
+      let compared = 0;
+      let maxError = 0;
+      let lit = 0;
+      for (let v = 0; v < result.vertices; v++) {
+        const col = v % width;
+        const row = Math.floor(v / width);
+        if (col === 0 || col === width - 1 || row === 0 || v + width + 1 >= result.vertices) continue;
+        const p = result.position.slice(3 * v, 3 * v + 3);
+        const q = result.normal.slice(3 * v, 3 * v + 3);
+        const P = [0, 1, 2].map((k) => m[k] * p[0] + m[4 + k] * p[1] + m[8 + k] * p[2] + m[12 + k]);
+        const Nw = [0, 1, 2].map((k) => m[k] * q[0] + m[4 + k] * q[1] + m[8 + k] * q[2]);
+        const len = Math.hypot(...Nw);
+        const N = Nw.map((x) => x / len);
+        const local = sourceLocalLights(L, [P[0], -P[2], P[1]], [N[0], -N[2], N[1]]);
+        if (local === null) continue;
+        const cube = sourceAmbient(L.cube, N);
+        const at = 4 * ((rows - 1 - row) * width + col);
+        for (let k = 0; k < 3; k++) {
+          const want = linearToSrgb8((withColor ? colors[3 * v + k] : 0) + cube[k] + local[k]);
+          maxError = Math.max(maxError, Math.abs(rgba[at + k] - want));
+        }
+        if (local.some((x) => x > 2 / 255)) lit++;
+        compared++;
+      }
+      return { compared, maxError, lit };
+    };
+    const bakedGot = compare('baked', result.variants.baked.lighting, true);
+    const lightsGot = compare('lights', result.variants.lights.lighting, true);
+    // The negative control: the cube (and lights) instead of the vertex colour, against the vertex-colour reference
+    // (must fail) and against its own (must pass: the comparison itself is sound).
+    const cubeAsBaked = compare('cube', result.variants.lights.lighting, true);
+    const cubeOwn = compare('cube', result.variants.cube.lighting, false);
+    // And the local lights are drawn: the `lights` pixels against the vertex colour alone must fail.
+    const lightsLeftOut = compare('lights', { ...result.variants.lights.lighting, count: 0 }, true);
+    report.bakedLit = { prop, model: props.modelName(prop), vertices: result.vertices, styledLights: baked.count,
+      baked: bakedGot, lights: lightsGot, negativeControl: { cubeAsBaked, cubeOwn, lightsLeftOut } };
+    console.log(`  baked prop ${prop} lit with irradiance 'vertexColor': ${bakedGot.compared} vertices, max error ` +
+      `${bakedGot.maxError}/255 (its ${baked.count} styled lights); with ${world.count} local lights ` +
+      `${lightsGot.maxError}/255 (${lightsGot.lit} pixels lit by them); the cube instead: ${cubeAsBaked.maxError}/255`);
+    for (const [name, got] of [['baked', bakedGot], ['lights', lightsGot], ['cube (own reference)', cubeOwn]]) {
+      assert.ok(got.compared > result.vertices / 2, `${name}: ${got.compared} vertices compared`);
+      assert.ok(got.maxError <= LAMBERT_MAX_ERROR, `${name}: within ${LAMBERT_MAX_ERROR}/255, found ${got.maxError}`);
+    }
+    assert.ok(lightsGot.lit > result.vertices / 10, `the local lights light ${lightsGot.lit} pixels`);
+    assert.ok(cubeAsBaked.maxError > 4 * LAMBERT_MAX_ERROR, `the cube instead of the vertex colour fails (${cubeAsBaked.maxError}/255)`);
+    assert.ok(lightsLeftOut.maxError > 4 * LAMBERT_MAX_ERROR, `the vertex colour without the lights fails (${lightsLeftOut.maxError}/255)`);
   });
 
   it('logs no console errors', (t) => {
