@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -29,6 +30,18 @@ def require_real_maps() -> None:
         if IN_CI:
             pytest.fail(f"{reason}: CI must run the real-map tests", pytrace=False)
         pytest.skip(reason)
+
+
+def require_node() -> str:
+    """The node executable, for tests that run the JS client: skip with the reason when node or
+    client/node_modules is missing (in CI a failure)."""
+    node = shutil.which("node")
+    if node is None or not (ROOT / "client" / "node_modules").is_dir():
+        reason = "node or client/node_modules missing (run make test, which runs npm ci)"
+        if IN_CI:
+            pytest.fail(reason, pytrace=False)
+        pytest.skip(reason)
+    return node
 
 
 def real_map_params() -> list[object]:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import pickle
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -25,7 +24,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from conftest import IN_CI, ROOT
+from conftest import ROOT, require_node
 from leafcube.reference.lighting import pattern_value, style_values
 from leafcube.sidecar.format import BUILTIN_PATTERNS
 from leafcube.sidecar.read import read_sidecar
@@ -34,16 +33,6 @@ from leafcube.verify.trace import read_trace
 
 TRACE_JS = ROOT / "client" / "bin" / "trace.mjs"
 LEAFCUBE = Path(sys.executable).with_name("leafcube")
-
-
-def _node() -> str:
-    node = shutil.which("node")
-    if node is None or not (ROOT / "client" / "node_modules").is_dir():
-        reason = "node or client/node_modules missing (run make test, which runs npm ci)"
-        if IN_CI:
-            pytest.fail(reason, pytrace=False)
-        pytest.skip(reason)
-    return node
 
 
 def _leafcube() -> list[str]:
@@ -92,7 +81,7 @@ class Sample:
         return [*_leafcube(), "lookup", str(self.sidecar), *args]
 
     def trace_command(self, *args: str) -> list[str]:
-        return [_node(), str(TRACE_JS), str(self.sidecar), *args]
+        return [require_node(), str(TRACE_JS), str(self.sidecar), *args]
 
     def lookup(self, *args: str) -> subprocess.CompletedProcess[str]:
         return subprocess.run(self.lookup_command(*args), capture_output=True, text=True, timeout=300)
@@ -113,7 +102,7 @@ class Sample:
 
 @pytest.fixture(scope="module")
 def sample(tmp_path_factory: pytest.TempPathFactory) -> Sample:
-    _node()
+    require_node()
     return Sample(tmp_path_factory.mktemp("cli-parity"))
 
 

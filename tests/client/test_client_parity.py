@@ -13,14 +13,13 @@ the same order and the same folded cube as leafcube.reference.lighting (to float
 from __future__ import annotations
 
 import hashlib
-import shutil
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import IN_CI, ROOT, real_map_params, require_real_maps
+from conftest import ROOT, real_map_params, require_node, require_real_maps
 from leafcube.build import build
 from leafcube.reference.lighting import compute_lighting, style_values
 from leafcube.reference.lookup import lookup
@@ -32,16 +31,6 @@ from plain_reference import PlainBsp
 from points import entity_points, random_points, split_plane_points
 
 TRACE_JS = ROOT / "client" / "bin" / "trace.mjs"
-
-
-def _node() -> str:
-    node = shutil.which("node")
-    if node is None or not (ROOT / "client" / "node_modules").is_dir():
-        reason = "node or client/node_modules missing (run make test, which runs npm ci)"
-        if IN_CI:
-            pytest.fail(reason, pytrace=False)
-        pytest.skip(reason)
-    return node
 
 
 def _borrowing_points(arrays: SidecarArrays, per_leaf: int = 8, seed: int = 3) -> np.ndarray:
@@ -98,7 +87,7 @@ def _trace_and_compare(
 
 @pytest.mark.parametrize("compress", ["none", "zstd"])
 def test_client_matches_python_on_the_sample_map(tmp_path: Path, compress: str) -> None:
-    node = _node()
+    node = require_node()
     bsp = tmp_path / "leafcube_sample.bsp"
     bsp.write_bytes(sample_map_bytes())
     result = build(bsp, tmp_path / "sidecar", compression=compress)
@@ -123,7 +112,7 @@ def test_client_matches_python_on_the_sample_map(tmp_path: Path, compress: str) 
 def test_client_lighting_matches_python_on_the_sample_map(
     tmp_path: Path, options: list[str], seconds: float, overrides: dict[int, float]
 ) -> None:
-    node = _node()
+    node = require_node()
     bsp = tmp_path / "leafcube_sample.bsp"
     bsp.write_bytes(sample_map_bytes())
     result = build(bsp, tmp_path / "sidecar", compression="zstd")
@@ -147,7 +136,7 @@ def test_client_lighting_matches_python_on_the_sample_map(
 def test_client_matches_python_on_every_shared_map(bsp: Path | None, tmp_path: Path) -> None:
     require_real_maps()
     assert bsp is not None
-    node = _node()
+    node = require_node()
     ref = PlainBsp(bsp)
     result = build(bsp, tmp_path / "sidecar", compression="zstd")
     points = np.concatenate(

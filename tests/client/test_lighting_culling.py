@@ -12,9 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_client_parity import _node
 
-from conftest import ROOT, real_map_params, require_real_maps
+from conftest import ROOT, real_map_params, require_node, require_real_maps
 from leafcube.build import build
 from reference.test_culling import _points
 
@@ -53,7 +52,7 @@ console.log(JSON.stringify({ differ, candidates, evaluated }));
 def test_js_culling_is_bit_identical(bsp: Path | None, tmp_path: Path) -> None:
     require_real_maps()
     assert bsp is not None
-    node = _node()
+    node = require_node()
     result = build(bsp, tmp_path / "sidecar")
     # A map without world lights (l4d2_tooltextures) runs too: both paths must give the cube alone.
     points = _points(result.arrays, seed=4)

@@ -11,14 +11,13 @@ bit for bit, the same local lights in the same order, the folded cube to float32
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import IN_CI, ROOT, real_map_params, require_real_maps
+from conftest import IN_CI, ROOT, real_map_params, require_node, require_real_maps
 from leafcube.build import build
 from leafcube.reference.lighting import StyleSetting, style_values_after
 from leafcube.reference.props import (
@@ -38,22 +37,12 @@ SHARED_PROPS = ROOT.parent / "shared" / "props"
 CUBE_RTOL = 2.5e-7
 
 
-def _node() -> str:
-    node = shutil.which("node")
-    if node is None or not (ROOT / "client" / "node_modules").is_dir():
-        reason = "node or client/node_modules missing (run make test, which runs npm ci)"
-        if IN_CI:
-            pytest.fail(reason, pytrace=False)
-        pytest.skip(reason)
-    return node
-
-
 def compare_with_python(sidecar_dir: Path, tmp: Path, values: dict[int, float], seconds: float) -> int:
     """Run props_trace.mjs on ``sidecar_dir`` and compare everything with Python; the number of props."""
     trace_file, extra_file = tmp / "props.msgpack", tmp / "extra.bin"
     options = [*(x for s, v in values.items() for x in ("--value", f"{s}={v}")), "--time", str(seconds)]
     run = subprocess.run(
-        [_node(), str(SCRIPT), str(sidecar_dir), str(trace_file), str(extra_file), *options],
+        [require_node(), str(SCRIPT), str(sidecar_dir), str(trace_file), str(extra_file), *options],
         capture_output=True,
         text=True,
         timeout=600,
@@ -160,7 +149,7 @@ def test_the_three_helper_places_models_where_the_pipeline_put_their_illumpositi
         pytest.skip(reason)
     build(bsp, tmp_path / "sc", game_dir=SHARED_PROPS)
     run = subprocess.run(  # from client/, where 'three' resolves
-        [_node(), "--input-type=module", "-e", PLACEMENT_JS, str(tmp_path / "sc")],
+        [require_node(), "--input-type=module", "-e", PLACEMENT_JS, str(tmp_path / "sc")],
         capture_output=True,
         text=True,
         timeout=300,

@@ -9,14 +9,13 @@ in both languages, and a 1.1 sidecar is never solid in either.
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import IN_CI, ROOT, real_map_params, require_real_maps
+from conftest import ROOT, real_map_params, require_node, require_real_maps
 from designed_maps import build_rooms, write_map
 from leafcube.bsp.world import read_entity_origins
 from leafcube.build import build
@@ -53,22 +52,12 @@ console.log(JSON.stringify({ version: sidecar.formatVersion, leafs: sidecar.coun
 """
 
 
-def _node() -> str:
-    node = shutil.which("node")
-    if node is None or not (CLIENT / "node_modules").is_dir():
-        reason = "node or client/node_modules missing (run make test, which runs npm ci)"
-        if IN_CI:
-            pytest.fail(reason, pytrace=False)
-        pytest.skip(reason)
-    return node
-
-
 def _js_solid(sidecar: Path, points: np.ndarray, tmp: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     """(leaf, contents, solid, formatVersion) from the JS client for ``points``."""
     points_file, out_file = tmp / "points.f64", tmp / "solid.bin"
     np.ascontiguousarray(points, dtype="<f8").tofile(points_file)
     run = subprocess.run(
-        [_node(), "--input-type=module", "-e", SCRIPT, str(sidecar), str(points_file), str(out_file)],
+        [require_node(), "--input-type=module", "-e", SCRIPT, str(sidecar), str(points_file), str(out_file)],
         cwd=CLIENT,
         capture_output=True,
         text=True,
@@ -115,7 +104,8 @@ def test_the_mask_is_the_same_in_both_languages() -> None:
         "import('./src/lookup.js').then((m) => "
         "console.log(JSON.stringify([m.CONTENTS_SOLID, m.AmbientSidecar.CONTENTS_SOLID])))"
     )
-    out = subprocess.run([_node(), "-e", script], cwd=CLIENT, capture_output=True, text=True, timeout=60, check=True)
+    node = require_node()
+    out = subprocess.run([node, "-e", script], cwd=CLIENT, capture_output=True, text=True, timeout=60, check=True)
     assert json.loads(out.stdout) == [reference.CONTENTS_SOLID] * 2 and reference.CONTENTS_SOLID == 0x1
 
 

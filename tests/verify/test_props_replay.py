@@ -5,7 +5,6 @@ lit, cube, lights and the folded cube as for any lookup. A tampered trace is rej
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -14,7 +13,7 @@ import msgpack
 import numpy as np
 import pytest
 
-from conftest import IN_CI, ROOT
+from conftest import IN_CI, ROOT, require_node
 from leafcube.build import build
 from leafcube.cli import main
 from leafcube.errors import TraceError
@@ -28,12 +27,7 @@ SCRIPT = ROOT / "tests" / "client" / "props_trace.mjs"
 
 
 def _record(sidecar: Path, tmp: Path, *options: str) -> Path:
-    node = shutil.which("node")
-    if node is None or not (ROOT / "client" / "node_modules").is_dir():
-        reason = "node or client/node_modules missing (run make test, which runs npm ci)"
-        if IN_CI:
-            pytest.fail(reason, pytrace=False)
-        pytest.skip(reason)
+    node = require_node()
     trace = tmp / "props.msgpack"
     run = subprocess.run(
         [node, str(SCRIPT), str(sidecar), str(trace), str(tmp / "extra.bin"), *options],

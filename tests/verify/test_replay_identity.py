@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import shutil
 import subprocess
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,7 +19,7 @@ import pytest
 
 import leafcube.bsp.world
 import leafcube.build
-from conftest import IN_CI, ROOT, SCHEMAS
+from conftest import ROOT, SCHEMAS, require_node
 from leafcube.build import build
 from leafcube.cli import main
 from leafcube.reference.lighting import compute_lighting, style_values
@@ -152,12 +151,7 @@ def test_every_compression_and_level_replays_ok_from_the_cli(
 
 
 def test_the_js_recorders_traces_replay_ok_whatever_the_compression(sample: tuple[Path, Path], tmp_path: Path) -> None:
-    node = shutil.which("node")
-    if node is None or not (ROOT / "client" / "node_modules").is_dir():
-        reason = "node or client/node_modules missing (run make test, which runs npm ci)"
-        if IN_CI:
-            pytest.fail(reason, pytrace=False)
-        pytest.skip(reason)
+    node = require_node()
     _, bsp = sample
     points = tmp_path / "points.f64"
     _points(3000).astype("<f8").tofile(points)
