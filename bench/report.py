@@ -769,9 +769,9 @@ def first_answer_verdict(r: dict[str, Any]) -> tuple[str, str, str] | None:
     why = (
         "from the first fetch the peer pays three sequential round trips (header, lumps, the leaf's samples) or the "
         "whole 3.5 MB file; from bytes in memory it reads one leaf, while the sidecar's constructor (lookup.js) "
-        "validates every index and decodes all sample colours into float64 (most of its warm time), and fzstd's cold "
-        "decode is the largest single cost of the zstd sidecar: serving the uncompressed buffer with Content-Encoding "
-        "br or gzip decodes natively (section First answer in the browser)"
+        "parses the layout and validates every index (colours are decoded per leaf on its first lookup), and "
+        "fzstd's cold decode is the largest single cost of the zstd sidecar: serving the uncompressed buffer with "
+        "Content-Encoding br or gzip decodes natively (section First answer in the browser)"
     )
     return measured, verdict, why
 

@@ -128,14 +128,17 @@ export declare class AmbientSidecar {
    * linear, written into `out` from `offset`. Zeros and false when unlit or the position is NaN/infinite.
    */
   sampleAmbientCube(x: number, y: number, z: number, out: CubeOutput, offset?: number): boolean;
-  /** Like sampleAmbientCube for a point already known to be in `leaf` (no tree walk). */
+  /**
+   * Like sampleAmbientCube for a point already known to be in `leaf` (no tree walk). Allocates nothing but on a
+   * leaf's first lit lookup (its samples' colours are decoded then, not at load, and kept).
+   */
   sampleAmbientCubeInLeaf(leaf: number, x: number, y: number, z: number, out: CubeOutput, offset?: number): boolean;
   /**
    * The lighting at a point (Source units) with the current `lightStyles`: the 1.0 ambient cube, and the world
    * lights of the leaf's cluster list (the sun only where the leaf sees the sky; lights already in a lit leaf's
    * cube skipped) whose colour at the point has a luminance > 0. The four brightest (ties: lower index) are the
    * local lights, for the shader; every other candidate is folded into `out.cube`. Exact float64 arithmetic in
-   * the spec's order, float32 results; allocates nothing. A 1.0 sidecar, a sidecar without lights, and a NaN or
+   * the spec's order, float32 results; allocates nothing after a leaf's first lookup. A 1.0 sidecar, a sidecar without lights, and a NaN or
    * infinite position give no lights (`cube` = `ambientCube`).
    *
    * The selection is the public-evidence reading of the engine, marked [inferred] in the spec

@@ -100,8 +100,21 @@ export class AmbientSidecar {
   #leafCount;
   /** @type {Uint8Array} */
   #positions;
-  /** @type {Float64Array} decoded `colour * 2 ** exponent`, [S, 18] */
-  #colors;
+  /**
+   * @type {(Float64Array | undefined)[]} per leafAmbient row, its samples' decoded `colour * 2 ** exponent`,
+   * [count, 18], made on the row's first lookup (see #decodeRow); rows naming the same samples share one
+   */
+  #rowColors;
+  /** @type {Map<number, Float64Array>} the decoded sample ranges by `first * (S + 1) + count` */
+  #rangeColors = new Map();
+  /** @type {number} samples decoded into #rangeColors so far (at most S: see #decodeRow) */
+  #rangeSamples = 0;
+  /** @type {Float64Array | null} decoded [S, 18], made once the ranges would pass S samples */
+  #allColors = null;
+  /** @type {Uint8Array} */
+  #sampleColors;
+  /** @type {Int8Array} */
+  #sampleExponents;
   /** @type {WorldLights | null} the 1.1 lights (null for a 1.0 sidecar) */
   #lights = null;
   /** @type {Int32Array | null} the 1.2 leaf contents (null before 1.2: every leaf's contents are 0) */
@@ -177,11 +190,44 @@ export class AmbientSidecar {
     this.#ambient = leafAmbient;
     this.#leafCount = this.counts.leafs;
     this.#positions = samplePositions;
-    const colors = new Float64Array(sampleColors.length);
-    // By table: POW2[e + 128] is the same 2 ** e (exact for every int8 e); Node 20 decodes 400k samples in 12 ms,
-    // against 380 ms with 2 ** e per colour.
-    for (let i = 0; i < colors.length; i++) colors[i] = sampleColors[i] * POW2[sampleExponents[(i / 3) | 0] + 128];
-    this.#colors = colors;
+    // Colours are decoded per leaf on its first lookup, not here: decoding all S samples was most of this
+    // constructor's time (pcollab: 6,392 samples, 115k colours), and a first answer reads one leaf. Every colour and exponent byte
+    // is valid (uint8, int8), so no check waits for the decode; the sample ranges are checked above.
+    this.#sampleColors = sampleColors;
+    this.#sampleExponents = sampleExponents;
+    this.#rowColors = new Array(this.#leafCount);
+  }
+
+  /**
+   * The decoded samples of leafAmbient row `leaf` (a lit row, checked by validateIndices), made on its first
+   * lookup: one small array per sample range (rows naming the same range share it), so a first answer allocates and
+   * decodes one leaf's samples. Ranges that overlap without being equal would each be decoded again, so once they
+   * would hold more than S samples in all (a hostile sidecar could make that L * S), the rest are views into one
+   * [S, 18] array instead: memory stays under 2 * S * 144 bytes plus a view per row.
+   * By table: POW2[e + 128] is the same 2 ** e (exact for every int8 e), 5x faster than 2 ** e per colour.
+   * @param {number} leaf
+   * @returns {Float64Array} [count, 18]
+   */
+  #decodeRow(leaf) {
+    const first = this.#ambient[3 * leaf + 1];
+    const count = this.#ambient[3 * leaf + 2];
+    const samples = this.counts.samples;
+    const key = first * (samples + 1) + count;
+    let colors = this.#rangeColors.get(key);
+    if (colors === undefined) {
+      if (this.#rangeSamples + count <= samples) {
+        colors = decodeColors(this.#sampleColors, this.#sampleExponents, first, count, new Float64Array(18 * count), 0);
+        this.#rangeColors.set(key, colors);
+        this.#rangeSamples += count;
+      } else {
+        if (this.#allColors === null) this.#allColors = new Float64Array(18 * samples);
+        // Decoded again per row (same values): a row's first lookup costs O(count) anyway.
+        decodeColors(this.#sampleColors, this.#sampleExponents, first, count, this.#allColors, 18 * first);
+        colors = this.#allColors.subarray(18 * first, 18 * (first + count));
+      }
+    }
+    this.#rowColors[leaf] = colors;
+    return colors;
   }
 
   /** Alias of {@link AmbientSidecar#hasAmbient}. */
@@ -321,7 +367,7 @@ export class AmbientSidecar {
    * The ambient cube at a point known to be in `leaf`: the inverse-squared-distance weighted average of the
    * leaf's samples (or those of the leaf it borrows from), in the format's exact arithmetic, rounded to float32.
    * Unlit (zeros, false) when the leaf has no ambient light or a coordinate is NaN or infinite.
-   * Allocates nothing.
+   * Allocates nothing but on a leaf's first lit lookup (its samples' decoded colours, kept).
    * @param {number} leaf a leaf index in [0, L), normally from {@link AmbientSidecar#findLeaf}
    * @param {number} x
    * @param {number} y
@@ -355,20 +401,19 @@ export class AmbientSidecar {
     const extY = bounds[b + 4] - minY;
     const extZ = bounds[b + 5] - minZ;
     const positions = this.#positions;
-    const colors = this.#colors;
+    const colors = this.#rowColors[leaf] ?? this.#decodeRow(leaf);
     // Eighteen scalar accumulators rather than an array: V8 keeps them in registers (about 1.5x
     // faster than a Float64Array accumulator); the sums and their order are the spec's.
     let a0 = 0, a1 = 0, a2 = 0, a3 = 0, a4 = 0, a5 = 0, a6 = 0, a7 = 0, a8 = 0;
     let a9 = 0, a10 = 0, a11 = 0, a12 = 0, a13 = 0, a14 = 0, a15 = 0, a16 = 0, a17 = 0;
     let sumW = 0;
-    for (let s = first, end = first + count; s < end; s++) {
+    for (let s = first, c = 0, end = first + count; s < end; s++, c += 18) {
       const q = 3 * s;
       const dx = x - (minX + QUANT[positions[q]] * extX);
       const dy = y - (minY + QUANT[positions[q + 1]] * extY);
       const dz = z - (minZ + QUANT[positions[q + 2]] * extZ);
       const w = 1 / (dx * dx + dy * dy + dz * dz + 1);
       sumW += w;
-      const c = 18 * s;
       a0 += w * colors[c]; a1 += w * colors[c + 1]; a2 += w * colors[c + 2];
       a3 += w * colors[c + 3]; a4 += w * colors[c + 4]; a5 += w * colors[c + 5];
       a6 += w * colors[c + 6]; a7 += w * colors[c + 7]; a8 += w * colors[c + 8];
@@ -386,6 +431,21 @@ export class AmbientSidecar {
     out[o + 16] = Math.fround(a16 / sumW); out[o + 17] = Math.fround(a17 / sumW);
     return true;
   }
+}
+
+/**
+ * Writes `colour * 2 ** exponent` of samples [first, first + count) into `out` from index `at`, [count, 18].
+ * @param {Uint8Array} sampleColors
+ * @param {Int8Array} sampleExponents
+ * @param {number} first
+ * @param {number} count
+ * @param {Float64Array} out
+ * @param {number} at
+ * @returns {Float64Array} `out`
+ */
+function decodeColors(sampleColors, sampleExponents, first, count, out, at) {
+  for (let i = at, j = 18 * first, end = at + 18 * count; i < end; i++, j++) out[i] = sampleColors[j] * POW2[sampleExponents[(j / 3) | 0] + 128];
+  return out;
 }
 
 /**

@@ -549,6 +549,45 @@ describe('sampleAmbientCube', () => {
   });
 });
 
+describe('sample colours decoded on a leaf\'s first lookup', () => {
+  // The constructor no longer decodes every sample: each leafAmbient row decodes its samples on its first lookup.
+  // Whatever the order of first lookups, and however rows share samples, every answer is the literal spec's.
+  const overlapping = clone(TREE);
+  overlapping.leafAmbient[2] = [1, 1, 2]; // samples 1 and 2: shares sample 1 with leaf 1 and sample 2 with leaf 3
+  overlapping.sampleExponents[1] = [127, -128, 0, 1, -1, 126]; // the int8 extremes (255 * 2 ** 127 is finite)
+  const points = [[-10, 0, 0], [10, 30, 0], [10, 0, 0], [10, -30, 40], [-10, 0, 40], [0, 16, -64], [-10, 0, -20]];
+  const orders = [[0, 1, 2, 3, 4, 5, 6], [6, 5, 4, 3, 2, 1, 0], [2, 0, 4, 1, 6, 3, 5], [3, 3, 1, 1, 2, 2, 0]];
+  for (const [name, tree] of [['TREE', TREE], ['overlapping rows, extreme exponents', overlapping]]) {
+    it(`${name}: every visit order gives the literal spec's bits`, async () => {
+      const { manifest, stored } = await buildSidecar(tree);
+      const out = new Float32Array(18);
+      const leaves = new Set();
+      for (const order of orders) {
+        const s = parseSidecar(manifest, stored); // fresh: nothing decoded yet
+        for (const k of [...order, ...order]) {
+          const [x, y, z] = points[k];
+          const ref = referenceLookup(tree, x, y, z);
+          assert.equal(s.sampleAmbientCube(x, y, z, out), ref.lit, `${[x, y, z]}`);
+          assert.deepEqual(bits(out), bits(ref.cube), `order ${order} at ${[x, y, z]}`);
+          leaves.add(ref.leaf);
+        }
+      }
+      assert.deepEqual([...leaves].sort(), [0, 1, 2, 3], 'the points reach every leaf');
+    });
+  }
+
+  it('a NaN position or an unlit leaf first does not leave a leaf undecoded', async () => {
+    const { manifest, stored } = await buildSidecar(overlapping);
+    const s = parseSidecar(manifest, stored);
+    const out = new Float32Array(18);
+    assert.equal(s.sampleAmbientCube(-10, NaN, 0, out), false);
+    assert.equal(s.sampleAmbientCube(-10, 0, -20, out), false);
+    const ref = referenceLookup(overlapping, -10, 0, 0);
+    assert.equal(s.sampleAmbientCube(-10, 0, 0, out), true);
+    assert.deepEqual(bits(out), bits(ref.cube));
+  });
+});
+
 describe('a map without ambient light', () => {
   it('parses empty sample arrays and reports every point unlit', async () => {
     const none = await buildSidecar(NO_AMBIENT_TREE);

@@ -24,7 +24,7 @@ import {
   parseSidecarAsync,
 } from '../src/core.js';
 import { FORMAT } from '../src/format.js';
-import { TREE, buildSidecar, clone, lightTree, randomLights, randomTree, rawZstdFrame, withLights } from './fixture.mjs';
+import { TREE, buildSidecar, clone, lightTree, randomLights, randomTree, rawZstdFrame, referenceLookup, withLights } from './fixture.mjs';
 
 const good = await buildSidecar();
 const goodZstd = await buildSidecar(TREE, { compression: 'zstd' });
@@ -461,6 +461,75 @@ for name, changed in fine.items():
       const props = (await load(path.join(tmp, name), { verifySha256: true })).staticProps;
       assert.equal(props.count, 6, name);
       assert.equal(props.baked.length, 12, name);
+    }
+  });
+});
+
+describe('lazily decoded sample colours (decoded on a leaf\'s first lookup, not at load)', () => {
+  // Every uint8 colour and int8 exponent is valid, so no check waits for the decode: the only index the decode
+  // reads by, each row's sample range, is still refused at load, before any lookup.
+  it('refuses a sample range one past the end at load; a range ending at the last sample reads exactly it', async () => {
+    const past = clone(TREE);
+    past.leafAmbient[3] = [3, 2, 2];
+    const p = await buildSidecar(past);
+    assert.throws(() => parseSidecar(p.manifest, p.stored), ERR(/leafAmbient row 3 names samples 2\.\.4, outside \[0, 3\)/, 'index'));
+    const whole = clone(TREE);
+    whole.leafAmbient[1] = [1, 0, 3];
+    const w = await buildSidecar(whole);
+    const s = parseSidecar(w.manifest, w.stored);
+    const out = new Float32Array(18);
+    for (const [x, y, z] of [[10, 30, 0], [-10, 0, 40], [60, 60, 60]]) {
+      const ref = referenceLookup(whole, x, y, z);
+      assert.equal(s.sampleAmbientCube(x, y, z, out), ref.lit);
+      assert.deepEqual(Array.from(out), Array.from(ref.cube), `at ${[x, y, z]}`);
+    }
+  });
+
+  it('rows naming overlapping sample ranges keep the decoded colours under 2 * S samples, with the spec\'s bits', async () => {
+    // 600 rows, each a different prefix of S = 300 samples: decoded one array per range, that would be 600 * 150
+    // samples (13 MB); the decode switches to one [S, 18] array once the ranges pass S samples.
+    const S = 300;
+    let seed = 77;
+    const byte = () => (seed = (Math.imul(seed, 1103515245) + 12345) >>> 0) >>> 24;
+    const tree = clone(TREE);
+    tree.samplePositions = Array.from({ length: S }, () => [byte(), byte(), byte()]);
+    tree.sampleColors = Array.from({ length: S }, () => Array.from({ length: 6 }, () => [byte(), byte(), byte()]));
+    tree.sampleExponents = Array.from({ length: S }, () => Array.from({ length: 6 }, () => (byte() % 32) - 16));
+    for (let r = 0; r < 600; r++) {
+      tree.leafBounds.push(tree.leafBounds[1]);
+      tree.leafAmbient.push([1, 0, 1 + (r % S)]);
+    }
+    const { manifest, stored } = await buildSidecar(tree);
+    const s = parseSidecar(manifest, stored);
+    const out = new Float32Array(18);
+    const [x, y, z] = [10, 30, 0]; // in leaf 1, whose bounds every added row borrows
+    const before = process.memoryUsage().arrayBuffers;
+    for (let leaf = 4; leaf < tree.leafAmbient.length; leaf++) {
+      assert.equal(s.sampleAmbientCubeInLeaf(leaf, x, y, z, out), true);
+      // The literal spec for this row: referenceLookup with leaf 1 given the row's samples.
+      const ref = referenceLookup({ ...tree, leafAmbient: [tree.leafAmbient[0], tree.leafAmbient[leaf], ...tree.leafAmbient.slice(2)] }, x, y, z);
+      assert.ok(Array.from(out).every((v, j) => Object.is(v, ref.cube[j])), `row ${leaf}`);
+    }
+    const grown = process.memoryUsage().arrayBuffers - before;
+    assert.ok(grown < 4 * S * 144, `decoded colours grew the array buffers by ${grown} bytes`);
+  });
+
+  it('any colour and exponent bytes give the literal spec\'s cube (random bytes, every int8 exponent)', async () => {
+    let seed = 4242;
+    const byte = () => (seed = (Math.imul(seed, 1103515245) + 12345) >>> 0) >>> 24;
+    const out = new Float32Array(18);
+    for (let round = 0; round < 8; round++) {
+      const tree = clone(TREE);
+      tree.sampleColors = tree.sampleColors.map((faces) => faces.map((rgb) => rgb.map(() => byte())));
+      tree.sampleExponents = tree.sampleExponents.map((faces) => faces.map(() => byte() - 128));
+      const { manifest, stored } = await buildSidecar(tree);
+      const s = parseSidecar(manifest, stored);
+      for (const [x, y, z] of [[-10, 0, 0], [10, 30, 0], [10, 0, 0], [-10, 0, 40], [0, 16, -64], [63, -63, 63]]) {
+        const ref = referenceLookup(tree, x, y, z);
+        assert.equal(s.sampleAmbientCube(x, y, z, out), ref.lit);
+        // Object.is per value: an overflow to Infinity or a 0 / 0 NaN must match the spec's too.
+        assert.ok(Array.from(out).every((v, j) => Object.is(v, ref.cube[j])), `round ${round} at ${[x, y, z]}: ${out} vs ${ref.cube}`);
+      }
     }
   });
 });
