@@ -11,7 +11,7 @@ from leafcube.bsp.world import FlavourChoice, World, read_world
 from leafcube.errors import FlavourError, LeafcubeError
 from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.sidecar.flatten import describe, flatten
-from leafcube.sidecar.props import flatten_props
+from leafcube.sidecar.props import SolidTree, flatten_props
 from leafcube.sidecar.write import (
     DEFAULT_ZSTD_LEVEL,
     SidecarFiles,
@@ -46,9 +46,9 @@ def build_in_memory(
     if game_dir is not None and not os.path.isdir(game_dir):
         raise LeafcubeError(f"game folder {os.fspath(game_dir)!r}: expected a folder (holding models/...), found none")
     world = read_world(bsp_path, flavour)
-    with BspFile(bsp_path) as bsp:  # the props and their model files (the pakfile is read through it)
-        props = flatten_props(bsp, game_dir=game_dir, flavour=world.flavour)
     arrays, flatten_warnings = flatten(world)
+    with BspFile(bsp_path) as bsp:  # the props and their model files (the pakfile is read through it)
+        props = flatten_props(bsp, game_dir=game_dir, flavour=world.flavour, tree=SolidTree.of(arrays))
     arrays = arrays.replace(**props.arrays)  # = flatten(world, props), and flatten stays patchable with one argument
     files = encode_sidecar(arrays, describe(world, props), compression=compression, zstd_level=zstd_level)
     return BuildResult(world, arrays, files, world.warnings + flatten_warnings + props.warnings)

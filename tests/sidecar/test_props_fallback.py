@@ -14,17 +14,19 @@ import pytest
 from conftest import IN_CI, ROOT, SHARED_MAPS, real_map_paths, require_real_maps
 from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.structs import STATIC_PROP_V10_72_T
+from leafcube.bsp.world import read_world
 from leafcube.build import build_in_memory
 from leafcube.model.mdl import parse_mdl_header
 from leafcube.reference.lookup import lookup
 from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.sidecar.flatten import flatten
 from leafcube.sidecar.props import (
     FALLBACK_CANDIDATES,
     FALLBACK_HEIGHT,
     FALLBACK_WALK_STEPS,
     ORIGIN_FALLBACK,
+    SolidTree,
     flatten_props,
-    read_solid_tree,
     transform_points,
 )
 from leafcube.testing.builder import GameLump, static_prop_lump, with_game_lumps, write_bsp
@@ -134,13 +136,12 @@ def test_the_readme_states_the_measured_fallback_error() -> None:
 
 
 def test_the_solid_test_is_the_sidecar_lookups_on_every_shared_map() -> None:
-    """The fallback's own walk of the BSP tree (the sidecar is not built yet when it runs) gives every
-    candidate point the solidity the client's lookup gives it."""
+    """The fallback's solid test (on the world's arrays, before the props are added) gives every
+    candidate point the solidity the client's lookup of the built sidecar gives it."""
     _require_props_set()
     for path in _all_prop_maps():
         a = build_in_memory(path).arrays
-        with BspFile(path) as bsp:
-            tree = read_solid_tree(bsp)
+        tree = SolidTree.of(flatten(read_world(path))[0])
         for key, points in _candidates(a).items():
             np.testing.assert_array_equal(
                 tree.in_solid(points.astype(np.float64)), lookup(a, points).solid, err_msg=f"{path.name} {key}"
@@ -184,7 +185,7 @@ def test_each_candidate_of_the_rule_on_a_designed_map(tmp_path: Path) -> None:
     assert FALLBACK_CANDIDATES == ("raised", "origin", "lowered", "leaf walk")
     path = _designed_map(tmp_path)
     with BspFile(path) as bsp:
-        flat = flatten_props(bsp)
+        flat = flatten_props(bsp, tree=SolidTree.of(flatten(read_world(path))[0]))
     got = flat.arrays["propLightingOrigins"]
     assert (flat.arrays["propInfo"][:, 3] == ORIGIN_FALLBACK).all()
     arrays = build_in_memory(path).arrays

@@ -28,7 +28,7 @@ from leafcube.reference.lookup import lookup
 from leafcube.sidecar.flatten import flatten
 from leafcube.sidecar.format import FORMAT
 from leafcube.sidecar.manifest import Manifest
-from leafcube.sidecar.props import FALLBACK_HEIGHT, FALLBACK_RULE, flatten_props
+from leafcube.sidecar.props import FALLBACK_HEIGHT, FALLBACK_RULE, SolidTree, flatten_props
 from leafcube.sidecar.read import read_sidecar
 from leafcube.testing.builder import GameLump, Lump, entities_text, static_prop_lump, with_game_lumps, write_bsp
 from leafcube.testing.models import mdl_bytes
@@ -493,7 +493,7 @@ def test_builds_are_byte_identical_and_the_manifest_round_trips(tmp_path: Path) 
     # flatten(world, props) is the build's arrays (the build adds the props to flatten(world)'s).
     world = read_world(path)
     with BspFile(path) as bsp:
-        props = flatten_props(bsp, flavour=world.flavour)
+        props = flatten_props(bsp, flavour=world.flavour, tree=SolidTree.of(flatten(world)[0]))
     arrays, _ = flatten(world, props)
     assert all(arrays[a.name].tobytes() == one.arrays[a.name].tobytes() for a in FORMAT.arrays)
 

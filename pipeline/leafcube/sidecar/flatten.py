@@ -94,7 +94,8 @@ def flatten(world: World, props: PropsFlattened | None = None) -> tuple[SidecarA
     """The sidecar arrays for ``world`` and any warnings raised while resolving its ambient data.
 
     ``props`` is the map's static props (:func:`leafcube.sidecar.props.flatten_props`, which needs the
-    open BSP and the model files); None gives a sidecar without props (R = Q = V = 0)."""
+    open BSP, the model files and the solid tree of ``flatten(world)``'s arrays); None gives a sidecar
+    without props (R = Q = V = 0)."""
     name = world.file_name
     leaf_count = len(world.leaf_bounds)
     children = world.nodes["children"].astype(np.int64)

@@ -29,23 +29,15 @@ from leafcube.bsp.mapflags import MapFlags, read_map_flags
 from leafcube.bsp.pakfile import Pakfile, open_pakfile, pakfile_where
 from leafcube.bsp.staticprops import StaticProps, read_static_props
 from leafcube.bsp.structs import (
-    DLEAF_T,
-    DLEAF_V0_T,
-    DMODEL_T,
-    DNODE_T,
-    DPLANE_T,
     LUMP_ENTITIES,
-    LUMP_LEAFS,
-    LUMP_MODELS,
-    LUMP_NODES,
-    LUMP_PLANES,
     STATIC_PROP_USE_LIGHTING_ORIGIN,
 )
 from leafcube.errors import BspFormatError
 from leafcube.model.baked import collect_baked
 from leafcube.model.files import ModelFiles
 from leafcube.model.mdl import MdlHeader, parse_mdl_header
-from leafcube.sidecar.format import CONTENTS_SOLID
+from leafcube.reference.lookup import PreparedArrays, find_leaves
+from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.sidecar.manifest import (
     LIGHTING_ORIGIN_SOURCES,
     BakedInfo,
@@ -119,72 +111,33 @@ def transform_points(angles: np.ndarray, origins: np.ndarray, points: np.ndarray
 
 @dataclass(frozen=True)
 class SolidTree:
-    """The world's BSP tree, enough to tell which points are in a solid leaf: the fallback's only use of
-    the map's geometry. The walk is the sidecar's (``leafcube.reference.lookup.find_leaves``: from the
-    head node, ``n.x*p.x + n.y*p.y + n.z*p.z - dist >= 0`` goes front, float64 of the stored float32
-    planes), here on the lumps as stored, so a point gets the leaf a client's lookup gives it."""
+    """Which points are in a solid leaf of the world, by the sidecar's own lookup
+    (:func:`leafcube.reference.lookup.find_leaves`) over the arrays the build flattened from the World:
+    the fallback's only use of the map's geometry, so a point gets the leaf a client's lookup gives it."""
 
-    node_planes: np.ndarray  # float64 [N, 4]: each node's plane
-    children: np.ndarray  # int64 [N, 2]: >= 0 a node, < 0 the leaf -1 - child
-    head: int
-    solid: np.ndarray  # bool [L]: contents & CONTENTS_SOLID
+    arrays: PreparedArrays  # the world's sidecar arrays (tree, leafContents, leafBounds), prepared once
     leaf_mins: np.ndarray  # float64 [L, 3]
     leaf_maxs: np.ndarray  # float64 [L, 3]
+
+    @classmethod
+    def of(cls, arrays: SidecarArrays) -> SolidTree:
+        """The tree of a sidecar's arrays (:func:`leafcube.sidecar.flatten.flatten` of the World)."""
+        bounds = arrays.leafBounds.astype(np.float64)
+        return cls(PreparedArrays.from_arrays(arrays), bounds[:, :3], bounds[:, 3:])
+
+    @property
+    def solid(self) -> np.ndarray:
+        """bool [L]: each leaf's ``contents & CONTENTS_SOLID``."""
+        return self.arrays.solid
 
     def in_solid(self, points: np.ndarray) -> np.ndarray:
         """bool [N]: whether each point (float64 [N, 3]) is in a solid leaf; a NaN or infinite point counts
         as solid (it is no candidate)."""
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        current = np.full(len(p), self.head, dtype=np.int64)
-        active = np.arange(len(p))
-        for _ in range(len(self.children)):  # bounded by the node count: ends for any tree
-            if active.size == 0:
-                break
-            plane = self.node_planes[current[active]]
-            q = p[active]
-            d = plane[:, 0] * q[:, 0] + plane[:, 1] * q[:, 1] + plane[:, 2] * q[:, 2] - plane[:, 3]
-            nxt = np.where(d >= 0, self.children[current[active], 0], self.children[current[active], 1])
-            current[active] = nxt
-            active = active[nxt >= 0]
-        out = np.ones(len(p), dtype=bool)  # a walk that did not end (a cycle) counts as solid
-        done = current < 0
-        out[done] = self.solid[-1 - current[done]]
+        with np.errstate(invalid="ignore", over="ignore"):
+            out: np.ndarray = self.solid[find_leaves(self.arrays, p)]
         out[~np.isfinite(p).all(axis=1)] = True
         return out
-
-
-def read_solid_tree(bsp: BspFile) -> SolidTree:
-    """The :class:`SolidTree` of ``bsp``'s world (model 0's head node). Raises
-    :class:`~leafcube.errors.BspFormatError` naming the lump when an index points outside its lump."""
-    planes = bsp.lump_array(LUMP_PLANES, DPLANE_T)
-    nodes = bsp.lump_array(LUMP_NODES, DNODE_T)
-    leaf_version = bsp.entry(LUMP_LEAFS).version
-    if leaf_version not in (0, 1):
-        raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected lump version 0 or 1, found {leaf_version}")
-    leafs = bsp.lump_array(LUMP_LEAFS, DLEAF_V0_T if leaf_version == 0 else DLEAF_T)
-    models = bsp.lump_array(LUMP_MODELS, DMODEL_T)
-    head = int(models[0]["headnode"]) if len(models) else -1
-    if not 0 <= head < len(nodes):
-        raise BspFormatError(f"{bsp.where(LUMP_MODELS)}: world head node {head} is outside the {len(nodes)} nodes")
-    plane_index = nodes["planenum"].astype(np.int64)
-    if len(plane_index) and not (plane_index.min() >= 0 and plane_index.max() < len(planes)):
-        raise BspFormatError(f"{bsp.where(LUMP_NODES)}: a planenum is outside the {len(planes)} planes")
-    children = nodes["children"].astype(np.int64)
-    if len(children) and not (-len(leafs) <= children.min() and children.max() < len(nodes)):
-        raise BspFormatError(
-            f"{bsp.where(LUMP_NODES)}: a child is outside the {len(nodes)} nodes and {len(leafs)} leafs"
-        )
-    node_planes = np.concatenate(
-        [planes["normal"].astype(np.float64), planes["dist"].astype(np.float64)[:, None]], axis=1
-    )[plane_index]
-    return SolidTree(
-        node_planes=node_planes.reshape(-1, 4),
-        children=children.reshape(-1, 2),
-        head=head,
-        solid=np.bitwise_and(leafs["contents"].astype(np.int64), CONTENTS_SOLID) != 0,
-        leaf_mins=leafs["mins"].astype(np.float64),
-        leaf_maxs=leafs["maxs"].astype(np.float64),
-    )
 
 
 def _as_stored(points: np.ndarray) -> np.ndarray:
@@ -372,7 +325,7 @@ def lighting_origins(
     sp: StaticProps, models: list[ModelLookup], where: str, tree: SolidTree | None = None
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """(float32 [R, 3] lighting origins, int32 [R] sources, warnings) in the engine's order (module docstring).
-    ``tree`` is the map's (:func:`read_solid_tree`): the fallback's raised point moves out of a solid leaf
+    ``tree`` is the map's (:meth:`SolidTree.of`): the fallback's raised point moves out of a solid leaf
     (:func:`fallback_points`); without it the raised point is used as it is."""
     p = sp.props
     count = len(p) if sp.decoded else 0
@@ -555,11 +508,14 @@ def flatten_props(
     game_dir: str | os.PathLike[str] | None = None,
     files: ModelFiles | None = None,
     flavour: str | None = None,
+    tree: SolidTree,
 ) -> PropsFlattened:
     """The static props of the open map ``bsp``: records, lighting origins, entity lighting origins.
 
     MDLs are looked up in ``files`` (default: the map's pakfile, then ``game_dir``). ``flavour`` is the
-    sidecar's lighting flavour ("hdr", "ldr", None: unlit), which picks the baked files. A static-prop
+    sidecar's lighting flavour ("hdr", "ldr", None: unlit), which picks the baked files. ``tree`` is the
+    world's (:meth:`SolidTree.of` the arrays :func:`~leafcube.sidecar.flatten.flatten` made of the same
+    map's World): the fallback lighting origins are moved out of its solid leafs. A static-prop
     lump that is not decoded (unknown or ambiguous layout, a lying directory or count) gives no
     props, ``staticProps.reason`` and a warning; the rest of the map is unaffected.
     """
@@ -608,11 +564,6 @@ def flatten_props(
     models, model_warnings = look_up_models(sp.models, files)
     warnings.extend(f"{where}: {w}" for w in model_warnings)
     arrays = prop_arrays(sp)
-    try:
-        tree: SolidTree | None = read_solid_tree(bsp)
-    except BspFormatError as exc:  # the props still build: the fallback is then not moved out of solid
-        tree = None
-        warnings.append(f"{exc}; the fallback lighting origins are not tested against solid leaves")
     origins, source, origin_warnings = lighting_origins(sp, models, where, tree)
     warnings.extend(origin_warnings)
     warnings.extend(files.warnings)
