@@ -12,6 +12,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SHARED_MAPS = Path(os.environ.get("LEAFCUBE_SHARED_MAPS", ROOT.parent / "shared" / "maps"))
+SHARED_PROPS = ROOT.parent / "shared" / "props"  # maps and the models their static props use, as a game folder
 SCHEMAS = ROOT / "schemas"
 IN_CI = os.environ.get("CI", "").lower() == "true"
 
@@ -27,6 +28,17 @@ def require_real_maps() -> None:
     """Skip with a visible reason when the shared maps are absent; in CI that is a failure."""
     if not real_map_paths():
         reason = f"real maps not found in {SHARED_MAPS}"
+        if IN_CI:
+            pytest.fail(f"{reason}: CI must run the real-map tests", pytrace=False)
+        pytest.skip(reason)
+
+
+def require_shared_props(*paths: Path) -> None:
+    """Skip with a visible reason when the static-prop test set (or any of ``paths`` in it) is absent; in CI
+    that is a failure."""
+    missing = [p for p in (SHARED_PROPS, *paths) if not p.exists()]
+    if missing:
+        reason = f"the static-prop test set is not complete: {missing[0]} not found"
         if IN_CI:
             pytest.fail(f"{reason}: CI must run the real-map tests", pytrace=False)
         pytest.skip(reason)

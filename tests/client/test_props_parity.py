@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import IN_CI, ROOT, real_map_params, require_node, require_real_maps
+from conftest import ROOT, SHARED_PROPS, real_map_params, require_node, require_real_maps, require_shared_props
 from leafcube.build import build
 from leafcube.reference.lighting import StyleSetting, style_values_after
 from leafcube.reference.props import (
@@ -33,7 +33,6 @@ from leafcube.verify.trace import read_trace
 from props_maps import designed_map, props_sidecar
 
 SCRIPT = Path(__file__).with_name("props_trace.mjs")
-SHARED_PROPS = ROOT.parent / "shared" / "props"
 CUBE_RTOL = 2.5e-7
 
 
@@ -142,11 +141,7 @@ def test_the_three_helper_places_models_where_the_pipeline_put_their_illumpositi
     # The client's model matrix (staticPropMatrix) carries each MDL's illumposition to the prop's lighting origin
     # as the pipeline computed it (AngleMatrix, scale, origin): the two agree on where the model stands.
     bsp = SHARED_PROPS / "maps" / "elc_servers.bsp"
-    if not bsp.is_file():
-        reason = f"shared props not found in {SHARED_PROPS}"
-        if IN_CI:
-            pytest.fail(f"{reason}: CI must run the real-map tests", pytrace=False)
-        pytest.skip(reason)
+    require_shared_props(bsp)
     build(bsp, tmp_path / "sc", game_dir=SHARED_PROPS)
     run = subprocess.run(  # from client/, where 'three' resolves
         [require_node(), "--input-type=module", "-e", PLACEMENT_JS, str(tmp_path / "sc")],

@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import IN_CI, ROOT
+from conftest import SHARED_PROPS, require_shared_props
 from leafcube.errors import BspFormatError
 from leafcube.model.mdl import parse_mdl_header
 from leafcube.testing.models import mdl_bytes
 
-PROPS = ROOT.parent / "shared" / "props"
+PROPS = SHARED_PROPS
 
 # PROVENANCE.md's "Model header check" table: version, checksum, illumposition (3 decimals as printed there).
 REAL = {
@@ -28,15 +28,9 @@ REAL = {
 }
 
 
-def require_props() -> None:
-    if not PROPS.is_dir():
-        reason = f"the static-prop test set is not in {PROPS}"
-        pytest.fail(reason) if IN_CI else pytest.skip(reason)
-
-
 @pytest.mark.parametrize("path", sorted(REAL))
 def test_real_models(path: str) -> None:
-    require_props()
+    require_shared_props()
     data = (PROPS / path).read_bytes()
     h = parse_mdl_header(data, where=path)
     version, checksum, illum = REAL[path]
@@ -96,6 +90,6 @@ def test_refusals_name_the_file(data: bytes, words: str) -> None:
 
 
 def test_props_folder_is_the_one_documented() -> None:
-    require_props()
+    require_shared_props()
     assert (PROPS / "PROVENANCE.md").is_file()
     assert sum(1 for _ in Path(PROPS / "models").rglob("*.mdl")) == 15

@@ -17,7 +17,7 @@ from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.pakfile import open_pakfile
 from leafcube.errors import BspFormatError
 from leafcube.model.vhv import decode_linear, parse_vhv
-from leafcube.testing.models import vhv_bytes
+from leafcube.testing.models import patched, vhv_bytes
 
 PROPS = SHARED_MAPS.parent / "props"
 
@@ -72,32 +72,23 @@ def test_decode_inverts_vrads_encoding() -> None:
 GOOD = vhv_bytes([(0, _colors(10, 4)), (0, _colors(6, 5))])
 
 
-def _set(offset: int, fmt: str, value: int) -> Callable[[bytes], bytes]:
-    def damage(data: bytes) -> bytes:
-        raw = bytearray(data)
-        struct.pack_into(fmt, raw, offset, value)
-        return bytes(raw)
-
-    return damage
-
-
 HOSTILE: list[tuple[str, Callable[[bytes], bytes], str]] = [
     ("empty", lambda d: b"", "40-byte .vhv header, found 0"),
     ("short-header", lambda d: d[:39], "found 39 bytes"),
-    ("version-3", _set(0, "<i", 3), "version 2, found 3"),
-    ("vertex-size-3", _set(12, "<I", 3), "vertexSize 3"),
-    ("no-colour-flag", _set(8, "<I", 0x1), "vertexFlags 0x1"),
-    ("meshes-negative", _set(20, "<i", -1), "numMeshes -1"),
-    ("meshes-huge", _set(20, "<i", 2**31 - 1), "numMeshes 2147483647"),
-    ("meshes-past-end", _set(20, "<i", 1000), "numMeshes 1000"),
-    ("vertexes-huge", _set(16, "<I", 2**32 - 1), "numVertexes 4294967295"),
-    ("vertexes-past-end", _set(16, "<I", 10_000), "numVertexes 10000"),
-    ("vertexes-disagree", _set(16, "<I", 15), "hold 16 vertexes, the header's numVertexes says 15"),
-    ("mesh-count-negative", _set(40 + 4, "<i", -5), "mesh 0: numVertexes -5"),
-    ("mesh-count-past-end", _set(40 + 28 + 4, "<i", 2**31 - 1), "mesh 1: numVertexes 2147483647"),
-    ("offset-in-headers", _set(40 + 8, "<i", 40), "mesh 0: numVertexes 10 at offset 40"),
-    ("offset-negative", _set(40 + 8, "<i", -512), "offset -512"),
-    ("offset-past-end", _set(40 + 28 + 8, "<i", len(GOOD)), f"offset {len(GOOD)}"),
+    ("version-3", patched(0, "<i", 3), "version 2, found 3"),
+    ("vertex-size-3", patched(12, "<I", 3), "vertexSize 3"),
+    ("no-colour-flag", patched(8, "<I", 0x1), "vertexFlags 0x1"),
+    ("meshes-negative", patched(20, "<i", -1), "numMeshes -1"),
+    ("meshes-huge", patched(20, "<i", 2**31 - 1), "numMeshes 2147483647"),
+    ("meshes-past-end", patched(20, "<i", 1000), "numMeshes 1000"),
+    ("vertexes-huge", patched(16, "<I", 2**32 - 1), "numVertexes 4294967295"),
+    ("vertexes-past-end", patched(16, "<I", 10_000), "numVertexes 10000"),
+    ("vertexes-disagree", patched(16, "<I", 15), "hold 16 vertexes, the header's numVertexes says 15"),
+    ("mesh-count-negative", patched(40 + 4, "<i", -5), "mesh 0: numVertexes -5"),
+    ("mesh-count-past-end", patched(40 + 28 + 4, "<i", 2**31 - 1), "mesh 1: numVertexes 2147483647"),
+    ("offset-in-headers", patched(40 + 8, "<i", 40), "mesh 0: numVertexes 10 at offset 40"),
+    ("offset-negative", patched(40 + 8, "<i", -512), "offset -512"),
+    ("offset-past-end", patched(40 + 28 + 8, "<i", len(GOOD)), f"offset {len(GOOD)}"),
     ("truncated-data", lambda d: d[:530], "lies outside the vertex data"),
 ]
 

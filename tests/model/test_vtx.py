@@ -17,7 +17,7 @@ from conftest import SHARED_MAPS, require_real_maps
 from leafcube.errors import BspFormatError
 from leafcube.model.vhv import parse_vhv
 from leafcube.model.vtx import compare_with_vhv, parse_vtx
-from leafcube.testing.models import Tree, vhv_bytes, vtx_bytes
+from leafcube.testing.models import Tree, patched, vhv_bytes, vtx_bytes
 
 PROPS = SHARED_MAPS.parent / "props"
 
@@ -72,15 +72,6 @@ BP0 = 36  # the body part array follows the header
 M0 = BP0 + 16  # two body parts, then body part 0's models
 
 
-def _set(offset: int, fmt: str, value: int) -> Callable[[bytes], bytes]:
-    def damage(data: bytes) -> bytes:
-        raw = bytearray(data)
-        struct.pack_into(fmt, raw, offset, value)
-        return bytes(raw)
-
-    return damage
-
-
 def _shared_arrays(data: bytes) -> bytes:
     """Every one of 6,000 body parts points at the same 6,000 models: a 96 KB file whose tree would
     take 3.6e7 steps to walk."""
@@ -95,15 +86,15 @@ def _shared_arrays(data: bytes) -> bytes:
 
 HOSTILE: list[tuple[str, Callable[[bytes], bytes], str]] = [
     ("short", lambda d: d[:35], "36-byte VTX header, found 35"),
-    ("version-6", _set(0, "<i", 6), "VTX version 7, found 6"),
-    ("lods-9", _set(20, "<i", 9), "numLODs 9 outside 0..8"),
-    ("lods-negative", _set(20, "<i", -1), "numLODs -1"),
-    ("body-parts-huge", _set(28, "<i", 2**31 - 1), "numBodyParts/bodyPartOffset: 2147483647"),
-    ("body-parts-negative", _set(28, "<i", -3), "-3 x 8-byte records"),
-    ("body-part-offset-out", _set(32, "<i", 10**9), "outside the"),
-    ("models-huge", _set(BP0, "<i", 2**30), "body part 0: numModels/modelOffset: 1073741824"),
-    ("model-offset-negative", _set(BP0 + 4, "<i", -(10**6)), "body part 0: numModels/modelOffset"),
-    ("lod-offset-out", _set(M0 + 4, "<i", 2**31 - 1), "body part 0 model 0: LODs"),
+    ("version-6", patched(0, "<i", 6), "VTX version 7, found 6"),
+    ("lods-9", patched(20, "<i", 9), "numLODs 9 outside 0..8"),
+    ("lods-negative", patched(20, "<i", -1), "numLODs -1"),
+    ("body-parts-huge", patched(28, "<i", 2**31 - 1), "numBodyParts/bodyPartOffset: 2147483647"),
+    ("body-parts-negative", patched(28, "<i", -3), "-3 x 8-byte records"),
+    ("body-part-offset-out", patched(32, "<i", 10**9), "outside the"),
+    ("models-huge", patched(BP0, "<i", 2**30), "body part 0: numModels/modelOffset: 1073741824"),
+    ("model-offset-negative", patched(BP0 + 4, "<i", -(10**6)), "body part 0: numModels/modelOffset"),
+    ("lod-offset-out", patched(M0 + 4, "<i", 2**31 - 1), "body part 0 model 0: LODs"),
     ("truncated", lambda d: d[: len(d) // 2], "outside the"),
     ("shared-arrays", _shared_arrays, "headers to visit, more than the 96048-byte file holds"),
 ]

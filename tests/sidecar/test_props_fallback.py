@@ -9,9 +9,8 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pytest
 
-from conftest import IN_CI, ROOT, SHARED_MAPS, real_map_paths, require_real_maps
+from conftest import ROOT, SHARED_MAPS, SHARED_PROPS, real_map_paths, require_real_maps, require_shared_props
 from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.structs import STATIC_PROP_V10_72_T
 from leafcube.bsp.world import read_world
@@ -33,7 +32,7 @@ from leafcube.testing.builder import GameLump, static_prop_lump, with_game_lumps
 from leafcube.testing.testmap import build_map
 from props_maps import BOX, LIGHTS, designed_tree
 
-PROPS = ROOT.parent / "shared" / "props"
+PROPS = SHARED_PROPS
 WITH_MODELS = [
     SHARED_MAPS / "rc_deathmatch1.bsp",
     PROPS / "maps" / "rc_test_triggerfall.bsp",
@@ -64,9 +63,7 @@ def _all_prop_maps() -> list[Path]:
 
 def _require_props_set() -> None:
     require_real_maps()
-    if not all(p.is_file() for p in WITH_MODELS):
-        reason = "the static-prop test set (../shared/props) is missing"
-        pytest.fail(reason) if IN_CI else pytest.skip(reason)
+    require_shared_props(*WITH_MODELS)
 
 
 def test_the_readme_states_the_measured_fallback_error() -> None:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from conftest import IN_CI, ROOT, SHARED_MAPS, real_map_paths, require_real_maps
+from conftest import IN_CI, ROOT, SHARED_MAPS, SHARED_PROPS, real_map_paths, require_real_maps, require_shared_props
 from designed_maps import build_rooms, write_map
 from leafcube.bsp.lumps import BspFile
 from leafcube.bsp.world import read_world
@@ -33,7 +33,7 @@ from leafcube.sidecar.read import read_sidecar
 from leafcube.testing.builder import GameLump, Lump, entities_text, static_prop_lump, with_game_lumps, write_bsp
 from leafcube.testing.models import mdl_bytes
 
-PROPS = ROOT.parent / "shared" / "props"
+PROPS = SHARED_PROPS
 GAME_DIR_MAPS = {"rc_deathmatch1", "rc_test_triggerfall", "elc_servers"}  # 100% covered by PROPS/models
 LUMP_ENTITIES, LUMP_GAME_LUMP, LUMP_PAKFILE = 0, 35, 40
 
@@ -194,9 +194,7 @@ def test_every_shared_map_equals_a_frombuffer_reading(path: Path | None) -> None
 
 def test_the_props_test_set_is_present() -> None:
     require_real_maps()
-    if not (PROPS / "maps").is_dir():
-        reason = f"the static-prop test set is not in {PROPS}"
-        pytest.fail(reason) if IN_CI else pytest.skip(reason)
+    require_shared_props(PROPS / "maps")
     assert {p.stem for p in (PROPS / "maps").glob("*.bsp")} == {"rc_test_triggerfall", "elc_servers"}
     assert (SHARED_MAPS / "rc_deathmatch1.bsp").is_file()
 

@@ -13,7 +13,7 @@ import msgpack
 import numpy as np
 import pytest
 
-from conftest import IN_CI, ROOT, require_node
+from conftest import ROOT, SHARED_PROPS, require_node, require_shared_props
 from leafcube.build import build
 from leafcube.cli import main
 from leafcube.errors import TraceError
@@ -134,16 +134,11 @@ def test_designed_props_round_trip_through_compare(tmp_path: Path) -> None:
     assert counts[PROP_STAGE] == 6 and shown[0].expected_position == [11.0, 21.0, 151.0]
 
 
-SHARED_PROPS = ROOT.parent / "shared" / "props"
 
 
 def test_replay_needs_the_game_folder_the_props_were_built_with(tmp_path: Path) -> None:
     bsp = SHARED_PROPS / "maps" / "elc_servers.bsp"
-    if not bsp.is_file():
-        reason = f"shared props not found in {SHARED_PROPS}"
-        if IN_CI:
-            pytest.fail(f"{reason}: CI must run the real-map tests", pytrace=False)
-        pytest.skip(reason)
+    require_shared_props(bsp)
     result = build(bsp, tmp_path / "sc", game_dir=SHARED_PROPS)
     assert result.files.manifest.static_props.origin_sources[1] > 0  # lit at MDL illumpositions
     trace = read_trace(_record(tmp_path / "sc", tmp_path))

@@ -11,6 +11,7 @@ their cases.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from typing import Final
 
 import numpy as np
@@ -22,6 +23,17 @@ VHV_DATA_ALIGN: Final = 512  # VRAD starts the colours, and pads the file, at a 
 Vec = tuple[float, float, float]
 # A .vtx tree: body parts -> models -> LODs -> meshes -> strip groups, each strip group its vertex count.
 Tree = list[list[list[list[list[int]]]]]
+
+
+def patched(offset: int, fmt: str, value: int) -> Callable[[bytes], bytes]:
+    """A damage for hostile-file tables: the file with ``value`` packed as ``fmt`` (struct) at byte ``offset``."""
+
+    def damage(data: bytes) -> bytes:
+        raw = bytearray(data)
+        struct.pack_into(fmt, raw, offset, value)
+        return bytes(raw)
+
+    return damage
 
 
 def mdl_bytes(
