@@ -924,32 +924,30 @@ def bench_lighting(
 # --------------------------------------------------------------------------------------------------
 
 
-def bench_browser_entities(quick: bool) -> dict[str, Any]:
-    """Headless Chromium: bench/browser_entities.mjs (one shared leafcube material vs a material clone per entity)."""
+def _node_bench(script: Path, quick: bool) -> dict[str, Any]:
+    """Run a Node bench script that writes its results as JSON to the path it is given; an error entry when
+    node is missing or the script fails."""
     node = shutil.which("node")
     if node is None:
         return {"error": "node not found on PATH"}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out.json"
-        cmd = [node, str(BENCH / "browser_entities.mjs"), str(out), *(["--quick"] if quick else [])]
+        cmd = [node, str(script), str(out), *(["--quick"] if quick else [])]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
-            return {"error": f"browser_entities.mjs exit {proc.returncode}: {proc.stderr.strip()[-500:]}"}
+            name = script.relative_to(BENCH).as_posix()
+            return {"error": f"{name} exit {proc.returncode}: {proc.stderr.strip()[-500:]}"}
         return dict(json.loads(out.read_text()))
+
+
+def bench_browser_entities(quick: bool) -> dict[str, Any]:
+    """Headless Chromium: bench/browser_entities.mjs (one shared leafcube material vs a material clone per entity)."""
+    return _node_bench(BENCH / "browser_entities.mjs", quick)
 
 
 def bench_first_answer(quick: bool) -> dict[str, Any]:
     """Headless Chromium: bench/first_answer/run.mjs (fetch start to the first answer, sidecar vs the BSP peer)."""
-    node = shutil.which("node")
-    if node is None:
-        return {"error": "node not found on PATH"}
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "out.json"
-        cmd = [node, str(BENCH / "first_answer" / "run.mjs"), str(out), *(["--quick"] if quick else [])]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            return {"error": f"first_answer/run.mjs exit {proc.returncode}: {proc.stderr.strip()[-500:]}"}
-        return dict(json.loads(out.read_text()))
+    return _node_bench(BENCH / "first_answer" / "run.mjs", quick)
 
 
 def main() -> int:
