@@ -636,3 +636,48 @@ def test_a_zstd_level_out_of_range_is_one_line(bsp: Path, tmp_path: Path, capsys
         assert main(["build", str(bsp), "-o", str(tmp_path / "out"), "--compress", "zstd", "--zstd-level", level]) == 2
         assert "zstd level: expected -131072..22" in _one_line(capsys.readouterr().err)
     assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------------------------------
+# Commands that write one file (-o): an earlier run's output is replaced, a user's file never is.
+
+ONE_FILE_COMMANDS = {
+    "lookup": lambda d, out: ["lookup", str(d / "sidecar"), "--point", "0,0,0", "-o", str(out)],
+    "props": lambda d, out: ["props", str(d / "sidecar"), "-o", str(out)],
+    "index": lambda d, out: ["index", str(d / "root"), "-o", str(out)],
+    "preview": lambda d, out: ["preview", str(d / "map.bsp"), "-o", str(out)],
+}
+
+
+@pytest.fixture(scope="module")
+def one_file_inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("one_file")
+    (d / "map.bsp").write_bytes(sample_map_bytes())
+    assert main(["build", str(d / "map.bsp"), "-o", str(d / "sidecar"), "-q"]) == 0
+    assert main(["build", str(d / "map.bsp"), "--out-root", str(d / "root"), "-q"]) == 0
+    return d
+
+
+@pytest.mark.parametrize("command", sorted(ONE_FILE_COMMANDS))
+@pytest.mark.parametrize("existing", ["a user's file", "a folder", "an earlier output"])
+def test_a_one_file_command_replaces_only_its_own_output(
+    command: str, existing: str, one_file_inputs: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out.file"
+    args = ONE_FILE_COMMANDS[command](one_file_inputs, out)
+    if existing == "a user's file":
+        out.write_bytes(b"PK\x03\x04 my notes, not a leafcube output\n")  # even a zip-looking one survives
+        assert main(args) == 2
+        assert out.read_bytes() == b"PK\x03\x04 my notes, not a leafcube output\n"
+        assert "left as it is" in _one_line(capsys.readouterr().err)
+    elif existing == "a folder":
+        out.mkdir()
+        (out / "keep.txt").write_text("mine")
+        assert main(args) == 2
+        assert (out / "keep.txt").read_text() == "mine"
+        assert "is a folder" in _one_line(capsys.readouterr().err)
+    else:
+        assert main(args) == 0
+        first = out.read_bytes()
+        assert main(args) == 0, capsys.readouterr().err
+        assert out.read_bytes() == first

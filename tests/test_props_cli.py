@@ -104,8 +104,9 @@ def test_refusals(sidecar: Path, tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 def test_output_is_written_atomically_over_an_existing_file(sidecar: Path, tmp_path: Path) -> None:
     out = tmp_path / "p.npz"
-    out.write_bytes(b"an older result")
-    assert main(["props", str(sidecar), "-o", str(out)]) == 0  # replaced, as lookup -o replaces
+    with open(out, "wb") as stream:  # an older props result (another file there is refused: test_cli_safety.py)
+        np.savez(stream, lightingOrigin=np.zeros((1, 3)), lightingOriginSource=np.zeros(1, np.int8))
+    assert main(["props", str(sidecar), "-o", str(out)]) == 0  # replaced
     assert np.load(out)["origin"].shape == (6, 3)
     assert sorted(x.name for x in tmp_path.iterdir() if x.name.startswith(".")) == []  # no temporary left
     first = out.read_bytes()

@@ -29,7 +29,7 @@ from typing import Any, Final
 from leafcube.bsp.world import FlavourChoice
 from leafcube.errors import LeafcubeError, SidecarError
 from leafcube.sidecar.manifest import parse_manifest_bytes
-from leafcube.sidecar.write import DEFAULT_ZSTD_LEVEL, is_sidecar_folder, write_file_atomic
+from leafcube.sidecar.write import DEFAULT_ZSTD_LEVEL, check_output_file, is_sidecar_folder, write_file_atomic
 
 INDEX_FORMAT: Final = "leafcube.index"
 INDEX_VERSION: Final = "1.0"
@@ -262,8 +262,17 @@ def encode_index(entries: list[dict[str, Any]]) -> bytes:
     return (json.dumps(doc, indent=1, ensure_ascii=False) + "\n").encode("utf-8")
 
 
+def _is_index(path: Path) -> bool:
+    """Whether ``path`` is a file :func:`write_index` wrote, which may be replaced: it begins as
+    :func:`encode_index` begins every index (its ``format`` key first)."""
+    head = encode_index([])[: len('{\n "format": ""') + len(INDEX_FORMAT)]
+    with open(path, "rb") as stream:
+        return stream.read(len(head)) == head
+
+
 def write_index(roots: Sequence[str | os.PathLike[str]], index_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """:func:`index_entries` of ``roots`` written to ``index_path`` atomically; the entries."""
+    check_output_file(index_path, command="index", kind="a leafcube index", ours=_is_index)
     entries = index_entries(roots, index_path)
     data = encode_index(entries)
     write_file_atomic(index_path, lambda stream: stream.write(data))

@@ -18,7 +18,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING, Any, Final, TextIO
 
 import numpy as np
 
@@ -222,7 +222,14 @@ def _add_index(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "site folders and runs `leafcube index site -o site/index.json` (see README, Building many maps).",
     )
     p.add_argument("root", type=Path, nargs="+", help="a folder of sidecars (an --out-root of leafcube build)")
-    p.add_argument("-o", "--output", type=Path, required=True, metavar="FILE", help="the index file to write")
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        metavar="FILE",
+        help="the index file to write (an existing FILE only when it is a leafcube index)",
+    )
 
 
 def _cmd_index(args: argparse.Namespace) -> int:
@@ -342,11 +349,14 @@ def _style_settings(args: argparse.Namespace) -> list[StyleSetting]:
     return settings
 
 
+LOOKUP_NPZ_KEYS: Final = ("leaf", "lit", "cube")  # what every lookup .npz holds (also a props .npz)
+
+
 def _cmd_lookup(args: argparse.Namespace) -> int:
     from leafcube.reference.lighting import compute_lighting, style_values_after
     from leafcube.reference.lookup import lookup
     from leafcube.sidecar.read import read_sidecar
-    from leafcube.sidecar.write import write_file_atomic
+    from leafcube.sidecar.write import check_output_file, npz_holding, write_file_atomic
 
     # Everything the command line alone decides is checked first, in trace.mjs's order.
     seconds = _time_argument(args.time)
@@ -356,6 +366,8 @@ def _cmd_lookup(args: argparse.Namespace) -> int:
         raise LeafcubeError("lookup: no points: give POINTS (a .npy or raw float64 file) and/or --point X,Y,Z")
     if args.output is None and not args.json:
         raise LeafcubeError("lookup: nothing to write: give -o OUT (an .npz file) and/or --json (to stdout)")
+    if args.output is not None:  # an earlier lookup's (or props') .npz is replaced, nothing else
+        check_output_file(args.output, command="lookup", kind="a lookup .npz", ours=npz_holding(LOOKUP_NPZ_KEYS))
     sidecar = read_sidecar(_sidecar_argument(args.sidecar))
     points = read_points(args.points) if args.points is not None else np.zeros((0, 3))
     if extra:
@@ -479,7 +491,12 @@ def _add_lookup(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         help="look up this point too (Source units; after the file's points); repeatable",
     )
     p.add_argument(
-        "-o", "--output", type=Path, default=None, metavar="OUT", help="the .npz, written at exactly OUT, atomically"
+        "-o",
+        "--output",
+        type=Path,
+        default=None,
+        metavar="OUT",
+        help="the .npz, written at exactly OUT, atomically (an existing OUT only when it is a lookup .npz)",
     )
     p.add_argument("--json", action="store_true", help="print the lookups as one JSON document on stdout")
     _add_style_options(p)

@@ -40,7 +40,7 @@ EPILOG = (
     "vertex colours plus its styled lights alone [inferred] (client: StaticPropLighting.bakedLighting). "
     "Light styles as in `leafcube lookup`: --style, --on and --off apply in command-line order at time 0, then "
     "the styles advance to --time. OUT is written atomically at exactly OUT; an existing file there is "
-    "replaced, as `leafcube lookup -o` does."
+    "replaced only when it is an earlier props .npz (anything else is refused, exit 2)."
 )
 
 
@@ -66,12 +66,15 @@ def cmd_props(args: argparse.Namespace) -> int:
     from leafcube.reference.lighting import style_values_after
     from leafcube.reference.props import light_props
     from leafcube.sidecar.read import read_sidecar
-    from leafcube.sidecar.write import write_file_atomic
+    from leafcube.sidecar.write import check_output_file, npz_holding, write_file_atomic
 
     seconds = time_argument(args.time)  # what the command line alone decides first, as lookup does
     settings = _style_settings(args)
     if args.output is None and not args.json:
         raise LeafcubeError("props: nothing to write: give -o OUT (an .npz file) and/or --json (to stdout)")
+    if args.output is not None:  # an earlier props .npz is replaced, nothing else
+        ours = npz_holding(("lightingOrigin", "lightingOriginSource"))
+        check_output_file(args.output, command="props", kind="a props .npz", ours=ours)
     sidecar = read_sidecar(_sidecar_argument(args.sidecar, "props"))
     manifest = sidecar.manifest
     if "propInfo" not in manifest.arrays:

@@ -79,6 +79,11 @@ def preview(
     return PreviewResult(mesh, glb_bytes(mesh, scale=scale, extras=extras), faces.lighting_flavour, tuple(warnings))
 
 
+def _is_glb(path: Path) -> bool:
+    with open(path, "rb") as stream:
+        return stream.read(4) == b"glTF"
+
+
 def write_preview(
     bsp_path: str | os.PathLike[str],
     out: str | os.PathLike[str],
@@ -90,18 +95,11 @@ def write_preview(
     """Write the preview GLB at exactly ``out``, atomically. Refused (LeafcubeError, nothing written)
     when ``out`` is the map itself, a folder, or an existing file that is not a GLB (only a GLB,
     which a preview may have written, is replaced)."""
-    from leafcube.sidecar.write import write_file_atomic
+    from leafcube.sidecar.write import check_output_file, write_file_atomic
 
-    target = Path(out)
-    if target.exists() and not target.is_dir():
-        if os.path.exists(bsp_path) and os.path.samefile(target, bsp_path):
-            raise LeafcubeError(f"preview: {out} is the map itself; give another -o")
-        with open(target, "rb") as stream:
-            head = stream.read(4)
-        if head != b"glTF":
-            raise LeafcubeError(f"preview: {out} exists and is not a GLB (starts with {head!r}); left as it is")
-    elif target.is_dir():
-        raise LeafcubeError(f"preview: {out} is a folder; expected the name of the .glb file to write")
+    if os.path.isfile(out) and os.path.exists(bsp_path) and os.path.samefile(out, bsp_path):
+        raise LeafcubeError(f"preview: {out} is the map itself; give another -o")
+    target = check_output_file(out, command="preview", kind="a GLB", ours=_is_glb)
     result = preview(bsp_path, flavour=flavour, scale=scale, entities=entities)
     write_file_atomic(target, lambda stream: stream.write(result.glb))
     return result

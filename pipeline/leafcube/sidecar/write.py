@@ -184,6 +184,40 @@ def is_sidecar_folder(folder: str | os.PathLike[str]) -> bool:
     return not others and MANIFEST_NAME in ours and _manifest_format(path / MANIFEST_NAME) == FORMAT_NAME
 
 
+def check_output_file(path: str | os.PathLike[str], *, command: str, kind: str, ours: Callable[[Path], bool]) -> Path:
+    """Where ``command`` writes one file (``-o``): ``path`` as a Path; touches nothing.
+
+    Refused with a :class:`LeafcubeError` naming the file: a folder, and an existing file that ``ours``
+    does not take for one of the ``kind`` files the command writes (an earlier run's): a command
+    replaces only what it wrote, never a file of the user's that happens to have the name."""
+    target = Path(path)
+    if target.is_dir():
+        raise LeafcubeError(f"{command}: {target} is a folder; expected the name of the file to write ({kind})")
+    if target.exists():
+        try:
+            recognised = ours(target)
+        except (OSError, ValueError):
+            recognised = False
+        if not recognised:
+            raise LeafcubeError(f"{command}: {target} exists and is not {kind}; left as it is")
+    return target
+
+
+def npz_holding(keys: tuple[str, ...]) -> Callable[[Path], bool]:
+    """For :func:`check_output_file`: whether a file is an ``.npz`` (a zip) holding every one of ``keys``."""
+
+    def check(path: Path) -> bool:
+        import zipfile
+
+        if not zipfile.is_zipfile(path):
+            return False
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+        return all(f"{key}.npy" in names for key in keys)
+
+    return check
+
+
 def check_output_folder(out_dir: str | os.PathLike[str]) -> Path:
     """Raise :class:`SidecarError` unless a sidecar may be written to ``out_dir``; touches nothing.
 
