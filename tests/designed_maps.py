@@ -175,6 +175,11 @@ def world_nodes(m: BuiltMap) -> list[int]:
     return out
 
 
+def world_leaves(m: BuiltMap) -> set[int]:
+    """Leafs some node reached from the world head node points to (format 1.3 keeps their samples only)."""
+    return {-1 - c for n in world_nodes(m) for c in m.nodes[n]["children"].tolist() if c < 0}
+
+
 def split_plane_points(m: BuiltMap, per_node: int = 6, seed: int = 1) -> np.ndarray:
     """Points whose coordinate is exactly an axial split's dist, spread over the node's box."""
     rng = np.random.default_rng(seed)

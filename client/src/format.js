@@ -17,7 +17,7 @@ function deepFreeze(value) {
 /** @type {import('./format.d.ts').FormatDeclaration} */
 export const FORMAT = deepFreeze({
   "name": "leafcube.sidecar",
-  "version": "1.2",
+  "version": "1.3",
   "alignment": 16,
   "counts": [
     {

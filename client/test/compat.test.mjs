@@ -84,7 +84,7 @@ const ARRAYS_1_1 = [...ARRAYS_1_0, 'clusterLights', 'leafVis', 'lightInfo', 'lig
 describe('the format 1.0 reader on 1.1 and 1.2 sidecars', async () => {
   assert.equal(frozen10.FORMAT_VERSION, '1.0');
   assert.equal(current.FORMAT_VERSION, FORMAT.version);
-  assert.equal(current.FORMAT_VERSION, '1.2');
+  assert.equal(current.FORMAT_VERSION, '1.3');
 
   for (const version of ['1.1', '1.2']) {
     const built = await fixtures(version);

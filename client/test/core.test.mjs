@@ -102,7 +102,7 @@ describe('parseSidecar: format and version', () => {
     assert.throws(withManifest((m) => (m.formatVersion = 1)), ERR(/not "MAJOR\.MINOR"/));
     assert.throws(withManifest((m) => (m.formatVersion = '1')), ERR(/not "MAJOR\.MINOR"/));
     assert.throws(withManifest((m) => delete m.formatVersion), ERR(/formatVersion undefined/));
-    assert.equal(FORMAT_VERSION, '1.2');
+    assert.equal(FORMAT_VERSION, '1.3');
   });
 
   it('checks format and version before anything else', () => {
@@ -883,16 +883,16 @@ describe('zstd decoders', () => {
 });
 
 describe('the format declaration', async () => {
-  // A format 1.3 that adds one array, laid out first (as 1.1 laid its light arrays out before 1.0's, and 1.2
+  // A format 1.4 that adds one array, laid out first (as 1.1 laid its light arrays out before 1.0's, and 1.2
   // leafContents before 1.1's).
-  const DUMMY = { name: 'dummyRows', dtype: 'int16', shape: ['C+1', 3], since: '1.3', description: 'a dummy array of a later minor version' };
-  const EXTENDED = { ...FORMAT, version: '1.3', arrays: [DUMMY, ...FORMAT.arrays] };
+  const DUMMY = { name: 'dummyRows', dtype: 'int16', shape: ['C+1', 3], since: '1.4', description: 'a dummy array of a later minor version' };
+  const EXTENDED = { ...FORMAT, version: '1.4', arrays: [DUMMY, ...FORMAT.arrays] };
   const lit = lightTree(randomLights(8, 12), { lightStyles: [{ style: 32, pattern: 'az', startsOn: true, targetnames: ['lamp'] }] });
   const tree = { ...lit, leafContents: lit.leafBounds.map((_, i) => (i === 0 ? 1 : 0)) };
   const rows = tree.clusterLights.length;
   const dummyRows = Array.from({ length: rows }, (_, i) => [i, 7 * i - 3, 1000 + i]);
-  const future = await buildSidecar({ ...tree, dummyRows }, { format: EXTENDED, formatVersion: '1.3' });
-  const futureZstd = await buildSidecar({ ...tree, dummyRows }, { format: EXTENDED, formatVersion: '1.3', compression: 'zstd' });
+  const future = await buildSidecar({ ...tree, dummyRows }, { format: EXTENDED, formatVersion: '1.4' });
+  const futureZstd = await buildSidecar({ ...tree, dummyRows }, { format: EXTENDED, formatVersion: '1.4', compression: 'zstd' });
   const present = await buildSidecar(tree, { formatVersion: FORMAT.version });
 
   it('is the generated one: the reader takes its arrays and counts from it', () => {
@@ -908,13 +908,13 @@ describe('the format declaration', async () => {
   });
 
   it('lays the dummy array out first', () => {
-    assert.equal(future.manifest.formatVersion, '1.3');
+    assert.equal(future.manifest.formatVersion, '1.4');
     assert.equal(future.manifest.arrays.dummyRows.byteOffset, 0);
     assert.deepEqual(future.manifest.arrays.dummyRows.shape, [rows, 3]);
     assert.ok(future.manifest.arrays.leafContents.byteOffset > 0);
   });
 
-  it('(a) the default reader reads a 1.3 sidecar, ignoring the array it does not know', async () => {
+  it('(a) the default reader reads a 1.4 sidecar, ignoring the array it does not know', async () => {
     const ref = parseSidecar(present.manifest, present.stored);
     const sidecars = [
       parseSidecar(future.manifest, future.stored),
@@ -922,7 +922,7 @@ describe('the format declaration', async () => {
       await parseSidecarAsync(futureZstd.manifestBytes, futureZstd.stored, { verifySha256: true }),
     ];
     for (const s of sidecars) {
-      assert.equal(s.formatVersion, '1.3');
+      assert.equal(s.formatVersion, '1.4');
       assert.equal(s.arrays.dummyRows, undefined);
       assert.deepEqual(Object.keys(s.arrays), Object.keys(ref.arrays));
       assert.deepEqual({ ...s.counts }, { ...ref.counts });
@@ -963,7 +963,7 @@ describe('the format declaration', async () => {
     assert.deepEqual(parseLayout(future.manifestText, { format: EXTENDED }).arrays[0].name, 'dummyRows');
   });
 
-  it('(b) requires and checks the dummy array in a 1.3 sidecar, and not in a 1.2 one', async () => {
+  it('(b) requires and checks the dummy array in a 1.4 sidecar, and not in a 1.3 one', async () => {
     const m = clone(future.manifest);
     delete m.arrays.dummyRows;
     assert.throws(() => parseSidecar(m, future.stored, { format: EXTENDED }), ERR(/arrays\.dummyRows is missing/, 'layout'));

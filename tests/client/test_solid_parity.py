@@ -22,6 +22,7 @@ from leafcube.build import build
 from leafcube.reference import lookup as reference
 from leafcube.reference.lookup import lookup
 from leafcube.sidecar.arrays import SidecarArrays
+from leafcube.sidecar.format import FORMAT
 from leafcube.testing.sample import sample_map_bytes
 
 CLIENT = ROOT / "client"
@@ -92,7 +93,7 @@ def _compare(bsp: Path, tmp: Path) -> tuple[np.ndarray, np.ndarray, SidecarArray
     with np.errstate(invalid="ignore", over="ignore"):
         expected = lookup(arrays, points)
     leaf, contents, solid, version = _js_solid(tmp / "sidecar", points, tmp)
-    assert version == "1.2"
+    assert version == FORMAT.version
     np.testing.assert_array_equal(leaf, expected.leaf, err_msg=f"{bsp.name}: leaf")
     np.testing.assert_array_equal(contents, arrays.leafContents[expected.leaf], err_msg=f"{bsp.name}: contents")
     np.testing.assert_array_equal(solid, expected.solid, err_msg=f"{bsp.name}: solid")

@@ -23,10 +23,11 @@ import pytest
 from designed_maps import build_rooms, write_map
 from leafcube.bsp import structs as s
 from leafcube.bsp.lzma import MAX_INFLATED_SIZE, MIN_INFLATE_LIMIT, decompress_lump, inflate_limit
-from leafcube.build import build_in_memory
+from leafcube.build import BuildResult, build_in_memory
 from leafcube.cli import main
 from leafcube.errors import BspFormatError
 from leafcube.reference.lookup import lookup
+from leafcube.sidecar.flatten import ambient_arrays
 from leafcube.testing.builder import Lump, pack, valve_lzma_compress, write_bsp
 from leafcube.testing.testmap import BuiltMap
 from plain_reference import PlainBsp
@@ -456,6 +457,11 @@ def _same_as_reference(path: Path, points: np.ndarray) -> None:
     assert lit.all()
 
 
+def _bsp_ranges(result: BuildResult) -> np.ndarray:
+    """leafAmbient with every sample kept and the BSP's sample numbering (format 1.2's rows)."""
+    return ambient_arrays(result.world, result.arrays.nodes[:, 1:].astype(np.int64), reachable_only=False)[0]
+
+
 def test_more_than_16_samples_in_a_leaf_warns_and_uses_them_all(tmp_path: Path) -> None:
     built = _rooms()
     index = _ldr_index(built)
@@ -470,8 +476,9 @@ def test_more_than_16_samples_in_a_leaf_warns_and_uses_them_all(tmp_path: Path) 
     warning = result.warnings[0]
     assert warning.startswith(f"{NAME}: lump 52/56 (ldr): 2 leaf(s) hold more than the 16 ambient samples")
     assert f"leaf {north}: 17" in warning and "using them all" in warning
-    assert result.arrays.leafAmbient[north].tolist() == [north, len(old), 17]
-    assert result.arrays.leafAmbient[built.names["alcove"]].tolist() == [north, len(old), 17]  # borrows north
+    every = _bsp_ranges(result)  # format 1.3 renumbers the kept samples; the BSP's ranges are 1.2's
+    assert every[north].tolist() == [north, len(old), 17]
+    assert every[built.names["alcove"]].tolist() == [north, len(old), 17]  # borrows north
     _same_as_reference(path, _points_in(built, ("north", "west", "alcove", "wall")))
     code = main(["build", str(path), "-o", str(tmp_path / "out"), "--flavour", "ldr", "-q"])
     assert code == 0
@@ -497,9 +504,9 @@ def test_more_than_65535_samples_warns_and_uses_the_16_bit_firsts(
         w.startswith(f"{NAME}: lump 52/56 (ldr): 70000 ambient samples overflow the 16-bit firstAmbientSample")
         for w in result.warnings
     ), result.warnings
-    assert result.arrays.leafAmbient[names["lower"]].tolist() == [names["lower"], 4, 3]
-    assert result.arrays.leafAmbient[names["upper"]].tolist() == [names["upper"], 65_530, 10]
-    assert len(result.arrays.samplePositions) == count
+    every = _bsp_ranges(result)
+    assert every[names["lower"]].tolist() == [names["lower"], 4, 3]
+    assert every[names["upper"]].tolist() == [names["upper"], 65_530, 10]
     _same_as_reference(path, _points_in(built, ("north", "upper", "lower", "west", "ne_corner"), per_leaf=20))
     assert main(["build", str(path), "-o", str(tmp_path / "out"), "--flavour", "ldr", "-q"]) == 0
     err = capsys.readouterr().err

@@ -92,7 +92,7 @@ def test_the_buffer_order_is_kept() -> None:
 
 
 def test_versions_arrays_and_counts_by_version() -> None:
-    assert FORMAT.versions == ("1.0", "1.1", "1.2")
+    assert FORMAT.versions == ("1.0", "1.1", "1.2", "1.3")
     assert [a.name for a in FORMAT.arrays_of("1.0")][-1] == "sampleExponents"
     assert len(FORMAT.arrays_of("1.0")) == 7 and len(FORMAT.arrays_of("1.1")) == 12
     assert len(FORMAT.arrays_of("1.2")) == 22 and FORMAT.arrays_of("1.2")[9].name == "leafContents"

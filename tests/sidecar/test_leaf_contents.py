@@ -125,7 +125,7 @@ def test_leaf_contents_round_trip_from_every_leaf_layout(variant: str, tmp_path:
     assert world.leaf_contents.dtype == np.int32 and world.leaf_contents.tolist() == truth
     build(bsp, tmp_path / "sidecar", compression="zstd")
     back = read_sidecar(tmp_path / "sidecar")
-    assert back.manifest.format_version == "1.2" and back.manifest.counts["leafs"] == len(truth)
+    assert back.manifest.format_version == FORMAT.version and back.manifest.counts["leafs"] == len(truth)
     assert back.arrays.leafContents.dtype == np.int32 and back.arrays.leafContents.tolist() == truth
     ahead = len(FORMAT.arrays_of("1.2")) - len(FORMAT.arrays_of("1.1"))
     assert list(back.manifest.arrays)[ahead - 1] == "leafContents"  # the last 1.2 array, before 1.1's
@@ -235,7 +235,7 @@ def test_a_1_1_sidecar_reads_with_no_leaf_solid(tmp_path: Path, manifest_validat
     assert info["solidLeafs"] == 0 and "contents not stored" in format_summary(info)
 
 
-def test_an_older_reader_reads_a_1_2_sidecar_unchanged(tmp_path: Path) -> None:
+def test_an_older_reader_reads_a_newer_sidecar_unchanged(tmp_path: Path) -> None:
     built = shell_map()
     bsp = write_map(tmp_path, built, "shell.bsp")
     result = build(bsp, tmp_path / "sidecar", compression="zstd")
@@ -247,7 +247,7 @@ def test_an_older_reader_reads_a_1_2_sidecar_unchanged(tmp_path: Path) -> None:
         keys=tuple(k for k in FORMAT.keys if k.since != "1.2"),
     )
     back = read_sidecar(tmp_path / "sidecar", spec=older)
-    assert back.manifest.format_version == "1.2" and not hasattr(back.arrays, "leafContents")
+    assert back.manifest.format_version == FORMAT.version and not hasattr(back.arrays, "leafContents")
     for a in older.arrays:
         np.testing.assert_array_equal(back.arrays[a.name], result.arrays[a.name], err_msg=a.name)
 

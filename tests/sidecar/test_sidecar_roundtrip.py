@@ -16,7 +16,15 @@ import pytest
 
 import leafcube.sidecar.write as sidecar_write
 from conftest import SCHEMAS
-from designed_maps import build_rooms, expected_lookup, leaf_bounds, rooms_points, world_nodes, write_map
+from designed_maps import (
+    build_rooms,
+    expected_lookup,
+    leaf_bounds,
+    rooms_points,
+    world_leaves,
+    world_nodes,
+    write_map,
+)
 from leafcube.bsp import structs as s
 from leafcube.bsp.world import World, read_world
 from leafcube.build import build
@@ -61,11 +69,13 @@ LAYOUTS = ["indexed", "per_leaf", "inline"]
 
 
 def _ambient_truth(built: BuiltMap, flavour: str) -> list[tuple[int, list[Any]]]:
-    """(source leaf or -1, samples as (pos, cube rows)) per leaf, from the builder."""
+    """(source leaf or -1, samples as (pos, cube rows)) per leaf, from the builder; a leaf the world's
+    tree does not reach is unlit (format 1.3)."""
     out = []
+    reached = world_leaves(built)
     for leaf in built.leaves:
         amb = getattr(leaf, flavour)
-        if amb is None or amb.source is None or not amb.samples:
+        if leaf.index not in reached or amb is None or amb.source is None or not amb.samples:
             out.append((-1, []))
         else:
             out.append((amb.source, list(amb.samples)))

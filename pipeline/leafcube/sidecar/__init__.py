@@ -1,7 +1,15 @@
 """The leafcube sidecar: a BSP's tree and leaf ambient cubes as zero-copy typed arrays.
 
-Format version 1.2
+Format version 1.3
 ==================
+
+1.3 keeps only the ambient samples a lookup can reach: a leaf that no node of the tree points to
+(the leafs of brush models such as doors and triggers, which have trees of their own that no lookup
+walks, and leaf 0) is stored unlit, ``leafAmbient`` (-1, 0, 0), and the samples that no reached
+leaf uses, its own or borrowed, are left out (see "Reachable samples"). Every lookup gives the same
+bits as in 1.2, and leaf numbers, ``leafBounds`` and every other per-leaf row are unchanged; the
+sidecar is smaller (pcollab_26_iambread_test keeps 2,894 of its 6,392 samples). A 1.2 reader reads a
+1.3 sidecar unchanged.
 
 1.2 adds every leaf's contents, so that a lookup can say when a point is in solid (outside the map
 or inside a wall; see "Leaf contents"), and the map's static props with the point each is lit at and
@@ -50,6 +58,14 @@ Arrays (P planes, N nodes, L leafs, S samples)
 ``samplePositions`` uint8   [S, 3]  sample position quantised in the source leaf's bounds.
 ``sampleColors``    uint8   [S, 6, 3]  r, g, b of each cube face, faces +X, -X, +Y, -Y, +Z, -Z.
 ``sampleExponents`` int8    [S, 6]  the signed exponent of each face.
+
+Reachable samples (format 1.3)
+------------------------------
+A leaf is reached when some node's child is ``-1 - leaf``. Every other leaf is stored as
+``(-1, 0, 0)``, as is every reached leaf that is unlit. The samples kept are those inside the range
+``[first, first + count)`` of some reached, lit leaf, in their BSP order; each kept range is
+renumbered to the same run of samples in the shorter arrays. A 1.2 sidecar holds every sample and the
+BSP's ranges of every leaf; both give the same answer at every point.
 
 The three BSP ambient layouts (inline version-0 cubes, the old one-cube-per-leaf lumps, the index +
 samples lumps) all become this one: the old layouts give one sample per leaf, at quantised position

@@ -127,21 +127,7 @@ def flatten(world: World, props: PropsFlattened | None = None) -> tuple[SidecarA
     nodes[:, 0] = plane_renumber[plane_ids]
     nodes[:, 1:] = kept_children
 
-    warnings: tuple[str, ...] = ()
-    side = world.ambient
-    if side is None:
-        leaf_ambient = np.tile(np.array([-1, 0, 0], dtype=np.int32), (leaf_count, 1))
-        positions = np.zeros((0, 3), dtype=np.uint8)
-        colors = np.zeros((0, 6, 3), dtype=np.uint8)
-        exponents = np.zeros((0, 6), dtype=np.int8)
-    else:
-        resolved = resolve_borrowing(side, f"{name}: lump {'/'.join(map(str, side.lumps))} ({side.flavour})")
-        leaf_ambient = resolved.leaf_ambient
-        warnings = resolved.warnings
-        s = side.samples
-        positions = np.stack([s["x"], s["y"], s["z"]], axis=1).astype(np.uint8)
-        colors = np.ascontiguousarray(s["cube"]["color"]["rgb"], dtype=np.uint8)
-        exponents = np.ascontiguousarray(s["cube"]["color"]["exponent"], dtype=np.int8)
+    leaf_ambient, positions, colors, exponents, warnings = ambient_arrays(world, kept_children)
     arrays = SidecarArrays(
         **(props.arrays if props is not None else {}),
         leafContents=np.ascontiguousarray(world.leaf_contents, dtype=np.int32),
@@ -150,11 +136,65 @@ def flatten(world: World, props: PropsFlattened | None = None) -> tuple[SidecarA
         nodes=nodes,
         leafBounds=np.ascontiguousarray(world.leaf_bounds, dtype=np.int16),
         leafAmbient=np.ascontiguousarray(leaf_ambient, dtype=np.int32),
-        samplePositions=np.ascontiguousarray(positions),
-        sampleColors=colors.reshape(-1, 6, 3),
-        sampleExponents=exponents.reshape(-1, 6),
+        samplePositions=positions,
+        sampleColors=colors,
+        sampleExponents=exponents,
     )
     return arrays, warnings
+
+
+AmbientArrays = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[str, ...]]
+
+
+def ambient_arrays(world: World, children: np.ndarray, *, reachable_only: bool = True) -> AmbientArrays:
+    """(leafAmbient, samplePositions, sampleColors, sampleExponents, warnings) of ``world``'s chosen
+    ambient lighting, borrowing resolved. ``children`` are the kept nodes' children; with
+    ``reachable_only`` (format 1.3) the samples no reached leaf uses are left out
+    (:func:`reachable_samples`); without it, every sample and the BSP's ranges of every leaf, as
+    format 1.2 stored them (kept for tests that compare the two)."""
+    side = world.ambient
+    if side is None:
+        leaf_ambient = np.tile(np.array([-1, 0, 0], dtype=np.int32), (len(world.leaf_bounds), 1))
+        return leaf_ambient, np.zeros((0, 3), np.uint8), np.zeros((0, 6, 3), np.uint8), np.zeros((0, 6), np.int8), ()
+    resolved = resolve_borrowing(side, f"{world.file_name}: lump {'/'.join(map(str, side.lumps))} ({side.flavour})")
+    leaf_ambient, samples = resolved.leaf_ambient, side.samples
+    if reachable_only:
+        leaf_ambient, kept = reachable_samples(leaf_ambient, children, len(samples))
+        samples = samples[kept]
+    positions = np.stack([samples["x"], samples["y"], samples["z"]], axis=1).astype(np.uint8)
+    colors = np.ascontiguousarray(samples["cube"]["color"]["rgb"], dtype=np.uint8).reshape(-1, 6, 3)
+    exponents = np.ascontiguousarray(samples["cube"]["color"]["exponent"], dtype=np.int8).reshape(-1, 6)
+    return np.ascontiguousarray(leaf_ambient, dtype=np.int32), positions, colors, exponents, resolved.warnings
+
+
+def reachable_samples(
+    leaf_ambient: np.ndarray, children: np.ndarray, sample_count: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Format 1.3: keep only the samples a walk from the world's root can use.
+
+    ``leaf_ambient`` is the resolved (source, first, count) of every leaf, ``children`` the kept
+    nodes' children (a negative child is leaf ``-1 - c``). Returns the new leafAmbient, in which
+    every leaf no node points to (brush models' leafs, leaf 0) is unlit (-1, 0, 0), and the
+    ascending indices of the samples kept: those in the range of a reached leaf, borrowed ranges
+    included. Each kept range stays contiguous and in order, so a reached leaf's lookup is
+    unchanged bit for bit; leaf numbers and every per-leaf array keep their rows.
+    """
+    reached = np.zeros(len(leaf_ambient), dtype=bool)
+    leafs = -1 - children[children < 0]
+    reached[leafs] = True
+    out = leaf_ambient.astype(np.int64)
+    out[~reached] = (-1, 0, 0)
+    src, first, count = out[:, 0], out[:, 1], out[:, 2]
+    live = (src >= 0) & (count > 0)
+    # Mark each live range [first, first + count) with a +1/-1 difference array: O(L + S).
+    edges = np.zeros(sample_count + 1, dtype=np.int64)
+    np.add.at(edges, first[live], 1)
+    np.add.at(edges, first[live] + count[live], -1)
+    used = np.cumsum(edges[:-1]) > 0
+    new_index = np.cumsum(used) - 1
+    out[live, 1] = new_index[first[live]]
+    out[~live] = (-1, 0, 0)
+    return out.astype(np.int32), np.flatnonzero(used)
 
 
 def runtime_lights(world: World) -> np.ndarray:

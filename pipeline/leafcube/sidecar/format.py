@@ -256,7 +256,8 @@ BUILTIN_PATTERNS: Final[tuple[str, ...]] = (
 
 FORMAT: Final = FormatSpec(
     name="leafcube.sidecar",
-    version="1.2",
+    # 1.3 adds no array: it drops the samples of leafs the world tree never reaches (sidecar/__init__.py).
+    version="1.3",
     alignment=16,
     counts=(
         CountSpec("P", "planes", "1.0", "P planes the nodes use.", minimum=1),
