@@ -251,29 +251,37 @@ def goals(r: dict[str, Any]) -> tuple[list[list[str]], dict[str, Any]]:
         )
     # 5. size
     size = r.get("size", {})
-    sr = per_map(lambda n: size[n]["sidecar_zstd"] / size[n]["bsp"])
+    # The goal is the whole sidecar (buffer and manifest, both zstd); results from before the manifest was
+    # measured compressed give the buffer alone.
+    sr = per_map(lambda n: (size[n]["sidecar_zstd"] + size[n].get("manifest_zstd", 0)) / size[n]["bsp"])
+    buffer_only = per_map(lambda n: size[n]["sidecar_zstd"] / size[n]["bsp"])
+    whole = all("manifest_zstd" in size[n] for n in size)
     if sr:
         m = statistics.median(sr)
         facts["size_median"] = m
-        lsz = (r.get("lighting") or {}).get("size") or {}
-        grow = per_map(lambda n: (lsz[n]["zstd_with"] - lsz[n]["zstd_without"]) / lsz[n]["bsp"])
-        bare = per_map(lambda n: lsz[n]["zstd_without"] / lsz[n]["bsp"])
-        lights_note = (
-            f"; since format 1.1 it also holds the world-light arrays, a median {100 * statistics.median(grow):.2f}% "
-            f"of the BSP (section 8): without them the median would be {100 * statistics.median(bare):.2f}%"
-            if grow and bare
-            else ""
+        share = per_map(
+            lambda n: size[n]["samples_zstd"] / size[n]["sidecar_zstd"] if "samples_zstd" in size[n] else None
         )
         rows.append(
             [
-                "compressed sidecar ≤ 2% of the BSP on the median map",
+                "compressed sidecar (buffer and manifest, zstd) ≤ 2% of the BSP on the median map"
+                if whole
+                else "compressed sidecar ≤ 2% of the BSP on the median map",
                 "≤ 2%",
                 f"median {100 * m:.2f}% (range {100 * min(sr):.2f}–{100 * max(sr):.2f}%; ≤ 2% on "
-                f"{sum(x <= 0.02 for x in sr)} of {len(sr)} maps)",
+                f"{sum(x <= 0.02 for x in sr)} of {len(sr)} maps)"
+                + (f"; the buffer alone {100 * statistics.median(buffer_only):.2f}%" if whole else ""),
                 "met" if m <= 0.02 else f"missed by {100 * (m - 0.02):.2f} percentage points",
-                "the sidecar keeps the tree, leaf bounds and ambient samples; the ratio depends on how much of a "
-                "BSP is geometry, lightmaps and pakfile: small test maps with many samples per leaf sit above 2%"
-                + lights_note,
+                "format 1.3 keeps only the samples a lookup can reach (section 3); what remains is mostly the "
+                "ambient samples' colours, RGB bytes with a shared exponent per face, which zstd hardly shrinks"
+                + (
+                    f" (a median {100 * statistics.median(share):.0f}% of the compressed buffer; the BSP's own "
+                    "lumps of the same data compress no better, column zstd/lumps zstd)"
+                    if share
+                    else ""
+                )
+                + ", and a manifest of about 2.5 kB compressed (a sha256 per array is a third of it); the ratio "
+                "depends on how much of a BSP is geometry, lightmaps and pakfile",
             ]
         )
     # 6. node
@@ -1088,7 +1096,8 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
             "## 3. Size",
             "",
             f"Sidecar buffer (`arrays.bin`) raw and zstd-{r['zstd_level']} (`arrays.bin.zst`); the manifest is "
-            "listed apart. Source lumps = the lumps the sidecar derives from (planes, nodes, leafs, models, "
+            "listed apart, as is and zstd at the same level (the size goal counts both). Source lumps"
+            " = the lumps the sidecar derives from (planes, nodes, leafs, models, "
             "the chosen ambient lumps), decompressed, concatenated, and zstd at the same level.",
             "",
         ]
@@ -1105,6 +1114,8 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
                     kb(s["sidecar_zstd"]),
                     pct(s["sidecar_zstd"], s["bsp"]),
                     f"{s['manifest']:,} B",
+                    f"{s['manifest_zstd']:,} B" if "manifest_zstd" in s else "–",
+                    pct(s["sidecar_zstd"] + s["manifest_zstd"], s["bsp"]) if "manifest_zstd" in s else "–",
                     kb(s["source_lumps_raw"]),
                     kb(s["source_lumps_zstd"]),
                     ratio(s["sidecar_raw"], s["source_lumps_raw"]),
@@ -1122,6 +1133,8 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
                     f"{100 * medianof([s['sidecar_zstd'] / s['bsp'] for s in sh]):.2f}%",
                     "",
                     "",
+                    f"{100 * medianof([(s['sidecar_zstd'] + s.get('manifest_zstd', 0)) / s['bsp'] for s in sh]):.2f}%",
+                    "",
                     "",
                     f"{medianof([s['sidecar_raw'] / s['source_lumps_raw'] for s in sh]):.2f}",
                     f"{medianof([s['sidecar_zstd'] / s['source_lumps_zstd'] for s in sh]):.2f}",
@@ -1136,6 +1149,8 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
                     "sidecar zstd",
                     "zstd / BSP",
                     "manifest",
+                    "manifest zstd",
+                    "(zstd + manifest zstd) / BSP",
                     "source lumps raw",
                     "source lumps zstd",
                     "raw/lumps",

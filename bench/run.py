@@ -404,6 +404,13 @@ def bench_size(maps: list[dict[str, Any]], specs: dict[str, Any]) -> dict[str, A
             "sidecar_raw": raw.files.manifest.buffer.byte_length,
             "sidecar_zstd": zst.files.manifest.buffer.stored_byte_length,
             "manifest": len(raw.files.manifest_bytes),
+            # The goal counts what a client fetches: the buffer and the manifest, both compressed.
+            "manifest_zstd": len(zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(zst.files.manifest_bytes)),
+            "samples_zstd": len(
+                zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(
+                    b"".join(raw.arrays[k].tobytes() for k in ("samplePositions", "sampleColors", "sampleExponents"))
+                )
+            ),
             "source_lumps_raw": len(lumps),
             "source_lumps_zstd": len(lumps_zstd),
             "counts": raw.files.manifest.counts,
