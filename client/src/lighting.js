@@ -56,6 +56,14 @@ const SURFACE_EMITTER_MIN = CONSTANTS.surfaceEmitterMin;
 const LIGHT_TYPE_MAX = Math.max(...Object.values(CONSTANTS.lightTypes));
 /** The testing style (63): always 'a' (off) unless set. */
 const TESTING_STYLE = CONSTANTS.testingStyle;
+/** Values per light in WorldLights' parameters: the 16 of lightParams, then the cone cut (coneCut). */
+const LIGHT_STRIDE = 17;
+/** Values per candidate in WorldLights' scratch: ux, uy, uz, cr, cg, cb, score, light. */
+const CAND = 8;
+/** Where a slot list entry keeps the light, the quadratic-only flag and the type (see listEntry). */
+const ENTRY_LIGHT_SHIFT = 9;
+const ENTRY_QUADRATIC = 1 << 8;
+const ENTRY_TYPE_SHIFT = 6;
 
 /**
  * The engine's built-in style patterns (Source SDK 2013 `world.cpp`, `CWorld::Precache`): style 0 "m" (constant),
@@ -452,7 +460,10 @@ export class LightingResult {
 export class WorldLights {
   /** @type {Int16Array} */
   #leafVis;
-  /** @type {Float64Array} lightParams as float64 (the same values) */
+  /**
+   * @type {Float64Array} per light ({@link LIGHT_STRIDE} values): its 16 lightParams as float64 (the same values),
+   * then its cone cut (see {@link coneCut})
+   */
   #params;
   /** @type {Int32Array} */
   #info;
@@ -462,21 +473,15 @@ export class WorldLights {
   #visible;
   /** @type {number} C */
   #clusters;
-  // Scratch of one evaluation: the candidates in list order, and the ranked local lights.
-  /** @type {Int32Array} */
-  #candLight;
-  /** @type {Float64Array} ux, uy, uz per candidate */
-  #candU;
-  /** @type {Float64Array} cr, cg, cb per candidate */
-  #candC;
-  /** @type {Float64Array} */
-  #candScore;
-  /** @type {Uint8Array} 1 for the candidates that are local lights (cleared after each evaluation) */
-  #candLocal;
+  // Scratch of one evaluation: the candidates in list order, and the ranked local lights. One array for every
+  // candidate field (not one per field): the light loop then keeps fewer typed arrays (a base and a length each)
+  // in registers, which made it about 1.3x faster.
+  /** @type {Float64Array} per candidate ({@link CAND} values): ux, uy, uz, cr, cg, cb, score, light */
+  #cand;
+  /** @type {Float32Array} per light (16 values): what a local light gives the shader but its colour (shaderRecord) */
+  #records;
   /** @type {Int32Array} the candidates that are local lights, best first */
   #top = new Int32Array(MAX_LOCAL_LIGHTS);
-  /** @type {Float64Array} the folded cube before it is stored as float32 */
-  #acc = new Float64Array(18);
   /** @type {Float64Array} x, y, z of the point being evaluated */
   #point = new Float64Array(3);
   // The light lists of each (leaf, lit) slot `2 * leaf + lit`, made the first time a slot is evaluated: the
@@ -543,16 +548,19 @@ export class WorldLights {
     }
 
     this.#leafVis = leafVis;
-    this.#params = Float64Array.from(lightParams);
+    const P = new Float64Array(LIGHT_STRIDE * K);
+    for (let j = 0; j < K; j++) {
+      for (let i = 0; i < 16; i++) P[LIGHT_STRIDE * j + i] = lightParams[16 * j + i];
+      P[LIGHT_STRIDE * j + 16] = coneCut(P, LIGHT_STRIDE * j, lightInfo[3 * j]);
+    }
+    this.#params = P;
     this.#info = lightInfo;
     this.#clusterLights = clusterLights;
     this.#visible = visibleLights;
     this.#clusters = C;
-    this.#candLight = new Int32Array(longest);
-    this.#candU = new Float64Array(3 * longest);
-    this.#candC = new Float64Array(3 * longest);
-    this.#candScore = new Float64Array(longest);
-    this.#candLocal = new Uint8Array(longest);
+    this.#cand = new Float64Array(CAND * longest);
+    this.#records = new Float32Array(16 * K);
+    for (let j = 0; j < K; j++) shaderRecord(P, LIGHT_STRIDE * j, lightInfo[3 * j], this.#records, 16 * j);
     this.#bounds = leafBounds ?? null;
     this.#slotStart = new Int32Array(2 * L).fill(-1);
     this.#slotGated = new Int32Array(2 * L);
@@ -587,6 +595,9 @@ export class WorldLights {
    * the box, is computed in the order of the per-point `d`, and rounding is monotonic, so for any point in the box
    * `d >= ` it `> radius`: the per-point test would skip the light too. A point outside its leaf's box (a leaf's
    * bounds need not hold every point the walk puts in it) uses the gated list alone. `styleMask` is the gated list's.
+   * Per point, two more exact shortcuts (each gives the spec's value or skips a light the spec skips): a surface or
+   * spot light surely outside its cut is skipped before the divisions (coneCut), and a distance term whose constant
+   * and linear parts are 0 is `quadratic * d2` (listEntry).
    * @param {number} leaf in [0, L) (the 1.0 walk's)
    * @param {boolean} leafLit the leaf's leafAmbient count > 0 (the spec's `lit`)
    * @param {number} x
@@ -659,15 +670,16 @@ export class WorldLights {
         if (style < 32) mask0 |= 1 << style;
         else mask1 |= 1 << (style - 32);
       }
-      pool[start + gated++] = j;
+      const p = LIGHT_STRIDE * j;
+      pool[start + gated++] = listEntry(j, type, style, P[p + 13] === 0 && P[p + 14] === 0);
     }
     let culled = 0;
     const b = this.#bounds;
     const l6 = 6 * leaf;
     for (let g = 0; g < gated; g++) {
-      const j = pool[start + g];
-      if (b !== null && cannotReach(P, 16 * j, info[3 * j], b, l6)) continue;
-      pool[start + gated + culled++] = j;
+      const entry = pool[start + g];
+      if (b !== null && cannotReach(P, LIGHT_STRIDE * (entry >> ENTRY_LIGHT_SHIFT), (entry >> ENTRY_TYPE_SHIFT) & 3, b, l6)) continue;
+      pool[start + gated + culled++] = entry;
     }
     this.#poolUsed = start + gated + culled;
     this.#slotGated[slot] = gated;
@@ -681,8 +693,8 @@ export class WorldLights {
    * Spec steps 2 and 3 at `#point` over the lights `#pool[from..to)` (a slot's list, already gated: see
    * {@link WorldLights#evaluate}), in order: computes each light's direction D from the point (the sun: -normal),
    * its colour `intensity * style * distance term * cone or emitter term` and its score (the colour's luminance),
-   * and keeps every light with a score > 0 as a candidate (light, D, colour and score in the scratch arrays, in
-   * list order), ranking the best four into `#top` as it goes. Not a candidate: a light at the point itself,
+   * and keeps every light with a score > 0 as a candidate (D, colour, score and light in `#cand`, in list order);
+   * then ranks the best four into `#top` (spec step 3). Not a candidate: a light at the point itself,
    * beyond its radius, seen edge-on or from behind (surface: emitter cosine <= 0.01), with a distance denominator
    * <= 0, or outside its cone (spot). One loop with no call per light: V8 does not inline a function the size of
    * the light term, and a call per light made the evaluation about 12% slower.
@@ -693,35 +705,26 @@ export class WorldLights {
    */
   #gatherAndRank(from, to, sv) {
     const P = this.#params;
-    const info = this.#info;
     const list = this.#pool;
-    const candLight = this.#candLight;
-    const candU = this.#candU;
-    const candC = this.#candC;
-    const candScore = this.#candScore;
-    const top = this.#top;
+    const cand = this.#cand;
     const point = this.#point;
     const x = point[0];
     const y = point[1];
     const z = point[2];
     let n = 0; // candidates
     for (let v = from; v < to; v++) {
-      const j = list[v];
-      const ji = 3 * j;
-      const type = info[ji];
-      const s = sv[info[ji + 1]];
-      const p = 16 * j;
-      const nx = P[p + 6];
-      const ny = P[p + 7];
-      const nz = P[p + 8];
+      const entry = list[v];
+      const type = (entry >> ENTRY_TYPE_SHIFT) & 3;
+      const s = sv[entry & 63];
+      const p = (entry >> ENTRY_LIGHT_SHIFT) * LIGHT_STRIDE;
       let ux;
       let uy;
       let uz;
       let k;
       if (type === LIGHT_SKY) {
-        ux = -nx;
-        uy = -ny;
-        uz = -nz;
+        ux = -P[p + 6];
+        uy = -P[p + 7];
+        uz = -P[p + 8];
         k = s;
       } else {
         const dx = P[p] - x;
@@ -730,24 +733,30 @@ export class WorldLights {
         const d2 = dx * dx + dy * dy + dz * dz;
         if (d2 === 0) continue;
         const d = Math.sqrt(d2);
+        const radius = P[p + 12];
+        if (radius > 0 && d > radius) continue;
+        // A surface or spot light whose cosine is surely at or below its cut is skipped before the divisions
+        // (see coneCut: exact, the spec's own test below would skip it too).
+        if (type !== LIGHT_POINT && -(dx * P[p + 6] + dy * P[p + 7] + dz * P[p + 8]) < P[p + 16] * d) continue;
         ux = dx / d;
         uy = dy / d;
         uz = dz / d;
-        const radius = P[p + 12];
-        if (radius > 0 && d > radius) continue;
         if (type === LIGHT_SURFACE) {
           const att = 1 / (d2 > 1 ? d2 : 1); // max(1, d2)
-          const e = -(ux * nx + uy * ny + uz * nz);
+          const e = -(ux * P[p + 6] + uy * P[p + 7] + uz * P[p + 8]);
           if (e <= SURFACE_EMITTER_MIN) continue; // edge-on (e <= 0.01) or behind
           k = s * att * e;
         } else {
-          const den = P[p + 13] + P[p + 14] * d + P[p + 15] * d2;
+          // With constant and linear both 0 (or -0), `constant + linear * d` is 0 and the sum is exactly
+          // `quadratic * d2` (d is finite; d2 = Infinity gives att = 0, no candidate, either way), which does not
+          // wait for the sqrt: the common point and spot lights (_quadratic_attn alone) finish sooner.
+          const den = (entry & ENTRY_QUADRATIC) !== 0 ? P[p + 15] * d2 : P[p + 13] + P[p + 14] * d + P[p + 15] * d2;
           if (!(den > 0)) continue;
           const att = 1 / den;
           if (type === LIGHT_POINT) {
             k = s * att;
           } else {
-            const dot = -(ux * nx + uy * ny + uz * nz);
+            const dot = -(ux * P[p + 6] + uy * P[p + 7] + uz * P[p + 8]);
             const stopdot = P[p + 9];
             const stopdot2 = P[p + 10];
             if (dot <= stopdot2) continue;
@@ -766,147 +775,215 @@ export class WorldLights {
       const cb = P[p + 5] * k;
       const score = 0.299 * cr + 0.587 * cg + 0.114 * cb;
       if (!(score > 0)) continue;
-
-      candLight[n] = j;
-      candScore[n] = score;
-      const c3 = 3 * n;
-      candU[c3] = ux;
-      candU[c3 + 1] = uy;
-      candU[c3 + 2] = uz;
-      candC[c3] = cr;
-      candC[c3 + 1] = cg;
-      candC[c3 + 2] = cb;
-      // Lists ascend by light index, so a later light with the score of the fourth never displaces it: only a
-      // higher score enters a full ranking (most lights of a long list do not).
-      if (n < MAX_LOCAL_LIGHTS) rankCandidate(top, n, n, candLight, candScore);
-      else if (score > candScore[top[MAX_LOCAL_LIGHTS - 1]]) rankCandidate(top, MAX_LOCAL_LIGHTS, n, candLight, candScore);
+      const c = n * CAND;
+      cand[c] = ux;
+      cand[c + 1] = uy;
+      cand[c + 2] = uz;
+      cand[c + 3] = cr;
+      cand[c + 4] = cg;
+      cand[c + 5] = cb;
+      cand[c + 6] = score;
+      cand[c + 7] = entry >> ENTRY_LIGHT_SHIFT;
       n++;
     }
+    // Spec step 3, a pass of its own (in the light loop it cost more than it does here), the best four (the
+    // format's localLights) in locals: an insertion into an array cost twice as much (a long list of
+    // cs_crackhouse's makes about 20 insertions).
+    // Lists ascend by light index, so a later light with the score of one already ranked goes after it: a strict
+    // `>` keeps ties by the lower index. Every candidate is ranked while fewer than four are (a score > 0 is
+    // > -Infinity).
+    let s0 = -Infinity, s1 = -Infinity, s2 = -Infinity, s3 = -Infinity;
+    let i0 = -1, i1 = -1, i2 = -1, i3 = -1;
+    for (let c = 0; c < n; c++) {
+      const score = cand[c * CAND + 6];
+      if (score > s3) {
+        if (score > s1) {
+          s3 = s2; i3 = i2;
+          if (score > s0) {
+            s2 = s1; i2 = i1; s1 = s0; i1 = i0; s0 = score; i0 = c;
+          } else {
+            s2 = s1; i2 = i1; s1 = score; i1 = c;
+          }
+        } else if (score > s2) {
+          s3 = s2; i3 = i2; s2 = score; i2 = c;
+        } else {
+          s3 = score; i3 = c;
+        }
+      }
+    }
+    const top = this.#top;
+    top[0] = i0;
+    top[1] = i1;
+    top[2] = i2;
+    top[3] = i3;
     return n;
   }
 
   /**
    * Spec step 4: `cube` = `ambient` plus every candidate that is not a local light, in list order, each on the
    * faces its direction D faces: `cube[face] += colour * max(0, D . axis)` (in float64, then stored as float32).
+   * The 18 sums are locals, not an array: an array's load-add-store per term chains the faces through memory
+   * (about 2x slower on long lists). A term is added only where its `t > 0`, as the spec says (adding a zero
+   * product instead is not exact: `-0 + 0`, `Infinity * 0`). The local lights are skipped by their score, negated
+   * during the fold (candidates have scores > 0).
    * @param {number} n candidates
    * @param {number} ranked local lights (`#top[0..ranked)`)
    * @param {Float32Array} ambient the 1.0 cube
    * @param {Float32Array} cube written
    */
   #fold(n, ranked, ambient, cube) {
-    const acc = this.#acc;
-    const candU = this.#candU;
-    const candC = this.#candC;
-    const local = this.#candLocal;
+    const cand = this.#cand;
     const top = this.#top;
-    for (let i = 0; i < 18; i++) acc[i] = ambient[i];
-    for (let r = 0; r < ranked; r++) local[top[r]] = 1;
-    for (let c = 0; c < n; c++) {
-      if (local[c] !== 0) continue;
-      const c3 = 3 * c;
-      const cr = candC[c3];
-      const cg = candC[c3 + 1];
-      const cb = candC[c3 + 2];
-      for (let a = 0; a < 3; a++) {
-        const u = candU[c3 + a];
-        const f = 6 * a; // faces +axis at 6a, -axis at 6a + 3
-        if (u > 0) {
-          acc[f] += cr * u;
-          acc[f + 1] += cg * u;
-          acc[f + 2] += cb * u;
-        } else {
-          const t = -u;
-          if (t > 0) {
-            acc[f + 3] += cr * t;
-            acc[f + 4] += cg * t;
-            acc[f + 5] += cb * t;
-          }
+    let a0 = ambient[0], a1 = ambient[1], a2 = ambient[2], a3 = ambient[3], a4 = ambient[4], a5 = ambient[5];
+    let a6 = ambient[6], a7 = ambient[7], a8 = ambient[8], a9 = ambient[9], a10 = ambient[10], a11 = ambient[11];
+    let a12 = ambient[12], a13 = ambient[13], a14 = ambient[14], a15 = ambient[15], a16 = ambient[16];
+    let a17 = ambient[17];
+    if (n > ranked) {
+      for (let r = 0; r < ranked; r++) cand[top[r] * CAND + 6] = -cand[top[r] * CAND + 6];
+      for (let c = 0, end = n * CAND; c < end; c += CAND) {
+        if (!(cand[c + 6] > 0)) continue; // a local light
+        const ux = cand[c];
+        const uy = cand[c + 1];
+        const uz = cand[c + 2];
+        const cr = cand[c + 3];
+        const cg = cand[c + 4];
+        const cb = cand[c + 5];
+        // Faces +X, -X at 0 and 3, +Y, -Y at 6 and 9, +Z, -Z at 12 and 15; t = -u on a minus face.
+        if (ux > 0) {
+          a0 += cr * ux; a1 += cg * ux; a2 += cb * ux;
+        } else if (-ux > 0) {
+          const t = -ux;
+          a3 += cr * t; a4 += cg * t; a5 += cb * t;
+        }
+        if (uy > 0) {
+          a6 += cr * uy; a7 += cg * uy; a8 += cb * uy;
+        } else if (-uy > 0) {
+          const t = -uy;
+          a9 += cr * t; a10 += cg * t; a11 += cb * t;
+        }
+        if (uz > 0) {
+          a12 += cr * uz; a13 += cg * uz; a14 += cb * uz;
+        } else if (-uz > 0) {
+          const t = -uz;
+          a15 += cr * t; a16 += cg * t; a17 += cb * t;
         }
       }
+      for (let r = 0; r < ranked; r++) cand[top[r] * CAND + 6] = -cand[top[r] * CAND + 6];
     }
-    for (let r = 0; r < ranked; r++) local[top[r]] = 0;
-    for (let i = 0; i < 18; i++) cube[i] = acc[i];
+    cube[0] = a0; cube[1] = a1; cube[2] = a2; cube[3] = a3; cube[4] = a4; cube[5] = a5;
+    cube[6] = a6; cube[7] = a7; cube[8] = a8; cube[9] = a9; cube[10] = a10; cube[11] = a11;
+    cube[12] = a12; cube[13] = a13; cube[14] = a14; cube[15] = a15; cube[16] = a16; cube[17] = a17;
   }
 
   /**
-   * The local lights into `out` in rank order; slots `ranked..3` unused (index -1, type -1, zeros).
+   * The local lights into `out` in rank order; slots `ranked..3` unused (index -1, type -1, zeros). Each light's
+   * position, direction, attenuation and cone come from its {@link shaderRecord}, made once; its colour is
+   * `intensity * s` now (the style may have changed).
    * @param {number} ranked
    * @param {Float64Array} sv
    * @param {LightingResult} out
    */
   #writeLocalLights(ranked, sv, out) {
-    for (let r = 0; r < MAX_LOCAL_LIGHTS; r++) {
-      if (r < ranked) this.#writeLocalLight(r, this.#top[r], sv, out);
-      else clearLocalLight(out, r);
-    }
-  }
-
-  /**
-   * Candidate `c` as local light `r` of `out`: what the shader needs (LightingResult's per-light fields).
-   * @param {number} r 0..3
-   * @param {number} c
-   * @param {Float64Array} sv
-   * @param {LightingResult} out
-   */
-  #writeLocalLight(r, c, sv, out) {
     const P = this.#params;
-    const j = this.#candLight[c];
-    const p = 16 * j;
-    const t = this.#info[3 * j];
-    const s = sv[this.#info[3 * j + 1]];
-    const { position, direction, color, attenuation, cone } = out;
-    const r3 = 3 * r;
-    const r4 = 4 * r;
-    out.index[r] = j;
-    out.type[r] = t;
-    out.score[r] = this.#candScore[c];
-    direction[r3] = P[p + 6];
-    direction[r3 + 1] = P[p + 7];
-    direction[r3 + 2] = P[p + 8];
-    color[r3] = P[p + 3] * s;
-    color[r3 + 1] = P[p + 4] * s;
-    color[r3 + 2] = P[p + 5] * s;
-    if (t === LIGHT_SKY) {
-      position[r3] = 0;
-      position[r3 + 1] = 0;
-      position[r3 + 2] = 0;
-      attenuation[r4] = 1;
-      attenuation[r4 + 1] = 0;
-      attenuation[r4 + 2] = 0;
-      attenuation[r4 + 3] = 0;
-    } else {
-      position[r3] = P[p];
-      position[r3 + 1] = P[p + 1];
-      position[r3 + 2] = P[p + 2];
-      if (t === LIGHT_SURFACE) {
-        attenuation[r4] = 0;
-        attenuation[r4 + 1] = 0;
-        attenuation[r4 + 2] = 1;
-      } else {
-        attenuation[r4] = P[p + 13];
-        attenuation[r4 + 1] = P[p + 14];
-        attenuation[r4 + 2] = P[p + 15];
-      }
-      attenuation[r4 + 3] = P[p + 12];
+    const cand = this.#cand;
+    const top = this.#top;
+    const info = this.#info;
+    const rec = this.#records;
+    const { index, type, score, position, direction, color, attenuation, cone } = out;
+    for (let r = 0; r < ranked; r++) {
+      const r3 = 3 * r;
+      const r4 = 4 * r;
+      const c = top[r] * CAND;
+      const j = cand[c + 7] | 0; // an int32 index (a double one is slower on every access)
+      const p = LIGHT_STRIDE * j;
+      const q = 16 * j;
+      const s = sv[info[3 * j + 1]];
+      index[r] = j;
+      type[r] = info[3 * j];
+      score[r] = cand[c + 6];
+      color[r3] = P[p + 3] * s;
+      color[r3 + 1] = P[p + 4] * s;
+      color[r3 + 2] = P[p + 5] * s;
+      position[r3] = rec[q];
+      position[r3 + 1] = rec[q + 1];
+      position[r3 + 2] = rec[q + 2];
+      direction[r3] = rec[q + 3];
+      direction[r3 + 1] = rec[q + 4];
+      direction[r3 + 2] = rec[q + 5];
+      attenuation[r4] = rec[q + 6];
+      attenuation[r4 + 1] = rec[q + 7];
+      attenuation[r4 + 2] = rec[q + 8];
+      attenuation[r4 + 3] = rec[q + 9];
+      cone[r3] = rec[q + 10];
+      cone[r3 + 1] = rec[q + 11];
+      cone[r3 + 2] = rec[q + 12];
     }
-    if (t === LIGHT_SPOT) {
-      cone[r3] = P[p + 9];
-      cone[r3 + 1] = P[p + 10];
-      cone[r3 + 2] = P[p + 11];
-    } else if (t === LIGHT_SURFACE) {
-      cone[r3] = 1;
-      cone[r3 + 1] = 0;
-      cone[r3 + 2] = 1;
-    } else {
-      cone[r3] = -1;
-      cone[r3 + 1] = -2;
-      cone[r3 + 2] = 1;
+    // Straight stores per slot: loops over the flat ranges took about twice as long.
+    for (let r = ranked; r < MAX_LOCAL_LIGHTS; r++) {
+      const r3 = 3 * r;
+      const r4 = 4 * r;
+      index[r] = -1;
+      type[r] = -1;
+      score[r] = 0;
+      color[r3] = 0; color[r3 + 1] = 0; color[r3 + 2] = 0;
+      position[r3] = 0; position[r3 + 1] = 0; position[r3 + 2] = 0;
+      direction[r3] = 0; direction[r3 + 1] = 0; direction[r3 + 2] = 0;
+      attenuation[r4] = 0; attenuation[r4 + 1] = 0; attenuation[r4 + 2] = 0; attenuation[r4 + 3] = 0;
+      cone[r3] = 0; cone[r3 + 1] = 0; cone[r3 + 2] = 0;
     }
   }
 }
 
 /**
- * Whether light `p / 16` (of `type`) is never a candidate at any point of the box `b[l6..l6 + 6)`, so that the
+ * Writes what the shader needs of a light but its colour into `rec[q..q + 13)` (float32, as the LightingResult
+ * fields it is copied to): position 3 (the sun: 0, 0, 0), direction 3, attenuation 4 (constant, linear, quadratic,
+ * radius; surface: 0, 0, 1, radius; sun: 1, 0, 0, 0) and cone 3 (spot: stopdot, stopdot2, exponent; surface:
+ * 1, 0, 1; point and sun: -1, -2, 1). See {@link LightingResult}.
+ * @param {Float64Array} P the lights' parameters
+ * @param {number} p LIGHT_STRIDE * light
+ * @param {number} t the light's type
+ * @param {Float32Array} rec written
+ * @param {number} q 16 * light
+ */
+function shaderRecord(P, p, t, rec, q) {
+  const sky = t === LIGHT_SKY;
+  const surface = t === LIGHT_SURFACE;
+  const spot = t === LIGHT_SPOT;
+  for (let a = 0; a < 3; a++) {
+    rec[q + a] = sky ? 0 : P[p + a];
+    rec[q + 3 + a] = P[p + 6 + a];
+  }
+  rec[q + 6] = sky ? 1 : surface ? 0 : P[p + 13];
+  rec[q + 7] = sky || surface ? 0 : P[p + 14];
+  rec[q + 8] = sky ? 0 : surface ? 1 : P[p + 15];
+  rec[q + 9] = sky ? 0 : P[p + 12];
+  rec[q + 10] = spot ? P[p + 9] : surface ? 1 : -1;
+  rec[q + 11] = spot ? P[p + 10] : surface ? 0 : -2;
+  rec[q + 12] = spot ? P[p + 11] : 1;
+}
+
+/**
+ * The cone cut of a surface or spot light (else -Infinity): a value `m` such that at any point where the light's
+ * `dx, dy, dz` and `d` (as the spec computes them, d > 0) give `-(dx*nx + dy*ny + dz*nz) < m * d` (in float64),
+ * the spec would skip the light: its cosine `-(ux*nx + uy*ny + uz*nz)` with `ux = dx / d` is at most its cut,
+ * 0.01 for a surface light (`e <= 0.01`), `stopdot2` for a spot (`dot <= stopdot2`). It is the cut less
+ * `1e-9 * (|nx| + |ny| + |nz| + |cut|)`, far more than the rounding of both sums (a few 2^-53 of
+ * `(|nx| + |ny| + |nz|) * d`, as `|dx| <= d` about) and of `m * d`; so the light loop skips those lights before its
+ * four divisions, with the same answer bit for bit. A NaN side compares false (no skip); `d = Infinity` skips only
+ * for `m > 0`, where the cosine is 0 (finite dx: `dx / d = 0`) or the light is no candidate (infinite dx: NaN).
+ * @param {Float64Array} P the lights' parameters
+ * @param {number} p LIGHT_STRIDE * light
+ * @param {number} type
+ * @returns {number}
+ */
+function coneCut(P, p, type) {
+  const cut = type === LIGHT_SURFACE ? SURFACE_EMITTER_MIN : type === LIGHT_SPOT ? P[p + 10] : NaN;
+  if (Number.isNaN(cut)) return -Infinity;
+  return cut - 1e-9 * (Math.abs(P[p + 6]) + Math.abs(P[p + 7]) + Math.abs(P[p + 8]) + Math.abs(cut));
+}
+
+/**
+ * Whether light `p / LIGHT_STRIDE` (of `type`) is never a candidate at any point of the box `b[l6..l6 + 6)`, so that the
  * per-point tests would skip it everywhere in it (see {@link WorldLights#evaluate}):
  * - radius: a non-sun light with `radius > 0` farther than `radius` from the box (the box distance is rounded as
  *   the per-point `d` is and never exceeds it);
@@ -914,8 +991,8 @@ export class WorldLights {
  *   box behind its plane: `(c - origin) . normal < 0` at every corner `c` by more than a bound on the rounding of
  *   that sum, so that at every point the exact emitter cosine / spot dot is negative and the computed one (within
  *   about 2e-15 of it: unit vectors, a few roundings) is at most 0.01 (surface) or `stopdot2` (spot).
- * @param {Float64Array} P lightParams
- * @param {number} p 16 * light
+ * @param {Float64Array} P the lights' parameters (WorldLights#params)
+ * @param {number} p LIGHT_STRIDE * light
  * @param {number} type
  * @param {Int16Array} b leafBounds
  * @param {number} l6 6 * leaf
@@ -958,48 +1035,17 @@ function axisGap(o, lo, hi) {
 }
 
 /**
- * Inserts candidate `c` into the ranking `top[0..ranked)` (score descending, ties by the lower light index),
- * keeping the best four.
- * @param {Int32Array} top candidate numbers, best first
- * @param {number} ranked entries of `top` before the insertion (min(c, 4))
- * @param {number} c
- * @param {Int32Array} candLight
- * @param {Float64Array} candScore
+ * A slot list entry: the light, its type, its style and whether its constant and linear attenuation are both 0,
+ * in one int32 (`light << 9 | quadraticOnly << 8 | type << 6 | style`), so the light loop reads one array for all
+ * of them (light < 65536: visibleLights is uint16; type 0..3, style 0..63: validated).
+ * @param {number} light
+ * @param {number} type
+ * @param {number} style
+ * @param {boolean} quadraticOnly
+ * @returns {number}
  */
-function rankCandidate(top, ranked, c, candLight, candScore) {
-  const score = candScore[c];
-  const j = candLight[c];
-  let at = ranked;
-  while (at > 0) {
-    const other = top[at - 1];
-    const os = candScore[other];
-    if (score > os || (score === os && j < candLight[other])) at--;
-    else break;
-  }
-  if (at < MAX_LOCAL_LIGHTS) {
-    for (let r = ranked < MAX_LOCAL_LIGHTS ? ranked : MAX_LOCAL_LIGHTS - 1; r > at; r--) top[r] = top[r - 1];
-    top[at] = c;
-  }
-}
-
-/**
- * Slot `r` of `out` unused: index -1, type -1, zeros.
- * @param {LightingResult} out
- * @param {number} r
- */
-function clearLocalLight(out, r) {
-  const r3 = 3 * r;
-  const r4 = 4 * r;
-  out.index[r] = -1;
-  out.type[r] = -1;
-  for (let i = 0; i < 3; i++) {
-    out.position[r3 + i] = 0;
-    out.direction[r3 + i] = 0;
-    out.color[r3 + i] = 0;
-    out.cone[r3 + i] = 0;
-  }
-  for (let i = 0; i < 4; i++) out.attenuation[r4 + i] = 0;
-  out.score[r] = 0;
+function listEntry(light, type, style, quadraticOnly) {
+  return (light << ENTRY_LIGHT_SHIFT) | (quadraticOnly ? ENTRY_QUADRATIC : 0) | (type << ENTRY_TYPE_SHIFT) | style;
 }
 
 /**

@@ -1,5 +1,11 @@
 import assert from 'node:assert/strict';
-import { describe, it } from 'node:test';
+import { execFile } from 'node:child_process';
+import { existsSync, readdirSync } from 'node:fs';
+import { mkdtemp, rm } from 'node:fs/promises';
+import { tmpdir } from 'node:os';
+import path from 'node:path';
+import { after, before, describe, it } from 'node:test';
+import { fileURLToPath } from 'node:url';
 
 import {
   AmbientSidecar,
@@ -933,5 +939,132 @@ describe('WorldLights: exact culling by leaf bounds', () => {
     assert.ok([...a.index].includes(0), 'light 0 at d = radius is a candidate');
     assert.ok(![...a.index].includes(1) && ![...a.index].includes(2) && ![...a.index].includes(4));
     assert.equal(a.styleMask[0], 1 << 5, 'style 5 of light 3');
+  });
+});
+
+// ----------------------------------------------------------------------------------------------------------------
+// The light loop's exact shortcuts at their edges: the cone cut (a spot's stopdot2, a surface's 0.01) tested
+// before the divisions, and the quadratic-only distance term (constant and linear 0 or -0).
+
+describe('computeLighting at the edges of its exact shortcuts', () => {
+  /** Points at angle phi from a light's axis (its normal, reversed for the side it lights), radius r. */
+  function around(origin, normal, phi, r) {
+    const stored = normal.map(Math.fround); // the sidecar's float32 normal: the cosine is the stored one's
+    const len = Math.hypot(...stored);
+    const n = stored.map((c) => c / len);
+    const t = [n[1], -n[0], 0].map((c) => c / Math.hypot(n[0], n[1])); // perpendicular to n
+    // D = (origin - P) / d is the light seen from P; dot = -(D . n) = cos(phi) at P = origin + r (cos phi n + sin phi t).
+    return [0, 1, 2].map((a) => origin[a] + r * (Math.cos(phi) * n[a] + Math.sin(phi) * t[a]));
+  }
+
+  it('matches the literal spec bit for bit where the cosine is within 1e-15..1e-6 of the cut', async () => {
+    const origin = [40, 3.25, 1.5];
+    const normal = [0.8, 0.35, -0.3]; // not unit: the cut's margin scales with |nx| + |ny| + |nz|
+    const len = Math.hypot(...normal.map(Math.fround));
+    const quadraticOnly = [
+      light({ type: 'point', origin: [44, 3, 1], constant: -0, linear: -0, quadratic: 0.5 }),
+      light({ type: 'point', origin: [44, 5, 2], constant: 0, linear: 0, quadratic: -0 }), // den = -0: never lit
+    ];
+    const cases = [
+      [light({ type: 'spot', origin, normal, stopdot: 0.95, stopdot2: 0.7, quadratic: 0.01 }), 0.7],
+      [light({ type: 'spot', origin, normal, stopdot: 0.5, stopdot2: -0.25, exponent: 2, constant: 1, linear: 0.1 }), -0.25],
+      [light({ type: 'surface', origin, normal, intensity: [30, 20, 10] }), 0.01],
+    ];
+    for (const [cutLight, cut] of cases) {
+      const { tree, sidecar: s } = await sidecarWith([cutLight, ...quadraticOnly]);
+      const sv = s.lightStyles.values;
+      const out = new LightingResult();
+      const sides = { lit: 0, cut: 0 };
+      for (const delta of [0, 1e-15, -1e-15, 1e-13, -1e-13, 1e-10, -1e-10, 1e-8, -1e-8, 1e-6, -1e-6]) {
+        const phi = Math.acos(Math.fround(cut) / len) + delta;
+        for (const r of [0.5, 3, 17.25, 60]) {
+          const [x, y, z] = around(origin, normal, phi, r);
+          s.computeLighting(x, y, z, out);
+          assertMatchesReference(out, referenceLighting(tree, x, y, z, sv), `cut ${cut}, delta ${delta}, r ${r}`);
+          if ([...out.index].includes(0)) sides.lit++;
+          else sides.cut++;
+          assert.ok(![...out.index].includes(2), 'a zero denominator is no candidate');
+        }
+      }
+      assert.ok(sides.lit >= 8 && sides.cut >= 8, `cut ${cut}: points on both sides (${JSON.stringify(sides)})`);
+    }
+  });
+});
+
+// ----------------------------------------------------------------------------------------------------------------
+// The shared maps (../shared/maps, or LEAFCUBE_SHARED_MAPS), built by the Python pipeline (.venv/bin/leafcube):
+// computeLighting is the literal spec (fixture.mjs referenceLighting, which shares no code with the client) bit
+// for bit, every field, at points uniform over the map, inside random leaf boxes and at box corners.
+
+describe('computeLighting on the shared maps, against the literal spec', () => {
+  const REPO = fileURLToPath(new URL('../..', import.meta.url));
+  const LEAFCUBE = path.join(REPO, '.venv', 'bin', 'leafcube');
+  const SHARED_MAPS = process.env.LEAFCUBE_SHARED_MAPS ?? path.join(REPO, '..', 'shared', 'maps');
+  const IN_CI = (process.env.CI ?? '').toLowerCase() === 'true';
+  const POINTS = 1500;
+  let tmp;
+  let skipReason = null;
+  /** @type {string[]} */
+  let maps = [];
+
+  before(async () => {
+    if (!existsSync(LEAFCUBE) || !existsSync(SHARED_MAPS)) {
+      skipReason = `${LEAFCUBE} or ${SHARED_MAPS} not found (make the .venv; the shared maps sit beside the repo)`;
+      if (IN_CI) throw new Error(skipReason);
+      return;
+    }
+    maps = readdirSync(SHARED_MAPS).filter((f) => f.endsWith('.bsp')).sort();
+    tmp = await mkdtemp(path.join(tmpdir(), 'leafcube-lighting-maps-'));
+    await new Promise((resolve, reject) => {
+      execFile(LEAFCUBE, ['build', ...maps.map((m) => path.join(SHARED_MAPS, m)), '--out-root', tmp, '-q'], { cwd: REPO },
+        (error, _stdout, stderr) => (error ? reject(new Error(`leafcube build failed: ${stderr}`)) : resolve(undefined)));
+    });
+  });
+  after(() => (tmp === undefined ? undefined : rm(tmp, { recursive: true, force: true })));
+
+  /** The sidecar's arrays as the fixture's Tree (rows of plain numbers), for referenceLighting. */
+  function treeOf(sc) {
+    const rows = (a, w) => Array.from({ length: a.length / w }, (_, i) => Array.from(a.subarray(w * i, w * i + w)));
+    const a = sc.arrays;
+    return {
+      planes: rows(a.planes, 4), nodes: rows(a.nodes, 3), leafBounds: rows(a.leafBounds, 6),
+      leafAmbient: rows(a.leafAmbient, 3), samplePositions: rows(a.samplePositions, 3),
+      sampleColors: rows(a.sampleColors, 18).map((r) => rows(Uint8Array.from(r), 3)),
+      sampleExponents: rows(a.sampleExponents, 6), leafVis: rows(a.leafVis, 2), lightParams: rows(a.lightParams, 16),
+      lightInfo: rows(a.lightInfo, 3), clusterLights: rows(a.clusterLights, 2), visibleLights: Array.from(a.visibleLights),
+    };
+  }
+
+  it('matches bit for bit on every shared map, with the default and with animated styles', async (t) => {
+    if (skipReason !== null) return t.skip(skipReason);
+    assert.ok(maps.length >= 10, `${maps.length} maps`);
+    const { loadSidecar } = await import('../src/node.js');
+    let seed = 11;
+    const random = () => ((seed = (Math.imul(seed, 1103515245) + 12345) >>> 0) / 2 ** 32);
+    const totals = { candidates: 0, folded: 0, maps: 0 };
+    for (const map of maps) {
+      const s = await loadSidecar(path.join(tmp, map.replace(/\.bsp$/, '')));
+      if (!s.hasLights) continue;
+      const tree = treeOf(s);
+      const b = tree.leafBounds;
+      const lo = [0, 1, 2].map((i) => Math.min(...b.map((r) => r[i])));
+      const hi = [0, 1, 2].map((i) => Math.max(...b.map((r) => r[i + 3])));
+      const out = new LightingResult();
+      for (let i = 0; i < POINTS; i++) {
+        if (i === POINTS / 2) s.lightStyles.advance(3.45); // the animated styles move on (and some go off)
+        let p;
+        const box = b[Math.floor(random() * b.length)];
+        if (i % 3 === 0) p = [0, 1, 2].map((a) => lo[a] + random() * (hi[a] - lo[a])); // uniform
+        else if (i % 3 === 1) p = [0, 1, 2].map((a) => box[a] + random() * (box[a + 3] - box[a])); // inside a box
+        else p = [0, 1, 2].map((a) => box[random() < 0.5 ? a : a + 3]); // a corner of a box
+        const [x, y, z] = p;
+        s.computeLighting(x, y, z, out);
+        assertMatchesReference(out, referenceLighting(tree, x, y, z, s.lightStyles.values), `${map} at ${p}`);
+        totals.candidates += out.candidates;
+        totals.folded += out.folded;
+      }
+      totals.maps++;
+    }
+    assert.ok(totals.maps >= 10 && totals.folded > 10000, `maps with lights, folded lights: ${JSON.stringify(totals)}`);
   });
 });
