@@ -14,6 +14,7 @@ import pytest
 
 from conftest import real_map_paths, require_real_maps
 from designed_maps import build_rooms
+from leafcube import batch
 from leafcube.batch import (
     INDEX_FORMAT,
     BuildTask,
@@ -258,3 +259,52 @@ def test_shared_maps_with_two_jobs_are_byte_identical(tmp_path: Path, capsys: py
     assert _tree(one) == _tree(two)
     assert len(_tree(two)) == len(paths)
     capsys.readouterr()
+
+
+def _raise_on_lzma(task: BuildTask) -> MapOutcome:
+    """A bug in a worker (not a LeafcubeError): the batch raises it."""
+    if task.bsp.stem == "k_lzma":
+        raise ZeroDivisionError("a bug")
+    return run_task(task)
+
+
+def test_a_bug_in_a_worker_is_raised(maps: list[Path], tmp_path: Path) -> None:
+    tasks = [BuildTask(p, tmp_path / "site" / p.stem) for p in maps]
+    with pytest.raises(ZeroDivisionError, match="a bug") as raised:
+        run_batch(tasks, 2, work=_raise_on_lzma)
+    assert any("k_lzma.bsp" in note for note in getattr(raised.value, "__notes__", []))  # where, with its traceback
+
+
+@pytest.mark.parametrize("fork", [True, False], ids=["forked", "process-pool"])
+def test_both_pools_give_every_outcome_and_survive_a_dying_worker(
+    maps: list[Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, fork: bool
+) -> None:
+    """Forked workers where os.fork exists; a ProcessPoolExecutor elsewhere (taken here without os.fork)."""
+    if not fork:
+        monkeypatch.setattr(batch, "_can_fork", lambda: False)
+    good = [p for p in maps if p.stem != "k_lzma"]
+    alone = run_batch([BuildTask(p, tmp_path / "alone" / p.stem) for p in good], 1)
+    many = run_batch([BuildTask(p, tmp_path / "site" / p.stem) for p in maps], 3, work=_exit_on_lzma)
+    assert [o.bsp for o in many] == maps
+    by_name = {o.bsp.stem: o for o in many}
+    assert "ended abruptly" in str(by_name.pop("k_lzma").error)
+    here = str(tmp_path / "alone"), str(tmp_path / "site")
+    assert [(o.status, o.warnings, o.error) for o in by_name.values()] == [
+        (o.status, o.warnings, None if o.error is None else o.error.replace(*here)) for o in alone
+    ]
+    assert _tree(tmp_path / "site") == _tree(tmp_path / "alone")
+
+
+def test_an_interrupted_batch_leaves_no_worker(maps: list[Path], tmp_path: Path) -> None:
+    """Ctrl-C in the parent (here raised by the progress callback): the workers finish their map and end,
+    none is left running or unreaped, and no temporary folder is left beside the sidecars."""
+
+    def interrupt(i: int, outcome: MapOutcome) -> None:
+        raise KeyboardInterrupt
+
+    tasks = [BuildTask(p, tmp_path / "site" / p.stem) for p in maps]
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(tasks, 3, interrupt)
+    with pytest.raises(ChildProcessError):  # no child process at all: every worker was waited for
+        os.waitpid(-1, os.WNOHANG)
+    assert not [p.name for p in (tmp_path / "site").iterdir() if p.name.startswith(".")]

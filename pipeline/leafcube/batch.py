@@ -13,23 +13,28 @@ sidecar under some folders (name, source sha256, sizes), for a web client to fin
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import hashlib
 import json
-import multiprocessing
 import os
 import re
+import signal
+import struct
+import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 from leafcube.bsp.world import FlavourChoice
 from leafcube.errors import LeafcubeError, SidecarError
 from leafcube.sidecar.manifest import parse_manifest_bytes
 from leafcube.sidecar.write import DEFAULT_ZSTD_LEVEL, check_output_file, is_sidecar_folder, write_file_atomic
+
+if TYPE_CHECKING:  # imported only where there is no os.fork (~15 ms of start-up otherwise)
+    from concurrent.futures import Future, ProcessPoolExecutor
 
 INDEX_FORMAT: Final = "leafcube.index"
 INDEX_VERSION: Final = "1.0"
@@ -111,10 +116,10 @@ def default_jobs() -> int:
 
 
 def _pool(workers: int) -> ProcessPoolExecutor:
-    # fork where there is one: a worker starts with leafcube and numpy already imported (~0.2 s each otherwise).
-    methods = multiprocessing.get_all_start_methods()
-    context = multiprocessing.get_context("fork" if "fork" in methods else None)
-    return ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    """A process pool for a platform without os.fork (:func:`_run_pool`); the default start method."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=workers)
 
 
 def run_batch(
@@ -126,9 +131,12 @@ def run_batch(
     """Run ``work`` on every task with up to ``jobs`` worker processes (1, or one task: in this process).
 
     ``on_outcome(i, outcome)`` is called for task ``i`` in task order, as soon as it and every task
-    before it are done. A worker that dies (killed, out of memory) breaks its pool: the tasks it left
-    unfinished are run again one at a time, each in a fresh worker, so only a map that kills its own
-    worker fails ("the worker process building it ended abruptly"). ``work`` must be picklable.
+    before it are done. A worker that dies (killed, out of memory) fails no map by itself: the map it
+    was building is run again alone, in a fresh worker, once the others are done, so only a map that
+    kills its own worker fails ("the worker process building it ended abruptly"). Workers are forked
+    where os.fork exists (``work`` and the tasks are inherited, the outcomes sent back pickled);
+    elsewhere they are a ProcessPoolExecutor's, and ``work`` must be picklable. An exception ``work``
+    raises (a bug: run_task turns every LeafcubeError into an outcome) is raised here.
     """
     if jobs < 1:
         raise ValueError(f"jobs: expected at least 1, found {jobs}")
@@ -147,8 +155,214 @@ def run_batch(
         for i, task in enumerate(tasks):
             settle(i, work(task))
         return [o for o in outcomes if o is not None]
+    if not _can_fork():
+        _run_pool(tasks, min(jobs, len(tasks)), work, settle)
+        return [o for o in outcomes if o is not None]
+    # The build's modules are imported once, here, not by every worker at its first map; then frozen while
+    # workers are forked: the objects the parent holds are never visited by a worker's garbage collector, so
+    # their memory pages stay shared instead of being copied into every worker.
+    import leafcube.build  # noqa: F401
+
+    gc.freeze()
+    try:
+        died = _run_forked(tasks, range(len(tasks)), min(jobs, len(tasks)), work, settle)
+        for i in died:  # alone now, each in a fresh worker: a map that kills its worker again fails
+            t0 = time.perf_counter()
+            if _run_forked(tasks, [i], 1, work, settle):
+                settle(i, _ended_abruptly(tasks[i], time.perf_counter() - t0))
+    finally:
+        gc.unfreeze()
+    return [o for o in outcomes if o is not None]
+
+
+def _can_fork() -> bool:
+    return hasattr(os, "fork")
+
+
+def _ended_abruptly(task: BuildTask, seconds: float) -> MapOutcome:
+    return MapOutcome(
+        task.bsp,
+        task.out,
+        error=f"{task.bsp.name}: the worker process building it ended abruptly (killed or out of memory)",
+        seconds=seconds,
+    )
+
+
+KILL_AFTER: Final = 2.0  # seconds a worker has to end its map after the batch is interrupted
+_LENGTH: Final = struct.Struct("<Q")  # a result message's length, before its pickle
+_INDEX: Final = struct.Struct("<q")  # a task index sent to a worker
+
+
+@dataclass
+class _Worker:
+    """A forked worker: its pid, the pipe ends this process keeps, the task it builds, what it sent so far."""
+
+    pid: int
+    tasks_fd: int  # task indices to it
+    results_fd: int  # pickled (index, raised, outcome or exception) from it
+    current: int | None = None
+    received: bytearray = field(default_factory=bytearray)
+
+
+def _run_forked(
+    tasks: Sequence[BuildTask],
+    indices: Iterable[int],
+    workers: int,
+    work: Callable[[BuildTask], MapOutcome],
+    settle: Callable[[int, MapOutcome], None],
+) -> list[int]:
+    """``work`` on ``tasks[i]`` for each of ``indices`` in ``workers`` forked processes, one map at a time
+    each (the next index sent as one finishes), each outcome to ``settle`` as it arrives. Returns the
+    indices whose worker died while building them (a dead worker is replaced while maps remain).
+
+    A few system calls a map where a ProcessPoolExecutor takes threads, queues and ~50 ms of imports and
+    shutdown per batch (most of a small batch's parallel gain): the workers inherit ``work`` and the tasks,
+    and only the outcomes cross a pipe.
+    """
+    import pickle
+    import select
+
+    pending = list(indices)[::-1]  # popped from the end: in the given order
+    died: list[int] = []
+    live: dict[int, _Worker] = {}  # by results_fd
+
+    def feed(worker: _Worker) -> None:
+        worker.current = None
+        if pending:
+            try:
+                os.write(worker.tasks_fd, _INDEX.pack(pending[-1]))
+                worker.current = pending.pop()
+                return
+            except BrokenPipeError:  # it was killed between two maps: the map stays pending
+                pass
+        os.close(worker.tasks_fd)  # no more maps for it (the end of its input): it exits
+        worker.tasks_fd = -1
+
+    def start() -> None:
+        worker = _fork_worker(tasks, work, [fd for w in live.values() for fd in (w.tasks_fd, w.results_fd) if fd >= 0])
+        live[worker.results_fd] = worker
+        feed(worker)
+
+    try:
+        for _ in range(min(workers, len(pending))):
+            start()
+        while live:
+            ready, _, _ = select.select(list(live), [], [])
+            for fd in ready:
+                worker = live[fd]
+                chunk = os.read(fd, 1 << 16)
+                if not chunk:  # it exited: after its last map, or while building one (killed, out of memory)
+                    del live[fd]
+                    _reap(worker)
+                    if worker.current is not None:
+                        died.append(worker.current)
+                    if pending:  # maps are left only when it died: a fresh worker takes its place
+                        start()
+                    continue
+                worker.received += chunk
+                while len(worker.received) >= _LENGTH.size:
+                    (size,) = _LENGTH.unpack_from(worker.received)
+                    if len(worker.received) < _LENGTH.size + size:
+                        break
+                    message = bytes(worker.received[_LENGTH.size : _LENGTH.size + size])
+                    del worker.received[: _LENGTH.size + size]
+                    i, raised, payload = pickle.loads(message)
+                    if raised:
+                        raise payload
+                    feed(worker)
+                    settle(i, payload)
+    finally:
+        for worker in live.values():  # only after an exception here: none is left otherwise
+            _reap(worker, kill=True)
+    return died
+
+
+def _reap(worker: _Worker, *, kill: bool = False) -> None:
+    """Close this process's ends of the worker's pipes (the end of its input: it exits after its map) and
+    wait for it. With ``kill`` (this process was interrupted or failed), for at most KILL_AFTER seconds,
+    then it is killed. Not interrupted: a Ctrl-C at a terminal has interrupted it already (its map then
+    removes its temporary folder), and a second interrupt could cut that short."""
+    for fd in (worker.tasks_fd, worker.results_fd):
+        if fd >= 0:
+            os.close(fd)
+    worker.tasks_fd = worker.results_fd = -1
+    if kill:
+        deadline = time.monotonic() + KILL_AFTER
+        with contextlib.suppress(ChildProcessError):
+            while os.waitpid(worker.pid, os.WNOHANG) == (0, 0):
+                if time.monotonic() > deadline:
+                    os.kill(worker.pid, signal.SIGKILL)
+                    break
+                time.sleep(0.005)
+            else:
+                return
+    with contextlib.suppress(ChildProcessError):
+        os.waitpid(worker.pid, 0)
+
+
+def _fork_worker(tasks: Sequence[BuildTask], work: Callable[[BuildTask], MapOutcome], others: list[int]) -> _Worker:
+    """Fork a worker; ``others`` are the pipe ends of the live workers, which the new one closes (a worker
+    holding another's task pipe open would keep that one from ever seeing the end of its input)."""
+    task_read, task_write = os.pipe()
+    result_read, result_write = os.pipe()
+    for stream in (sys.stdout, sys.stderr):  # nothing buffered before the fork is written twice
+        with contextlib.suppress(Exception):
+            stream.flush()
+    pid = os.fork()
+    if pid == 0:  # the worker: never returns
+        code = 1
+        try:
+            for fd in (*others, task_write, result_read):
+                os.close(fd)
+            _serve(tasks, work, task_read, result_write)
+            code = 0
+        finally:
+            for stream in (sys.stdout, sys.stderr):
+                with contextlib.suppress(Exception):
+                    stream.flush()
+            os._exit(code)
+    os.close(task_read)
+    os.close(result_write)
+    return _Worker(pid, task_write, result_read)
+
+
+def _serve(tasks: Sequence[BuildTask], work: Callable[[BuildTask], MapOutcome], task_fd: int, result_fd: int) -> None:
+    """A worker's loop: read a task index, build it, send (index, raised, outcome or exception) back; until
+    the end of its input."""
+    import pickle
+    import traceback
+
+    while True:
+        data = os.read(task_fd, _INDEX.size)
+        if len(data) < _INDEX.size:
+            return
+        (i,) = _INDEX.unpack(data)
+        try:
+            message = pickle.dumps((i, False, work(tasks[i])))
+        except BaseException as exc:  # a bug in work: the parent raises it (with this traceback)
+            exc.add_note(f"in the worker process building {tasks[i].bsp}:\n{traceback.format_exc()}")
+            try:
+                message = pickle.dumps((i, True, exc))
+            except Exception:  # an exception that cannot be pickled: its text
+                message = pickle.dumps((i, True, RuntimeError(traceback.format_exc())))
+        message = _LENGTH.pack(len(message)) + message
+        view = memoryview(message)
+        while view:
+            view = view[os.write(result_fd, view) :]
+
+
+def _run_pool(
+    tasks: Sequence[BuildTask],
+    workers: int,
+    work: Callable[[BuildTask], MapOutcome],
+    settle: Callable[[int, MapOutcome], None],
+) -> None:
+    """:func:`run_batch` without os.fork: a ProcessPoolExecutor; a worker that dies breaks the pool, and
+    every map it left unfinished is run again alone in a fresh pool."""
+    from concurrent.futures.process import BrokenProcessPool
+
     broken: list[int] = []
-    with _pool(min(jobs, len(tasks))) as pool:
+    with _pool(workers) as pool:
         futures: list[Future[MapOutcome]] = [pool.submit(work, task) for task in tasks]
         for i, future in enumerate(futures):
             try:
@@ -164,14 +378,8 @@ def run_batch(
             with _pool(1) as alone:
                 outcome = alone.submit(work, task).result()
         except BrokenProcessPool:
-            outcome = MapOutcome(
-                task.bsp,
-                task.out,
-                error=f"{task.bsp.name}: the worker process building it ended abruptly (killed or out of memory)",
-                seconds=time.perf_counter() - t0,
-            )
+            outcome = _ended_abruptly(task, time.perf_counter() - t0)
         settle(i, outcome)
-    return [o for o in outcomes if o is not None]
 
 
 # --- shards ---------------------------------------------------------------------------------------

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from leafcube.bsp.lumps import BspFile
-from leafcube.bsp.world import FlavourChoice, World, read_world
+from leafcube.bsp.world import FlavourChoice, World, read_world_from
 from leafcube.errors import FlavourError, LeafcubeError
 from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.sidecar.flatten import describe, flatten
@@ -45,9 +45,9 @@ def build_in_memory(
     static props, the model files in its pakfile and under ``game_dir``, a game folder: ``models/...``)."""
     if game_dir is not None and not os.path.isdir(game_dir):
         raise LeafcubeError(f"game folder {os.fspath(game_dir)!r}: expected a folder (holding models/...), found none")
-    world = read_world(bsp_path, flavour)
-    arrays, flatten_warnings = flatten(world)
-    with BspFile(bsp_path) as bsp:  # the props and their model files (the pakfile is read through it)
+    with BspFile(bsp_path) as bsp:  # opened once: the world, then the props and their model files (the pakfile)
+        world = read_world_from(bsp, flavour)
+        arrays, flatten_warnings = flatten(world)
         props = flatten_props(bsp, game_dir=game_dir, flavour=world.flavour, tree=SolidTree.of(arrays))
     arrays = arrays.replace(**props.arrays)  # = flatten(world, props), and flatten stays patchable with one argument
     files = encode_sidecar(arrays, describe(world, props), compression=compression, zstd_level=zstd_level)

@@ -20,7 +20,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final, TextIO
 
-import numpy as np
+# Before numpy's first import (OpenBLAS reads it then): its thread pool costs every leafcube process ~50 ms
+# of wall time and more of CPU at start-up, half a small batch's build. No answer depends on it: leafcube's
+# products are matrix-vector or matrix-matrix ones (each output element one thread's sum either way); only a
+# long vector-vector dot, which no command computes, is split across threads. A value the user set is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # after the environment above
 
 from leafcube import __version__
 from leafcube.bsp.world import FLAVOUR_CHOICES

@@ -10,14 +10,16 @@ import json
 import re
 import sys
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
 from leafcube.cli import EXIT_OK, _add_style_options, _json_list, _lookup_columns, _sidecar_argument, _style_settings
 from leafcube.cli import _time_argument as time_argument
 from leafcube.errors import LeafcubeError, SidecarError
-from leafcube.reference.props import LIGHTING_ORIGIN_NAMES, PropLighting
+
+if TYPE_CHECKING:  # the reference is imported by the command alone: every other command starts without it
+    from leafcube.reference.props import PropLighting
 
 DESCRIPTION = (
     "Every static prop of a format 1.2 sidecar, and its lighting at its lighting origin exactly as "
@@ -64,7 +66,7 @@ def add_props_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -
 def cmd_props(args: argparse.Namespace) -> int:
     """Run ``leafcube props``; LeafcubeErrors propagate to the CLI (one line, exit 2)."""
     from leafcube.reference.lighting import style_values_after
-    from leafcube.reference.props import light_props
+    from leafcube.reference.props import LIGHTING_ORIGIN_NAMES, light_props
     from leafcube.sidecar.read import read_sidecar
     from leafcube.sidecar.write import check_output_file, npz_holding, write_file_atomic
 

@@ -6,17 +6,16 @@ import re
 
 import numpy as np
 
-_BLOCK = re.compile(rb"\{([^{}]*)\}")
-_PAIR = re.compile(rb'"([^"]*)"\s*"([^"]*)"')
+# On the lump decoded as latin-1 (one character per byte, the same ordinals), so keys and values need no
+# decoding of their own; ASCII: \s is the bytes pattern's whitespace, not Unicode's (\x85, \xa0, ...).
+_BLOCK = re.compile(r"\{([^{}]*)\}", re.ASCII)
+_PAIR = re.compile(r'"([^"]*)"\s*"([^"]*)"', re.ASCII)
 
 
 def parse_entities(text: bytes) -> list[dict[str, str]]:
-    """Every ``{ "key" "value" ... }`` block as a dict (the last value wins for repeated keys)."""
-    entities = []
-    for block in _BLOCK.finditer(text):
-        pairs = _PAIR.findall(block.group(1))
-        entities.append({k.decode("latin-1"): v.decode("latin-1") for k, v in pairs})
-    return entities
+    """Every ``{ "key" "value" ... }`` block as a dict (the last value wins for repeated keys); keys and
+    values are the bytes decoded as latin-1."""
+    return [dict(_PAIR.findall(block)) for block in _BLOCK.findall(text.decode("latin-1"))]
 
 
 def entity_origins(entities: list[dict[str, str]]) -> np.ndarray:

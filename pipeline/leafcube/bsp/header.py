@@ -85,15 +85,11 @@ def parse_header(data: bytes, file_name: str, file_size: int) -> BspHeader:
     table = np.frombuffer(data, dtype=dtype, count=HEADER_LUMPS, offset=8)
     revision_dtype = "<i4" if byte_order == "little" else ">i4"
     map_revision = int(np.frombuffer(data, dtype=revision_dtype, count=1, offset=8 + 16 * HEADER_LUMPS)[0])
+    # One tolist() of the four columns: Python ints without a numpy scalar per field (64 rows, every open).
+    columns = zip(*(table[name].tolist() for name in ("fileofs", "filelen", "version", "fourCC")), strict=True)
     lumps = tuple(
-        LumpEntry(
-            index=i,
-            offset=int(row["fileofs"]),
-            length=int(row["filelen"]),
-            version=int(row["version"]),
-            uncompressed_size=int(row["fourCC"]),
-        )
-        for i, row in enumerate(table)
+        LumpEntry(index=i, offset=offset, length=length, version=version, uncompressed_size=size)
+        for i, (offset, length, version, size) in enumerate(columns)
     )
     return BspHeader(version, map_revision, lump_order, byte_order, lumps)
 

@@ -46,6 +46,9 @@ MAX_MAP_VISIBILITY: Final = 0x1000000  # bspfile.h: the most VVIS writes (16 MiB
 _DVIS_PVS: Final = 0
 _DVIS_PAS: Final = 1
 _CHUNK: Final = 1 << 20  # decoded bytes gathered at a time (bounds the int64 index arrays)
+# A stream is decoded whole when that is at most this much more than the rows it holds (a hostile one can
+# decode to 127x its size; it takes the gather, which never decodes more than the rows).
+_DECODE_WHOLE_SLACK: Final = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -193,6 +196,12 @@ class _TokenStream:
         lacking = np.maximum(main + needed - self.total, 0)
         out = np.zeros((count, row_bytes), dtype=np.uint8)
         if lacking.any():
+            return out, lacking
+        if not prefix_count.any() and self.total <= count * row_bytes + _DECODE_WHOLE_SLACK:
+            # Every row starts on the parse (always so in a real map) and the stream decodes to about the rows'
+            # size: decode it once (each token's value, count times) and copy each row out of it.
+            decoded = np.repeat(self.buf, self.counts)
+            out[:] = np.lib.stride_tricks.sliding_window_view(decoded, row_bytes)[main]
             return out, lacking
         columns = np.arange(row_bytes, dtype=np.int64)
         step = max(1, _CHUNK // row_bytes)

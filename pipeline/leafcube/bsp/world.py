@@ -143,83 +143,90 @@ def _all_zero_warning(file_name: str, side: AmbientSide, lightmaps: dict[Flavour
 def read_world(path: str | os.PathLike[str], flavour: FlavourChoice = "auto") -> World:
     """Read the lumps leafcube needs from the BSP at ``path`` and choose the ambient flavour."""
     with BspFile(path) as bsp:
-        planes = bsp.lump_array(LUMP_PLANES, DPLANE_T)
-        nodes = bsp.lump_array(LUMP_NODES, DNODE_T)
-        leaf_entry = bsp.entry(LUMP_LEAFS)
-        if leaf_entry.version not in (0, 1):
-            raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected lump version 0 or 1, found {leaf_entry.version}")
-        leafs = bsp.lump_array(LUMP_LEAFS, DLEAF_V0_T if leaf_entry.version == 0 else DLEAF_T)
-        models = bsp.lump_array(LUMP_MODELS, DMODEL_T)
-        if len(models) == 0:
-            raise BspFormatError(f"{bsp.where(LUMP_MODELS)}: expected at least the world model, found none")
-        if len(leafs) == 0:
-            raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected at least one leaf, found none")
-        if len(nodes) == 0:
-            raise BspFormatError(f"{bsp.where(LUMP_NODES)}: expected at least the world's root node, found none")
-        head_node = int(models[0]["headnode"])
-        if not 0 <= head_node < len(nodes):
-            raise BspFormatError(
-                f"{bsp.where(LUMP_MODELS)}: world head node {head_node} is out of range (0..{len(nodes) - 1})"
-            )
-        sides: dict[Flavour, AmbientSide] = {}
-        if leaf_entry.version == 0:
-            sides["ldr"] = read_inline_side(bsp, leafs, LUMP_LEAFS)
-        else:
-            for name in ("hdr", "ldr"):
-                side = read_side(bsp, name, len(leafs))
-                if side is not None:
-                    sides[name] = side
-        lightmaps: dict[Flavour, bool] = {name: bsp.stored_length(LIGHTMAP_LUMP[name]) > 0 for name in ("hdr", "ldr")}
-        chosen, warnings = choose_flavour(sides, lightmaps, flavour, bsp.name)
-        leaf_bounds = np.concatenate([leafs["mins"], leafs["maxs"]], axis=1).astype(np.int16)
-        used = [LUMP_PLANES, LUMP_NODES, LUMP_LEAFS, LUMP_MODELS]  # read; lumps 8 and 53 only sized
-        for side in sides.values():  # every side present is read (to choose), not only the chosen one
-            used.extend(side.lumps)
-        lights_flavour = choose_lights_flavour(bsp, chosen.flavour if chosen else None, lightmaps, warnings)
-        lights = np.zeros(0, DWORLDLIGHT_V1_T)
-        lights_version: int | None = None
-        styles: tuple[EntityStyle, ...] = ()
-        if lights_flavour is not None:
-            lump = WORLDLIGHT_LUMP[lights_flavour]
-            lights = read_world_lights(bsp, lump)
-            lights_version = bsp.entry(lump).version
-            used.append(lump)
-            styles_used = {int(v) for v in np.unique(lights["style"])} - {0}
-            if styles_used:
-                styles, style_warnings = light_styles(parse_entities(bsp.lump_bytes(LUMP_ENTITIES)), styles_used)
-                warnings.extend(f"{bsp.name}: {w}" for w in style_warnings)
-                used.append(LUMP_ENTITIES)
-        visibility = read_visibility(bsp)
-        if visibility is not None:
-            used.append(LUMP_VISIBILITY)
-        leaf_vis = np.stack([leafs["cluster"], leaf_flags(leafs["area_flags"]).astype(np.int16)], axis=1)
-        return World(
-            file_name=bsp.name,
-            byte_length=bsp.size,
-            sha256=file_sha256(bsp.path),
-            header=bsp.header,
-            planes=planes,
-            nodes=nodes,
-            leaf_bounds=leaf_bounds,
-            head_node=head_node,
-            world_mins=models[0]["mins"].copy(),
-            world_maxs=models[0]["maxs"].copy(),
-            leaf_lump_version=leaf_entry.version,
-            sides=sides,
-            lightmaps=lightmaps,
-            ambient=chosen,
-            lumps_used=tuple(sorted(set(used))),
-            bytes_read=bsp.bytes_read,
-            warnings=tuple(warnings),
-            leaf_vis=np.ascontiguousarray(leaf_vis, dtype=np.int16),
-            leaf_contents=np.ascontiguousarray(leafs["contents"], dtype=np.int32),
-            lights=lights,
-            lights_flavour=lights_flavour,
-            lights_lump_version=lights_version,
-            visibility=visibility,
-            light_styles=styles,
-            lumps_sized=tuple(sorted(set(LIGHTMAP_LUMP.values()) - set(used))),
+        return read_world_from(bsp, flavour)
+
+
+def read_world_from(bsp: BspFile, flavour: FlavourChoice = "auto") -> World:
+    """:func:`read_world` of an open map, left open (a build reads the static props through it next)."""
+    planes = bsp.lump_array(LUMP_PLANES, DPLANE_T)
+    nodes = bsp.lump_array(LUMP_NODES, DNODE_T)
+    leaf_entry = bsp.entry(LUMP_LEAFS)
+    if leaf_entry.version not in (0, 1):
+        raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected lump version 0 or 1, found {leaf_entry.version}")
+    leafs = bsp.lump_array(LUMP_LEAFS, DLEAF_V0_T if leaf_entry.version == 0 else DLEAF_T)
+    models = bsp.lump_array(LUMP_MODELS, DMODEL_T)
+    if len(models) == 0:
+        raise BspFormatError(f"{bsp.where(LUMP_MODELS)}: expected at least the world model, found none")
+    if len(leafs) == 0:
+        raise BspFormatError(f"{bsp.where(LUMP_LEAFS)}: expected at least one leaf, found none")
+    if len(nodes) == 0:
+        raise BspFormatError(f"{bsp.where(LUMP_NODES)}: expected at least the world's root node, found none")
+    head_node = int(models[0]["headnode"])
+    if not 0 <= head_node < len(nodes):
+        raise BspFormatError(
+            f"{bsp.where(LUMP_MODELS)}: world head node {head_node} is out of range (0..{len(nodes) - 1})"
         )
+    sides: dict[Flavour, AmbientSide] = {}
+    if leaf_entry.version == 0:
+        sides["ldr"] = read_inline_side(bsp, leafs, LUMP_LEAFS)
+    else:
+        for name in ("hdr", "ldr"):
+            side = read_side(bsp, name, len(leafs))
+            if side is not None:
+                sides[name] = side
+    lightmaps: dict[Flavour, bool] = {name: bsp.stored_length(LIGHTMAP_LUMP[name]) > 0 for name in ("hdr", "ldr")}
+    chosen, warnings = choose_flavour(sides, lightmaps, flavour, bsp.name)
+    leaf_bounds = np.concatenate([leafs["mins"], leafs["maxs"]], axis=1).astype(np.int16)
+    used = [LUMP_PLANES, LUMP_NODES, LUMP_LEAFS, LUMP_MODELS]  # read; lumps 8 and 53 only sized
+    for side in sides.values():  # every side present is read (to choose), not only the chosen one
+        used.extend(side.lumps)
+    lights_flavour = choose_lights_flavour(bsp, chosen.flavour if chosen else None, lightmaps, warnings)
+    lights = np.zeros(0, DWORLDLIGHT_V1_T)
+    lights_version: int | None = None
+    styles: tuple[EntityStyle, ...] = ()
+    if lights_flavour is not None:
+        lump = WORLDLIGHT_LUMP[lights_flavour]
+        lights = read_world_lights(bsp, lump)
+        lights_version = bsp.entry(lump).version
+        used.append(lump)
+        styles_used = set(lights["style"].tolist()) - {0}  # not np.unique: it imports numpy.ma (~15 ms)
+        if styles_used:
+            styles, style_warnings = light_styles(parse_entities(bsp.lump_bytes(LUMP_ENTITIES)), styles_used)
+            warnings.extend(f"{bsp.name}: {w}" for w in style_warnings)
+            used.append(LUMP_ENTITIES)
+    visibility = read_visibility(bsp)
+    if visibility is not None:
+        used.append(LUMP_VISIBILITY)
+    leaf_vis = np.stack([leafs["cluster"], leaf_flags(leafs["area_flags"]).astype(np.int16)], axis=1)
+    # Hashed here, not in a thread beside the parse: on this shared 2-core machine that measured slower (the
+    # thread waits for a core, then for the GIL), 180 vs 204 ms for the 17 shared maps' builds.
+    return World(
+        file_name=bsp.name,
+        byte_length=bsp.size,
+        sha256=file_sha256(bsp.path),
+        header=bsp.header,
+        planes=planes,
+        nodes=nodes,
+        leaf_bounds=leaf_bounds,
+        head_node=head_node,
+        world_mins=models[0]["mins"].copy(),
+        world_maxs=models[0]["maxs"].copy(),
+        leaf_lump_version=leaf_entry.version,
+        sides=sides,
+        lightmaps=lightmaps,
+        ambient=chosen,
+        lumps_used=tuple(sorted(set(used))),
+        bytes_read=bsp.bytes_read,
+        warnings=tuple(warnings),
+        leaf_vis=np.ascontiguousarray(leaf_vis, dtype=np.int16),
+        leaf_contents=np.ascontiguousarray(leafs["contents"], dtype=np.int32),
+        lights=lights,
+        lights_flavour=lights_flavour,
+        lights_lump_version=lights_version,
+        visibility=visibility,
+        light_styles=styles,
+        lumps_sized=tuple(sorted(set(LIGHTMAP_LUMP.values()) - set(used))),
+    )
 
 
 def choose_lights_flavour(

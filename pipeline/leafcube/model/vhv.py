@@ -25,6 +25,7 @@ allocation. The alignment is not checked (nothing reads by it).
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from typing import Any, Final
 
@@ -53,6 +54,9 @@ VHV_MESH_T: Final = np.dtype(
     [("lod", "<i4"), ("numVertexes", "<i4"), ("offset", "<i4"), ("unused", "<i4", (4,))]
 )  # 28 bytes
 assert VHV_HEADER_T.itemsize == 40 and VHV_MESH_T.itemsize == 28
+# VHV_HEADER_T's fields before "unused", read without a numpy record (a structured scalar's fields cost
+# microseconds each, and a map's props can have hundreds of these files).
+_HEADER_FIELDS: Final = struct.Struct("<iIIIIi")
 
 
 @dataclass(frozen=True)
@@ -106,10 +110,7 @@ def parse_vhv(data: bytes, *, where: str) -> VertexLighting:
     size = len(data)
     if size < VHV_HEADER_T.itemsize:
         raise BspFormatError(f"{where}: expected a {VHV_HEADER_T.itemsize}-byte .vhv header, found {size} bytes")
-    head = np.frombuffer(data, dtype=VHV_HEADER_T, count=1)[0]
-    version, checksum = int(head["version"]), int(head["checksum"])
-    flags, vsize = int(head["vertexFlags"]), int(head["vertexSize"])
-    total, count = int(head["numVertexes"]), int(head["numMeshes"])
+    version, checksum, flags, vsize, total, count = _HEADER_FIELDS.unpack_from(data)
     if version != VHV_VERSION:
         raise BspFormatError(f"{where}: expected .vhv version {VHV_VERSION}, found {version}")
     if vsize != VHV_VERTEX_SIZE or not flags & VERTEX_COLOR:

@@ -69,7 +69,9 @@ def preorder_nodes(children: np.ndarray, head: int, leaf_count: int, where: str)
     """
     node_count = len(children)
     order: list[int] = []
-    seen = np.zeros(node_count, dtype=bool)
+    # Python lists, not numpy indexing: one tolist() instead of a numpy scalar per child read.
+    pairs: list[list[int]] = children.tolist()
+    seen = [False] * node_count
     stack: list[tuple[int, int]] = [(head, 0)]
     while stack:
         node, depth = stack.pop()
@@ -79,7 +81,7 @@ def preorder_nodes(children: np.ndarray, head: int, leaf_count: int, where: str)
             raise BspFormatError(f"{where}: the tree is deeper than {MAX_TREE_DEPTH} nodes")
         seen[node] = True
         order.append(node)
-        front, back = int(children[node, 0]), int(children[node, 1])
+        front, back = pairs[node]
         for child in (back, front):  # pushed back first so the front subtree comes out first
             if child >= 0:
                 if child >= node_count:
@@ -208,9 +210,10 @@ def flatten_lights(world: World) -> dict[str, np.ndarray]:
     name = world.file_name
     lump = lump_name(WORLDLIGHT_LUMP[world.lights_flavour]) if world.lights_flavour else "world lights"
     lights = runtime_lights(world)
-    unknown = np.setdiff1d(world.lights["type"], (*RUNTIME_LIGHT_TYPES, *DROPPED_LIGHT_TYPES))
-    if unknown.size:
-        raise BspFormatError(f"{name}: {lump}: expected light types 0..5, found type {int(unknown[0])}")
+    # A set, not np.setdiff1d: that imports numpy.ma (~15 ms of every build process's start-up).
+    unknown = sorted(set(world.lights["type"].tolist()) - {*RUNTIME_LIGHT_TYPES, *DROPPED_LIGHT_TYPES})
+    if unknown:
+        raise BspFormatError(f"{name}: {lump}: expected light types 0..5, found type {unknown[0]}")
     if len(lights) > MAX_LIGHTS:
         raise BspFormatError(f"{name}: {lump}: expected at most {MAX_LIGHTS} lights, found {len(lights)}")
     style = lights["style"]
@@ -235,7 +238,7 @@ def flatten_lights(world: World) -> dict[str, np.ndarray]:
     if not np.all(np.isfinite(params)):
         raise BspFormatError(f"{name}: {lump}: light {int(np.flatnonzero(~np.isfinite(params).all(1))[0])} "
                              "has a NaN or infinite field")  # fmt: skip
-    kind = np.array([SIDECAR_LIGHT_TYPE[int(k)] for k in lights["type"]], dtype=np.int32)
+    kind = np.array([SIDECAR_LIGHT_TYPE[k] for k in lights["type"].tolist()], dtype=np.int32)
     in_cube = np.where(lights["flags"] & DWL_FLAGS_INAMBIENTCUBE, LIGHT_FLAG_IN_AMBIENT_CUBE, 0)
     info = np.column_stack([kind, style, in_cube]).astype(np.int32)
     cluster_lights, visible = light_lists(world, lights)
@@ -261,18 +264,21 @@ def light_lists(world: World, lights: np.ndarray) -> tuple[np.ndarray, np.ndarra
         light_cluster = lights["cluster"].astype(np.int64)
         inside = (light_cluster >= 0) & (light_cluster < clusters) & (lights["type"] != EMIT_SKYLIGHT)
         seen[:, inside] = vis.pvs[:, light_cluster[inside]]
-    rows = np.zeros((clusters + 1, 2), dtype=np.int32)
+    row_ranges: list[tuple[int, int]] = []
     parts: list[np.ndarray] = []
     offsets: dict[bytes, tuple[int, int]] = {}
     total = 0
-    for row, mask in enumerate([np.ones(count, dtype=bool), *seen]):
-        key = np.packbits(mask).tobytes()
+    masks = np.concatenate([np.ones((1, count), dtype=bool), seen])
+    packed = np.packbits(masks, axis=1)  # one call for every row's key (each row packed alone, as before)
+    for row in range(clusters + 1):
+        key = packed[row].tobytes()
         if key not in offsets:
-            members = np.flatnonzero(mask).astype(np.uint16)
+            members = np.flatnonzero(masks[row]).astype(np.uint16)
             offsets[key] = (total, len(members))
             parts.append(members)
             total += len(members)
-        rows[row] = offsets[key]
+        row_ranges.append(offsets[key])
+    rows = np.array(row_ranges, dtype=np.int32).reshape(clusters + 1, 2)
     visible = np.concatenate(parts) if parts else np.zeros(0, dtype=np.uint16)
     return rows, visible.astype(np.uint16)
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Final
 
 import numpy as np
@@ -109,21 +110,39 @@ def transform_points(angles: np.ndarray, origins: np.ndarray, points: np.ndarray
     return out
 
 
-@dataclass(frozen=True)
 class SolidTree:
     """Which points are in a solid leaf of the world, by the sidecar's own lookup
     (:func:`leafcube.reference.lookup.find_leaves`) over the arrays the build flattened from the World:
-    the fallback's only use of the map's geometry, so a point gets the leaf a client's lookup gives it."""
+    the fallback's only use of the map's geometry, so a point gets the leaf a client's lookup gives it.
 
-    arrays: PreparedArrays  # the world's sidecar arrays (tree, leafContents, leafBounds), prepared once
-    leaf_mins: np.ndarray  # float64 [L, 3]
-    leaf_maxs: np.ndarray  # float64 [L, 3]
+    Prepared on first use: most maps have no prop that needs it, and a build makes one for every map."""
+
+    def __init__(self, arrays: SidecarArrays) -> None:
+        self._source = arrays
 
     @classmethod
     def of(cls, arrays: SidecarArrays) -> SolidTree:
         """The tree of a sidecar's arrays (:func:`leafcube.sidecar.flatten.flatten` of the World)."""
-        bounds = arrays.leafBounds.astype(np.float64)
-        return cls(PreparedArrays.from_arrays(arrays), bounds[:, :3], bounds[:, 3:])
+        return cls(arrays)
+
+    @cached_property
+    def arrays(self) -> PreparedArrays:
+        """The world's sidecar arrays (tree, leafContents, leafBounds), prepared once."""
+        return PreparedArrays.from_arrays(self._source)
+
+    @cached_property
+    def _bounds(self) -> np.ndarray:
+        return self._source.leafBounds.astype(np.float64)
+
+    @property
+    def leaf_mins(self) -> np.ndarray:
+        """float64 [L, 3]."""
+        return self._bounds[:, :3]
+
+    @property
+    def leaf_maxs(self) -> np.ndarray:
+        """float64 [L, 3]."""
+        return self._bounds[:, 3:]
 
     @property
     def solid(self) -> np.ndarray:
@@ -359,8 +378,10 @@ def lighting_origins(
     has_illum = np.zeros(count, dtype=bool)
     has_hull = np.zeros(count, dtype=bool)
     for m, entry in enumerate(models):
+        if entry.header is None:  # before the row mask: most maps' models are not found
+            continue
         rows = known & (model_index == m)
-        if entry.header is None or not rows.any():
+        if not rows.any():
             continue
         hull_centre[rows] = (entry.header.hull_min + entry.header.hull_max) / 2
         has_hull[rows] = True
@@ -406,8 +427,7 @@ def lighting_origins(
                 "the bare origin, the lowered point and the leaf walk are in solid leaves too"
             )
     missing: list[int] = []
-    for m in sorted({int(i) for i in model_index[fallback]}):
-        rows = np.flatnonzero(fallback & (model_index == m))
+    for m in sorted(set(model_index[fallback].tolist())):
         if (
             m < len(models)
             and models[m].file.found_in is None
@@ -416,6 +436,7 @@ def lighting_origins(
         ):
             missing.append(m)  # not found: one warning for all of them, below
             continue
+        rows = np.flatnonzero(fallback & (model_index == m))
         if m >= len(models):
             why = f"model {m} is outside the {len(models)}-entry dictionary"
         else:
@@ -532,7 +553,10 @@ def flatten_props(
         reason = f"the sprp game lump was refused: {exc}"
         warnings.append(f"{where}: built without props: {reason}")
     try:
-        entity_origins = entity_lighting_origins(parse_entities(bsp.lump_bytes(LUMP_ENTITIES)))
+        text = bsp.lump_bytes(LUMP_ENTITIES)
+        # Only an entity with a lightingorigin key (any case) is listed: a lump without that word has none and
+        # is not parsed. Exact: bytes.lower() lowers what str.lower() lowers to ASCII in a latin-1 key.
+        entity_origins = entity_lighting_origins(parse_entities(text)) if b"lightingorigin" in text.lower() else ()
     except BspFormatError as exc:  # only the lightingorigin list needs it here: the map still builds
         warnings.append(f"{exc}; no entity lighting origins listed")
         entity_origins = ()

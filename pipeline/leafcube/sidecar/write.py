@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import BinaryIO, Final
 
 import numpy as np
-import zstandard
 
 from leafcube import __version__
 from leafcube.errors import LeafcubeError, SidecarError
@@ -29,7 +28,9 @@ from leafcube.sidecar import BUFFER_NAME, BUFFER_NAME_ZSTD, FORMAT_NAME, MANIFES
 from leafcube.sidecar.arrays import SidecarArrays
 from leafcube.sidecar.flatten import SidecarMetadata
 from leafcube.sidecar.manifest import ArrayInfo, BufferInfo, Manifest
-from leafcube.sidecar.read import inflate_zstd, zstd_bound
+
+# zstandard (and the reader, which imports it) are imported where a zstd buffer is made or read: an
+# uncompressed build, the default, starts ~15 ms sooner without them.
 
 DEFAULT_ZSTD_LEVEL: Final = 19
 ZSTD_MIN_LEVEL: Final = -(1 << 17)  # zstd's ZSTD_minCLevel()
@@ -47,6 +48,17 @@ class SidecarFiles:
         return self.files[MANIFEST_NAME]
 
 
+# dtype.name is computed in Python by numpy at every access (~10 us): a build asks it of ~25 arrays.
+_DTYPE_NAMES: dict[np.dtype, str] = {}
+
+
+def _dtype_name(dtype: np.dtype) -> str:
+    name = _DTYPE_NAMES.get(dtype)
+    if name is None:
+        name = _DTYPE_NAMES.setdefault(dtype, dtype.name)
+    return name
+
+
 def layout_buffer(arrays: SidecarArrays, version: str | None = None) -> tuple[bytes, dict[str, ArrayInfo]]:
     """The buffer of a ``version`` sidecar (default: the declaration's): its arrays in the declared
     order, little-endian, each at a multiple of the alignment, zero-filled gaps."""
@@ -60,7 +72,7 @@ def layout_buffer(arrays: SidecarArrays, version: str | None = None) -> tuple[by
         offset += pad
         data = np.ascontiguousarray(array, dtype=array.dtype.newbyteorder("<")).tobytes()
         infos[name] = ArrayInfo(
-            dtype=array.dtype.name,
+            dtype=_dtype_name(array.dtype),
             shape=tuple(int(n) for n in array.shape),
             count=int(array.size),
             byte_offset=offset,
@@ -88,6 +100,8 @@ def encode_sidecar(
     ``compression`` is ``"none"`` or ``"zstd"``."""
     buffer, infos = layout_buffer(arrays)
     if compression == "zstd":
+        import zstandard
+
         if not ZSTD_MIN_LEVEL <= zstd_level <= zstandard.MAX_COMPRESSION_LEVEL:
             raise LeafcubeError(
                 f"zstd level: expected {ZSTD_MIN_LEVEL}..{zstandard.MAX_COMPRESSION_LEVEL} "
@@ -478,6 +492,10 @@ def compare_sidecar(
 def _manifest_at_stored_level(files: SidecarFiles, stored_path: Path) -> bytes | None:
     """When the zstd file at ``stored_path`` decodes to the buffer of ``files``: the manifest a build
     at its level writes (the fresh one with that file's stored size and sha256). Else None."""
+    import zstandard
+
+    from leafcube.sidecar.read import inflate_zstd, zstd_bound
+
     fresh = files.manifest.buffer
     try:
         if stored_path.stat().st_size > zstd_bound(fresh.byte_length):
