@@ -1,3 +1,5 @@
+//# allFunctionsCalledOnLoad
+// (V8's explicit compile hint, as the client's modules have it: both sides of the bench compile at load.)
 /**
  * The bench's BSP-reading peer (issue 16, "first answer in the browser"): a lazy reader of a compiled map's own
  * lumps that answers one `computeLighting` query without a sidecar, so the sidecar's time and bytes to the first

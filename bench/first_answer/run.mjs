@@ -5,8 +5,12 @@
  * Content-Encoding gzip, br or zstd) and for the BSP-reading peer (./bsp_peer.js: range requests or the whole
  * file), side by side: the variants alternate within every repetition, on this one machine.
  *
- * Usage: node bench/first_answer/run.mjs OUT.json [--quick] [--map BSP] [--point x,y,z] [--serve]
- * (`--serve`: only serve the page and the files, for a look by hand, until interrupted)
+ * Usage: node bench/first_answer/run.mjs OUT.json [--quick] [--map BSP] [--point x,y,z] [--variants A,B,...]
+ *   [--baseline DIR] [--cold N] [--warm N] [--serve]
+ * (`--variants`: only these of ALL_VARIANTS, e.g. `mem-identity,mem-identity@head,mem-bsp` for the in-memory row;
+ * `--baseline`: the client/src folder the @head variants load, instead of the last commit's (an old-vs-new
+ * comparison of one change while others are uncommitted); `--cold` / `--warm`: repetitions; `--serve`: only serve
+ * the page and the files, for a look by hand, until interrupted)
  *
  * Builds the map's sidecars with the checkout's `leafcube build` (a temporary folder), serves them, the BSP and the
  * page from 127.0.0.1 (cross-origin isolated, so the page's timer has 5 us steps; Cache-Control max-age so a warm
@@ -32,9 +36,9 @@ const REPO = resolve(HERE, '../..');
 const CHROMIUM = process.env.LEAFCUBE_CHROMIUM ?? '/usr/bin/chromium';
 const CHROMIUM_ARGS = ['--headless', '--no-sandbox', '--disable-background-networking', '--disable-component-update',
   '--disable-sync', '--no-first-run'];
-const VARIANTS = ['sidecar-fzstd', 'sidecar-dszstd', 'sidecar-identity', 'sidecar-gzip', 'sidecar-br', 'sidecar-ce-zstd',
+const ALL_VARIANTS = ['sidecar-fzstd', 'sidecar-dszstd', 'sidecar-identity', 'sidecar-gzip', 'sidecar-br', 'sidecar-ce-zstd',
   'bsp-range', 'bsp-whole', 'mem-fzstd', 'mem-identity', 'mem-bsp', 'sidecar-fzstd@head', 'sidecar-identity@head',
-  'sidecar-br@head'];
+  'sidecar-br@head', 'mem-identity@head'];
 const TYPES = { '.html': 'text/html', '.js': 'text/javascript', '.mjs': 'text/javascript', '.json': 'application/json' };
 
 const argv = process.argv.slice(2);
@@ -51,8 +55,12 @@ const quick = argv.includes('--quick');
 const mapPath = resolve(option('--map') ?? join(REPO, '..', 'shared', 'maps', 'pcollab_26_iambread_test.bsp'));
 // pcollab's info_player_start (-144 24 1), at eye height.
 const point = /** @type {[number, number, number]} */ ((option('--point') ?? '-144,24,65').split(',').map(Number));
-const coldReps = quick ? 3 : 9;
-const warmReps = quick ? 5 : 21;
+const coldReps = Number(option('--cold') ?? (quick ? 3 : 9));
+const warmReps = Number(option('--warm') ?? (quick ? 5 : 21));
+const only = option('--variants');
+const variants = only === null ? ALL_VARIANTS : only.split(',');
+for (const v of variants) if (!ALL_VARIANTS.includes(v)) throw new Error(`--variants: unknown variant ${v} (one of ${ALL_VARIANTS.join(', ')})`);
+const baseline = option('--baseline');
 const log = (/** @type {string} */ s) => process.stderr.write(`first_answer: ${s}\n`);
 
 /** @param {number[]} v */
@@ -70,9 +78,11 @@ for (const [dir, extra] of [['raw', []], ['zst', ['--compress', 'zstd']]]) {
   const r = spawnSync(leafcube, ['build', mapPath, '-o', join(work, dir), '-q', ...extra], { encoding: 'utf8' });
   if (r.status !== 0) throw new Error(`leafcube build ${mapPath} failed: ${r.stderr}`);
 }
-// The client of the last commit, for the @head variants (a change of loader.js / buffer.js measured side by side).
-const archive = spawnSync('sh', ['-c', `git -C "${REPO}" archive HEAD client/src | tar -x -C "${join(work, 'baseline')}"`], { encoding: 'utf8' });
-if (archive.status !== 0) throw new Error(`git archive HEAD client/src failed: ${archive.stderr}`);
+// The client of the last commit (or --baseline), for the @head variants (a change of the client measured side by side).
+const archive = baseline === null
+  ? spawnSync('sh', ['-c', `git -C "${REPO}" archive HEAD client/src | tar -x -C "${join(work, 'baseline')}"`], { encoding: 'utf8' })
+  : spawnSync('sh', ['-c', `mkdir -p "${join(work, 'baseline', 'client')}" && cp -r "${resolve(baseline)}" "${join(work, 'baseline', 'client', 'src')}"`], { encoding: 'utf8' });
+if (archive.status !== 0) throw new Error(`the baseline client failed: ${archive.stderr}`);
 const file = (/** @type {string} */ p) => readFileSync(join(work, p));
 const raw = { manifest: file('raw/manifest.json'), arrays: file('raw/arrays.bin') };
 const zst = { manifest: file('zst/manifest.json'), arrays: file('zst/arrays.bin.zst') };
@@ -170,10 +180,10 @@ async function run(page, variant) {
 }
 
 /** @type {Record<string, { cold: number[], warm: number[], coldBytes: number[], warmBytes: number[], resources?: any, unsupported?: string }>} */
-const times = Object.fromEntries(VARIANTS.map((v) => [v, { cold: [], warm: [], coldBytes: [], warmBytes: [] }]));
+const times = Object.fromEntries(variants.map((v) => [v, { cold: [], warm: [], coldBytes: [], warmBytes: [] }]));
 /** @type {Record<string, any>} */
 const answers = {};
-const rotate = (/** @type {number} */ k) => VARIANTS.map((_, i) => VARIANTS[(i + k) % VARIANTS.length]);
+const rotate = (/** @type {number} */ k) => variants.map((_, i) => variants[(i + k) % variants.length]);
 let info = null;
 /** @type {{ points: number, mismatches: number }} */
 let check = { points: 0, mismatches: -1 };
@@ -203,7 +213,7 @@ try {
   const context = await browser.newContext();
   const page = await context.newPage();
   await openPage(page);
-  for (const variant of VARIANTS) await run(page, variant); // fills the cache, warms the code
+  for (const variant of variants) await run(page, variant); // fills the cache, warms the code
   for (let rep = 0; rep < warmReps; rep++) {
     for (const variant of rotate(rep)) {
       if (times[variant].unsupported) continue;
@@ -227,7 +237,9 @@ try {
   rmSync(work, { recursive: true, force: true });
 }
 
-const reference = JSON.stringify(answers['sidecar-identity']);
+// The uncompressed sidecar's answer (the in-memory one's when only in-memory variants ran).
+const referenceVariant = 'sidecar-identity' in answers ? 'sidecar-identity' : 'mem-identity';
+const reference = JSON.stringify(answers[referenceVariant]);
 const mismatched = Object.keys(answers).filter((k) => JSON.stringify(answers[k]) !== reference);
 const out = {
   map: mapPath.split(sep).pop(),
@@ -247,10 +259,10 @@ const out = {
     gzip: { manifest: data['/data/gzip/raw/manifest.json'].body.length, arrays: data['/data/gzip/raw/arrays.bin'].body.length },
     br: { manifest: data['/data/br/raw/manifest.json'].body.length, arrays: data['/data/br/raw/arrays.bin'].body.length },
   },
-  answer: answers['sidecar-identity'] ?? null,
+  answer: answers[referenceVariant] ?? null,
   mismatched,
   peerCheck: check,
-  variants: Object.fromEntries(VARIANTS.map((v) => {
+  variants: Object.fromEntries(variants.map((v) => {
     const t = times[v];
     if (t.unsupported) return [v, { unsupported: t.unsupported }];
     return [v, { coldMs: summary(t.cold), warmMs: summary(t.warm), coldBytes: summary(t.coldBytes), warmBytes: summary(t.warmBytes), resources: t.resources }];

@@ -71,6 +71,11 @@ export declare function materialise(
 /** The lower-case hex sha256 of some bytes, through WebCrypto (`crypto.subtle`); 'platform' error without it. */
 export declare function sha256Hex(data: ArrayBuffer | ArrayBufferView): Promise<string>;
 
+/**
+ * The sha256 hex of a checked layout's manifest bytes, started once per layout and shared (so that it runs beside
+ * the buffer's decode and index checks); null without manifest bytes or WebCrypto.
+ */
+export declare function manifestSha256Of(layout: SidecarLayout): Promise<string> | null;
 /** Verifies buffer.storedSha256, buffer.sha256 and every array's sha256 of the layout ('sha256' errors). */
 export declare function verifyHashes(layout: SidecarLayout, stored: Uint8Array, data: Uint8Array): Promise<void>;
 

@@ -1,3 +1,6 @@
+//# allFunctionsCalledOnLoad
+// (V8's explicit compile hint, Chrome 136+: every function here is compiled when the module loads, not on its
+// first call; a first answer calls most of them once, cold, and compiling them lazily was a large part of it.)
 /**
  * The sidecar's buffer: the stored bytes checked against the layout, the zstd frame header checked and the frame
  * inflated (by fzstd, or by a decoder the caller injects), the result placed at a 16-byte-aligned offset, and the
@@ -275,6 +278,29 @@ export async function sha256Hex(data) {
   let hex = '';
   for (const byte of digest) hex += byte.toString(16).padStart(2, '0');
   return hex;
+}
+
+/** @type {WeakMap<object, Promise<string>>} the manifest hash of each layout, once started */
+const MANIFEST_HASHES = new WeakMap();
+
+/**
+ * The sha256 hex of a checked layout's manifest bytes (its `manifestSha256`), started on the first call for that
+ * layout and shared by every later one: the loader starts it as soon as the manifest is checked, and
+ * parseSidecarAsync before the buffer's decode and index checks, so the digest (WebCrypto, off the main thread)
+ * runs beside them instead of after. A failure is reported to whoever awaits it (never as an unhandled rejection).
+ * @param {import('./manifest.js').SidecarLayout} layout
+ * @returns {Promise<string> | null} null when the layout has no manifest bytes (made from an object) or there is
+ *   no WebCrypto (a page on a plain-http host)
+ */
+export function manifestSha256Of(layout) {
+  if (layout.manifestBytes === null || !globalThis.crypto?.subtle) return null;
+  let hash = MANIFEST_HASHES.get(layout);
+  if (hash === undefined) {
+    hash = sha256Hex(layout.manifestBytes);
+    hash.catch(() => {});
+    MANIFEST_HASHES.set(layout, hash);
+  }
+  return hash;
 }
 
 /**

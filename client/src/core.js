@@ -1,3 +1,6 @@
+//# allFunctionsCalledOnLoad
+// (V8's explicit compile hint, Chrome 136+: every function here is compiled when the module loads, not on its
+// first call; a first answer calls most of them once, cold, and compiling them lazily was a large part of it.)
 /**
  * leafcube client core: parse a sidecar (manifest.json + arrays.bin[.zst]) into zero-copy typed-array
  * views, look up Source leaf ambient cubes with the exact arithmetic of the sidecar format 1.0, and (format 1.1)
@@ -33,8 +36,8 @@ import {
   checkPlatform,
   checkZstdDecoder,
   isThenable,
+  manifestSha256Of,
   materialise,
-  sha256Hex,
   toUint8Array,
   verifyHashes,
 } from './buffer.js';
@@ -163,13 +166,15 @@ export function parseSidecar(manifest, buffer, options = {}) {
 export async function parseSidecarAsync(manifest, buffer, options = {}) {
   checkPlatform();
   const decoder = checkZstdDecoder(options.zstdDecoder);
-  let manifestSha256 = checkManifestSha256(options.manifestSha256);
+  const manifestSha256 = checkManifestSha256(options.manifestSha256);
   const layout = parseLayout(manifest, options);
+  // Started before the decode and the index checks, and awaited after them: the digest runs beside them.
+  const hash = manifestSha256 === null ? manifestSha256Of(layout) : null;
   const stored = toUint8Array(buffer);
   const data = await materialise(layout, stored, decoder);
   if (options.verifySha256) await verifyHashes(layout, stored, data);
-  if (manifestSha256 === null && layout.manifestBytes !== null && globalThis.crypto?.subtle) {
-    manifestSha256 = await sha256Hex(layout.manifestBytes);
-  }
-  return new AmbientSidecar(layout, data, { manifestSha256 });
+  const sidecar = new AmbientSidecar(layout, data, { manifestSha256 });
+  // Set once, here, before anyone else sees the sidecar (the property is read-only to its users).
+  if (hash !== null) /** @type {{ manifestSha256: string | null }} */ (sidecar).manifestSha256 = await hash;
+  return sidecar;
 }

@@ -1,3 +1,6 @@
+//# allFunctionsCalledOnLoad
+// (V8's explicit compile hint, Chrome 136+: every function here is compiled when the module loads, not on its
+// first call; a first answer calls most of them once, cold, and compiling them lazily was a large part of it.)
 /**
  * A three.js loader for leafcube sidecars.
  *
@@ -5,21 +8,13 @@
  */
 
 import { FileLoader, Loader, LoaderUtils } from 'three';
-import { checkZstdDecoder, sha256Hex } from './buffer.js';
+import { checkZstdDecoder, manifestSha256Of } from './buffer.js';
 import { parseSidecarAsync } from './core.js';
 import { SidecarError, withUrl } from './errors.js';
 import { isPlainFileName, parseLayout } from './manifest.js';
 
 const PREFIX = 'AmbientSidecarLoader: ';
 const MANIFEST_NAME = 'manifest.json';
-
-/**
- * The sha256 of a manifest's bytes, started by `load` as soon as its layout is checked so that it runs while the
- * buffer downloads, by the layout it is of; `parse` of that layout takes it instead of hashing after the decode (the
- * same `manifestSha256`, one asynchronous WebCrypto round trip fewer on the way to the first answer).
- * @type {WeakMap<object, Promise<string>>}
- */
-const manifestHashes = new WeakMap();
 
 /**
  * The error to report: a {@link SidecarError} as it is, with the URL of the file it is about (not for an option
@@ -172,11 +167,9 @@ export class AmbientSidecarLoader extends Loader {
           fail(loaderError(e, manifestUrl));
           return;
         }
-        if (layout.manifestBytes !== null && globalThis.crypto?.subtle) {
-          const hash = sha256Hex(layout.manifestBytes);
-          hash.catch(() => {}); // a failure is reported by parse, if the buffer arrives
-          manifestHashes.set(layout, hash);
-        }
+        // The manifest's sha256 starts now and runs while the buffer downloads: parse() of this layout takes it
+        // (manifestSha256Of keeps it by layout; a failure is reported by parse, if the buffer arrives).
+        manifestSha256Of(layout);
         files.load(
           bufferUrl,
           (bufferData) => {
@@ -212,10 +205,8 @@ export class AmbientSidecarLoader extends Loader {
    */
   async parse(manifest, buffer) {
     try {
-      // The layout load() checked has its manifest hash under way (see manifestHashes); anything else is hashed here.
-      const hash = typeof manifest === 'object' && manifest !== null ? manifestHashes.get(manifest) : undefined;
-      const manifestSha256 = hash === undefined ? undefined : await hash;
-      return await parseSidecarAsync(manifest, buffer, { verifySha256: this.verifySha256, zstdDecoder: this.zstdDecoder, manifestSha256 });
+      // A layout load() checked has its manifest hash under way already (manifestSha256Of): parseSidecarAsync takes it.
+      return await parseSidecarAsync(manifest, buffer, { verifySha256: this.verifySha256, zstdDecoder: this.zstdDecoder });
     } catch (e) {
       throw loaderError(e, null);
     }

@@ -1,3 +1,6 @@
+//# allFunctionsCalledOnLoad
+// (V8's explicit compile hint, Chrome 136+: every function here is compiled when the module loads, not on its
+// first call; a first answer calls most of them once, cold, and compiling them lazily was a large part of it.)
 /**
  * The lookups of a parsed sidecar: {@link AmbientSidecar} views the uncompressed buffer of a checked layout,
  * validates every index once, and walks the BSP tree, tells a solid leaf (format 1.2), reconstructs leaf ambient
@@ -159,7 +162,8 @@ export class AmbientSidecar {
     for (const a of layout.arrays) {
       views[a.name] = new (typedArrayOf(a.dtype))(/** @type {ArrayBuffer} */ (data.buffer), data.byteOffset + a.byteOffset, a.count);
     }
-    for (const name of LOOKUP_ARRAYS) {
+    for (let i = 0; i < LOOKUP_ARRAYS.length; i++) {
+      const name = LOOKUP_ARRAYS[i];
       if (!(name in views)) fail('option', `the format declaration gives a ${layout.version} sidecar no ${name} array, which lookups need`);
     }
     /** Zero-copy typed-array views of every array. @type {Readonly<SidecarArrays>} */
@@ -183,7 +187,7 @@ export class AmbientSidecar {
 
     this.#contents = this.arrays.leafContents ?? null;
     const { planes, nodes, leafBounds, leafAmbient, samplePositions, sampleColors, sampleExponents } = this.arrays;
-    this.#planes = Float64Array.from(planes);
+    this.#planes = new Float64Array(planes);
     this.#nodes = nodes;
     this.#nodeCount = this.counts.nodes;
     this.#bounds = leafBounds;
@@ -449,46 +453,96 @@ function decodeColors(sampleColors, sampleExponents, first, count, out, at) {
 }
 
 /**
- * Proves that no lookup can index out of bounds or loop.
+ * Proves that no lookup can index out of bounds or loop: every plane finite, every node's plane in [0, P), its
+ * children node indices in (parent, N) (pre-order, hence no cycles) or leaves in [0, L), and every leafAmbient row
+ * unlit (exactly -1, 0, 0) or a source leaf in [0, L) with a sample range of at least one sample inside [0, S).
+ *
+ * Each check is one call per row from a typed-array builtin (`every`, `findIndex`) rather than a loop of our own:
+ * a first answer runs this once, cold, and in Chromium a JS loop over pcollab's 1,894 rows is compiled on the
+ * stack (OSR) part-way through, which costs more than the whole check (1-3 ms against 0.2-0.4); a builtin's loop
+ * is native and a callback has no loop to replace. The bad row found, if any, is checked again for the message.
  * @param {SidecarArrays} arrays
  * @param {SidecarCounts} counts
  */
 function validateIndices(arrays, counts) {
   const { planes: P, nodes: N, leafs: L, samples: S } = counts;
   const planes = arrays.planes;
-  for (let i = 0; i < planes.length; i++) {
-    if (!Number.isFinite(planes[i])) fail('index', `plane ${(i / 4) | 0} holds ${planes[i]}: planes must be finite`);
+  if (!planes.every(Number.isFinite)) {
+    const i = planes.findIndex(isNotFinite);
+    fail('index', `plane ${(i / 4) | 0} holds ${planes[i]}: planes must be finite`);
   }
   const nodes = arrays.nodes;
-  for (let i = 0; i < N; i++) {
-    const plane = nodes[3 * i];
-    if (!(plane >= 0 && plane < P)) fail('index', `node ${i} uses plane ${plane}, outside [0, ${P})`);
-    for (let k = 1; k <= 2; k++) {
-      const child = nodes[3 * i + k];
-      if (child >= 0) {
-        if (child >= N) fail('index', `node ${i} child ${k - 1} is node ${child}, outside [0, ${N})`);
-        if (child <= i) {
-          fail('index', `node ${i} child ${k - 1} is node ${child}, not after it in pre-order (a cycle or a bad tree)`);
-        }
-      } else if (-1 - child >= L) {
-        fail('index', `node ${i} child ${k - 1} is leaf ${-1 - child}, outside [0, ${L})`);
-      }
-    }
-  }
+  const node = new Uint8Array(N).findIndex((_, i) => {
+    const n = 3 * i;
+    const plane = nodes[n];
+    const front = nodes[n + 1];
+    const back = nodes[n + 2];
+    // A child after its parent must be a node below N; any other child must be a leaf (< 0) below L (~c is -1 - c).
+    return plane < 0 || plane >= P || (front > i ? front >= N : front >= 0 || ~front >= L) ||
+      (back > i ? back >= N : back >= 0 || ~back >= L);
+  });
+  if (node >= 0) nodeError(nodes, node, N, P, L);
   const ambient = arrays.leafAmbient;
-  for (let leaf = 0; leaf < L; leaf++) {
-    const src = ambient[3 * leaf];
-    const first = ambient[3 * leaf + 1];
-    const count = ambient[3 * leaf + 2];
-    // The same rule as pipeline/leafcube/sidecar/read.py: unlit is exactly (-1, 0, 0), lit has samples.
-    if (src === -1) {
-      if (count !== 0 || first !== 0) fail('index', `leafAmbient row ${leaf} is unlit (source -1) but not (-1, 0, 0)`);
-    } else if (!(src >= 0 && src < L)) {
-      fail('index', `leafAmbient row ${leaf} names source leaf ${src}, outside [-1, ${L})`);
-    } else if (!(first >= 0 && count >= 1 && first + count <= S)) {
-      fail('index', `leafAmbient row ${leaf} names samples ${first}..${first + count}, outside [0, ${S})`);
+  const row = new Uint8Array(L).findIndex((_, leaf) => {
+    const r = 3 * leaf;
+    const src = ambient[r];
+    const first = ambient[r + 1];
+    const count = ambient[r + 2];
+    return src === -1 ? (first | count) !== 0 : src < 0 || src >= L || first < 0 || count < 1 || first + count > S;
+  });
+  if (row >= 0) ambientRowError(ambient, row, L, S);
+}
+
+/** @param {number} v */
+const isNotFinite = (v) => !Number.isFinite(v);
+
+/**
+ * Throws the 'index' error of node `i`, which validateIndices found bad.
+ * @param {Int32Array} nodes
+ * @param {number} i
+ * @param {number} N
+ * @param {number} P
+ * @param {number} L
+ * @returns {never}
+ */
+function nodeError(nodes, i, N, P, L) {
+  const plane = nodes[3 * i];
+  if (!(plane >= 0 && plane < P)) fail('index', `node ${i} uses plane ${plane}, outside [0, ${P})`);
+  for (let k = 1; k <= 2; k++) {
+    const child = nodes[3 * i + k];
+    if (child >= 0) {
+      if (child >= N) fail('index', `node ${i} child ${k - 1} is node ${child}, outside [0, ${N})`);
+      if (child <= i) {
+        fail('index', `node ${i} child ${k - 1} is node ${child}, not after it in pre-order (a cycle or a bad tree)`);
+      }
+    } else if (-1 - child >= L) {
+      fail('index', `node ${i} child ${k - 1} is leaf ${-1 - child}, outside [0, ${L})`);
     }
   }
+  throw new Error(`${PREFIX}node ${i} was reported bad but is not`); // unreachable: the two checks agree
+}
+
+/**
+ * Throws the 'index' error of leafAmbient row `leaf`, which validateIndices found bad.
+ * @param {Int32Array} ambient
+ * @param {number} leaf
+ * @param {number} L
+ * @param {number} S
+ * @returns {never}
+ */
+function ambientRowError(ambient, leaf, L, S) {
+  const src = ambient[3 * leaf];
+  const first = ambient[3 * leaf + 1];
+  const count = ambient[3 * leaf + 2];
+  // The same rule as pipeline/leafcube/sidecar/read.py: unlit is exactly (-1, 0, 0), lit has samples.
+  if (src === -1) {
+    if (count !== 0 || first !== 0) fail('index', `leafAmbient row ${leaf} is unlit (source -1) but not (-1, 0, 0)`);
+  } else if (!(src >= 0 && src < L)) {
+    fail('index', `leafAmbient row ${leaf} names source leaf ${src}, outside [-1, ${L})`);
+  } else if (!(first >= 0 && count >= 1 && first + count <= S)) {
+    fail('index', `leafAmbient row ${leaf} names samples ${first}..${first + count}, outside [0, ${S})`);
+  }
+  throw new Error(`${PREFIX}leafAmbient row ${leaf} was reported bad but is not`); // unreachable
 }
 
 /**

@@ -1,3 +1,6 @@
+//# allFunctionsCalledOnLoad
+// (V8's explicit compile hint, Chrome 136+: every function here is compiled when the module loads, not on its
+// first call; a first answer calls most of them once, cold, and compiling them lazily was a large part of it.)
 /**
  * The sidecar's manifest: read manifest.json (an object, its text or its bytes), check `format` and
  * `formatVersion` first, then check the whole layout once against the format's declaration (./format.js,
@@ -280,6 +283,9 @@ function checkMaxByteLength(v) {
   return v;
 }
 
+/** One strict UTF-8 decoder for every manifest (a decode without `stream` starts afresh each call). */
+const UTF8 = new TextDecoder('utf-8', { fatal: true });
+
 /**
  * Accepts the manifest as an object, JSON text, or the bytes of manifest.json.
  * @param {unknown} input
@@ -300,7 +306,7 @@ function readManifest(input) {
       fail('manifest', `manifest.json is over ${MAX_MANIFEST_BYTES} bytes (${bytes.byteLength}): not a leafcube manifest`);
     }
     try {
-      text = new TextDecoder('utf-8', { fatal: true }).decode(bytes);
+      text = UTF8.decode(bytes);
     } catch (e) {
       fail('manifest', 'manifest.json is not valid UTF-8', e);
     }
@@ -370,22 +376,31 @@ export function isSidecarLayout(value) {
  * @returns {SidecarLayout}
  */
 function checkLayout(manifest, manifestBytes, format, maxByteLength) {
+  // Plain indexed loops and no per-call closures: a first answer runs this once, cold, mostly in the interpreter,
+  // where every iterator, closure and JSON.stringify is paid in full. The checks and their order are unchanged.
   const version = checkFormat(manifest, format);
-  const since = (/** @type {{ since: readonly [number, number] }} */ x) => versionAtMost(x.since, version);
 
   const c = manifest.counts;
   if (!isPlainObject(c)) fail('manifest', `manifest counts must be an object, got ${describeValue(c)}`);
-  const required = format.counts.filter(since);
-  for (const { key } of required) {
-    if (!isCount(c[key])) fail('manifest', `counts.${key} must be a non-negative integer, got ${describeValue(c[key])}`);
-  }
-  for (const { key, minimum, maximum } of required) {
-    if (maximum !== null && c[key] > maximum) fail('manifest', `counts.${key} ${c[key]} is over ${maximum}, the format's maximum`);
-    if (c[key] < minimum) fail('manifest', `counts.${key} is ${c[key]}, under the format's minimum of ${minimum}`);
+  const declaredCounts = format.counts;
+  for (let i = 0; i < declaredCounts.length; i++) {
+    const { key, since } = declaredCounts[i];
+    if (versionAtMost(since, version) && !isCount(c[key])) {
+      fail('manifest', `counts.${key} must be a non-negative integer, got ${describeValue(c[key])}`);
+    }
   }
   /** @type {Record<string, number>} */
   const countValues = {};
-  for (const count of format.counts) countValues[count.key] = since(count) ? c[count.key] : 0;
+  for (let i = 0; i < declaredCounts.length; i++) {
+    const { key, since, minimum, maximum } = declaredCounts[i];
+    if (!versionAtMost(since, version)) {
+      countValues[key] = 0;
+      continue;
+    }
+    if (maximum !== null && c[key] > maximum) fail('manifest', `counts.${key} ${c[key]} is over ${maximum}, the format's maximum`);
+    if (c[key] < minimum) fail('manifest', `counts.${key} is ${c[key]}, under the format's minimum of ${minimum}`);
+    countValues[key] = c[key];
+  }
   const counts = /** @type {Readonly<SidecarCounts>} */ (Object.freeze(countValues));
 
   const lighting = manifest.lighting;
@@ -399,17 +414,16 @@ function checkLayout(manifest, manifestBytes, format, maxByteLength) {
   const coords = manifest.coordinates;
   if (coords !== undefined) {
     if (!isPlainObject(coords)) fail('manifest', `manifest coordinates must be an object, got ${describeValue(coords)}`);
-    const expected = { units: 'source', upAxis: '+z', handedness: 'right', colour: 'linear' };
-    for (const [key, value] of Object.entries(expected)) {
+    for (let i = 0; i < COORDINATES.length; i++) {
+      const [key, value] = COORDINATES[i];
       if (coords[key] !== undefined && coords[key] !== value) {
         fail('manifest', `coordinates.${key} is ${describeValue(coords[key])}, this reader needs ${JSON.stringify(value)}`);
       }
     }
-    if (
-      coords.cubeFaceOrder !== undefined &&
-      JSON.stringify(coords.cubeFaceOrder) !== JSON.stringify(format.cubeFaceOrder)
-    ) {
-      fail('manifest', `coordinates.cubeFaceOrder is ${describeValue(coords.cubeFaceOrder)}, it must be ` +
+    const faces = coords.cubeFaceOrder;
+    if (faces !== undefined && !sameStrings(faces, format.cubeFaceOrder) &&
+      JSON.stringify(faces) !== JSON.stringify(format.cubeFaceOrder)) {
+      fail('manifest', `coordinates.cubeFaceOrder is ${describeValue(faces)}, it must be ` +
         `${JSON.stringify(format.cubeFaceOrder)}`);
     }
   }
@@ -440,77 +454,63 @@ function checkLayout(manifest, manifestBytes, format, maxByteLength) {
   ) {
     fail('layout', `a ${b.storedByteLength}-byte zstd frame cannot hold buffer.byteLength ${b.byteLength}`);
   }
-  for (const key of ['sha256', 'storedSha256']) {
-    if (b[key] !== undefined && !isSha256Hex(b[key])) {
-      fail('manifest', `buffer.${key} must be 64 lower-case hex digits, got ${describeValue(b[key])}`);
-    }
+  if (b.sha256 !== undefined && !isSha256Hex(b.sha256)) {
+    fail('manifest', `buffer.sha256 must be 64 lower-case hex digits, got ${describeValue(b.sha256)}`);
+  }
+  if (b.storedSha256 !== undefined && !isSha256Hex(b.storedSha256)) {
+    fail('manifest', `buffer.storedSha256 must be 64 lower-case hex digits, got ${describeValue(b.storedSha256)}`);
   }
 
-  const keyIn = (/** @type {string} */ name) => {
-    const v = format.keys.get(name);
-    return v !== undefined && versionAtMost(v, version);
-  };
   let lightStyles = null;
-  if (keyIn('lightStyles') && manifest.lightStyles !== undefined) {
+  if (hasKey(format, 'lightStyles', version) && manifest.lightStyles !== undefined) {
     const problem = lightStylesProblem(manifest.lightStyles);
     if (problem !== null) fail('manifest', `manifest ${problem}`);
-    lightStyles = Object.freeze(manifest.lightStyles.map((/** @type {import('./lighting.js').LightStyleEntry} */ e) =>
-      Object.freeze({ style: e.style, pattern: e.pattern, startsOn: e.startsOn, targetnames: Object.freeze([...e.targetnames]) })));
+    lightStyles = Object.freeze(manifest.lightStyles.map(frozenLightStyle));
   }
-  if (keyIn('worldLights') && manifest.worldLights !== undefined && !isPlainObject(manifest.worldLights)) {
+  if (hasKey(format, 'worldLights', version) && manifest.worldLights !== undefined && !isPlainObject(manifest.worldLights)) {
     fail('manifest', `manifest worldLights must be an object, got ${describeValue(manifest.worldLights)}`);
   }
-  const staticProps = keyIn('staticProps') && manifest.staticProps !== undefined ? checkStaticProps(manifest.staticProps) : null;
-  const lightingOrigins = keyIn('lightingOrigins') && manifest.lightingOrigins !== undefined
+  const staticProps = hasKey(format, 'staticProps', version) && manifest.staticProps !== undefined
+    ? checkStaticProps(manifest.staticProps)
+    : null;
+  const lightingOrigins = hasKey(format, 'lightingOrigins', version) && manifest.lightingOrigins !== undefined
     ? checkLightingOrigins(manifest.lightingOrigins)
     : null;
 
   const a = manifest.arrays;
   if (!isPlainObject(a)) fail('layout', `manifest arrays must be an object, got ${describeValue(a)}`);
   const alignment = format.alignment;
+  const declaredArrays = format.arrays;
   /** @type {Readonly<ArrayLayout>[]} */
   const arrays = [];
-  for (const spec of format.arrays) {
-    if (!since(spec)) continue;
-    const { name, dtype } = spec;
-    const entry = a[name];
-    const where = `arrays.${name}`;
-    if (!isPlainObject(entry)) fail('layout', `${where} is missing${entry === undefined ? '' : ` (found ${describeValue(entry)})`}`);
-    if (entry.dtype !== dtype) fail('layout', `${where}.dtype is ${describeValue(entry.dtype)}, expected "${dtype}"`);
-    const shape = spec.shape.map((t) => (t.key === null ? t.add : countValues[t.key] + t.add));
-    if (!Array.isArray(entry.shape) || JSON.stringify(entry.shape) !== JSON.stringify(shape)) {
-      fail('layout', `${where}.shape is ${describeValue(entry.shape)}, the counts give ${JSON.stringify(shape)}`);
+  // Whether the arrays so far are in ascending byteOffset order (as leafcube writes them): then the overlap check
+  // below needs no sort.
+  let ascending = true;
+  let lastOffset = -1;
+  for (let s = 0; s < declaredArrays.length; s++) {
+    const spec = declaredArrays[s];
+    if (!versionAtMost(spec.since, version)) continue;
+    const array = checkArray(spec, a[spec.name], countValues, alignment, b.byteLength);
+    if (array.byteLength > 0) {
+      if (array.byteOffset < lastOffset) ascending = false;
+      lastOffset = array.byteOffset;
     }
-    const count = shape.reduce((x, y) => x * y, 1);
-    if (entry.count !== count) fail('layout', `${where}.count is ${describeValue(entry.count)}, the shape gives ${count}`);
-    const byteLength = count * spec.bytes;
-    if (entry.byteLength !== byteLength) {
-      fail('layout', `${where}.byteLength is ${describeValue(entry.byteLength)}, ${count} x ${dtype} is ${byteLength}`);
-    }
-    if (!isCount(entry.byteOffset)) fail('layout', `${where}.byteOffset must be a non-negative integer, got ${describeValue(entry.byteOffset)}`);
-    if (entry.byteOffset % alignment !== 0) {
-      fail('layout', `${where}.byteOffset ${entry.byteOffset} is not a multiple of ${alignment}`);
-    }
-    if (entry.byteOffset + byteLength > b.byteLength) {
-      fail('layout', `${where} (bytes ${entry.byteOffset}..${entry.byteOffset + byteLength}) ends past the ` +
-        `buffer's byteLength ${b.byteLength}`);
-    }
-    if (entry.sha256 !== undefined && !isSha256Hex(entry.sha256)) {
-      fail('layout', `${where}.sha256 must be 64 lower-case hex digits, got ${describeValue(entry.sha256)}`);
-    }
-    arrays.push(Object.freeze({
-      name, dtype, shape: Object.freeze(shape), count, byteOffset: entry.byteOffset, byteLength, sha256: entry.sha256,
-    }));
+    arrays.push(array);
   }
-  const byOffset = arrays.filter((x) => x.byteLength > 0).sort((x, y) => x.byteOffset - y.byteOffset);
-  for (let i = 1; i < byOffset.length; i++) {
-    const prev = byOffset[i - 1];
-    if (byOffset[i].byteOffset < prev.byteOffset + prev.byteLength) {
-      fail('layout', `arrays.${byOffset[i].name} (from byte ${byOffset[i].byteOffset}) overlaps arrays.${prev.name} ` +
-        `(bytes ${prev.byteOffset}..${prev.byteOffset + prev.byteLength})`);
+  const byOffset = arrays.filter(hasBytes);
+  if (!ascending) byOffset.sort(byByteOffset);
+  let last = 0;
+  for (let i = 0; i < byOffset.length; i++) {
+    const x = byOffset[i];
+    if (i > 0) {
+      const prev = byOffset[i - 1];
+      if (x.byteOffset < prev.byteOffset + prev.byteLength) {
+        fail('layout', `arrays.${x.name} (from byte ${x.byteOffset}) overlaps arrays.${prev.name} ` +
+          `(bytes ${prev.byteOffset}..${prev.byteOffset + prev.byteLength})`);
+      }
     }
+    if (x.byteOffset + x.byteLength > last) last = x.byteOffset + x.byteLength;
   }
-  const last = byOffset.reduce((end, x) => Math.max(end, x.byteOffset + x.byteLength), 0);
   const padded = Math.ceil(last / alignment) * alignment;
   if (b.byteLength > padded) {
     fail('layout', `buffer.byteLength ${b.byteLength} runs past the arrays, which end at byte ${last} (at most ${padded})`);
@@ -541,6 +541,107 @@ function checkLayout(manifest, manifestBytes, format, maxByteLength) {
   return layout;
 }
 
+/**
+ * Checks one array's manifest entry against its declaration and the counts: dtype, shape, count, byteLength,
+ * byteOffset (aligned) and bounds, sha256 (a function of its own, called per array, so that the loop over the
+ * arrays stays small).
+ * @param {CompiledFormat['arrays'][number]} spec
+ * @param {unknown} entry `manifest.arrays[spec.name]`
+ * @param {Record<string, number>} countValues
+ * @param {number} alignment
+ * @param {number} bufferByteLength
+ * @returns {Readonly<ArrayLayout>}
+ */
+function checkArray(spec, entry, countValues, alignment, bufferByteLength) {
+  const { name, dtype } = spec;
+  if (!isPlainObject(entry)) fail('layout', `arrays.${name} is missing${entry === undefined ? '' : ` (found ${describeValue(entry)})`}`);
+  if (entry.dtype !== dtype) fail('layout', `arrays.${name}.dtype is ${describeValue(entry.dtype)}, expected "${dtype}"`);
+  const terms = spec.shape;
+  /** @type {number[]} */
+  const shape = [];
+  let count = 1;
+  for (let t = 0; t < terms.length; t++) {
+    const term = terms[t];
+    const n = term.key === null ? term.add : countValues[term.key] + term.add;
+    shape.push(n);
+    count *= n;
+  }
+  const found = entry.shape;
+  if (!(Array.isArray(found) && (sameNumbers(found, shape) || JSON.stringify(found) === JSON.stringify(shape)))) {
+    fail('layout', `arrays.${name}.shape is ${describeValue(found)}, the counts give ${JSON.stringify(shape)}`);
+  }
+  if (entry.count !== count) fail('layout', `arrays.${name}.count is ${describeValue(entry.count)}, the shape gives ${count}`);
+  const byteLength = count * spec.bytes;
+  if (entry.byteLength !== byteLength) {
+    fail('layout', `arrays.${name}.byteLength is ${describeValue(entry.byteLength)}, ${count} x ${dtype} is ${byteLength}`);
+  }
+  const byteOffset = entry.byteOffset;
+  if (!isCount(byteOffset)) fail('layout', `arrays.${name}.byteOffset must be a non-negative integer, got ${describeValue(byteOffset)}`);
+  if (byteOffset % alignment !== 0) {
+    fail('layout', `arrays.${name}.byteOffset ${byteOffset} is not a multiple of ${alignment}`);
+  }
+  if (byteOffset + byteLength > bufferByteLength) {
+    fail('layout', `arrays.${name} (bytes ${byteOffset}..${byteOffset + byteLength}) ends past the ` +
+      `buffer's byteLength ${bufferByteLength}`);
+  }
+  const sha256 = entry.sha256;
+  if (sha256 !== undefined && !isSha256Hex(sha256)) {
+    fail('layout', `arrays.${name}.sha256 must be 64 lower-case hex digits, got ${describeValue(sha256)}`);
+  }
+  return Object.freeze({ name, dtype, shape: Object.freeze(shape), count, byteOffset, byteLength, sha256 });
+}
+
+/** The coordinate conventions a manifest may state, and the only values this reader takes. */
+const COORDINATES = Object.freeze(/** @type {const} */ ([['units', 'source'], ['upAxis', '+z'], ['handedness', 'right'], ['colour', 'linear']]));
+
+/**
+ * Whether the format declares manifest key `name` in `version` or earlier.
+ * @param {CompiledFormat} format
+ * @param {string} name
+ * @param {readonly [number, number]} version
+ */
+function hasKey(format, name, version) {
+  const since = format.keys.get(name);
+  return since !== undefined && versionAtMost(since, version);
+}
+
+/**
+ * Whether `found` is an array of exactly the numbers of `expected`, in order (what the JSON of both agreeing
+ * means for a shape, without making the JSON).
+ * @param {unknown[]} found
+ * @param {number[]} expected
+ */
+function sameNumbers(found, expected) {
+  if (found.length !== expected.length) return false;
+  for (let i = 0; i < expected.length; i++) if (found[i] !== expected[i]) return false;
+  return true;
+}
+
+/**
+ * Whether `found` is an array of exactly the strings of `expected`, in order.
+ * @param {unknown} found
+ * @param {ReadonlyArray<string>} expected
+ */
+function sameStrings(found, expected) {
+  if (!Array.isArray(found) || found.length !== expected.length) return false;
+  for (let i = 0; i < expected.length; i++) if (found[i] !== expected[i]) return false;
+  return true;
+}
+
+/** @param {Readonly<ArrayLayout>} x */
+const hasBytes = (x) => x.byteLength > 0;
+/** @param {Readonly<ArrayLayout>} x @param {Readonly<ArrayLayout>} y */
+const byByteOffset = (x, y) => x.byteOffset - y.byteOffset;
+
+/**
+ * A frozen copy of one (checked) lightStyles entry.
+ * @param {import('./lighting.js').LightStyleEntry} e
+ * @returns {Readonly<import('./lighting.js').LightStyleEntry>}
+ */
+function frozenLightStyle(e) {
+  return Object.freeze({ style: e.style, pattern: e.pattern, startsOn: e.startsOn, targetnames: Object.freeze([...e.targetnames]) });
+}
+
 /** @param {unknown} v @returns {v is string | null} */
 const isStringOrNull = (v) => v === null || typeof v === 'string';
 /** @param {unknown} v @returns {v is number[] | null} */
@@ -549,13 +650,27 @@ const isVectorOrNull = (v) => v === null ||
 /** @param {unknown} v @returns {v is number | null} */
 const isCountOrNull = (v) => v === null || isCount(v);
 
-/** @param {any} value @returns {any} */
+/**
+ * A deep copy of a JSON value, every object and array in it frozen. Arrays are copied by `map` (holes stay
+ * holes), objects key by key in their own enumerable order (an own "__proto__" key stays an own data property).
+ * @param {any} value
+ * @returns {any}
+ */
 function deepFrozenCopy(value) {
+  if (typeof value !== 'object' || value === null) return value;
   if (Array.isArray(value)) return Object.freeze(value.map(deepFrozenCopy));
-  if (value !== null && typeof value === 'object') {
-    return Object.freeze(Object.fromEntries(Object.entries(value).map(([k, v]) => [k, deepFrozenCopy(v)])));
+  /** @type {Record<string, any>} */
+  const copy = {};
+  const keys = Object.keys(value);
+  for (let i = 0; i < keys.length; i++) {
+    const key = keys[i];
+    if (key === '__proto__') {
+      Object.defineProperty(copy, key, { value: deepFrozenCopy(value[key]), writable: true, enumerable: true, configurable: true });
+    } else {
+      copy[key] = deepFrozenCopy(value[key]);
+    }
   }
-  return value;
+  return Object.freeze(copy);
 }
 
 /**
@@ -568,9 +683,8 @@ function deepFrozenCopy(value) {
 function checkStaticProps(p) {
   const bad = (/** @type {string} */ what) => fail('manifest', `manifest staticProps.${what}`);
   if (!isPlainObject(p)) fail('manifest', `manifest staticProps must be an object, got ${describeValue(p)}`);
-  for (const key of ['lumpVersion', 'recordSize']) {
-    if (!isCountOrNull(p[key])) bad(`${key} must be a non-negative integer or null, got ${describeValue(p[key])}`);
-  }
+  if (!isCountOrNull(p.lumpVersion)) bad(`lumpVersion must be a non-negative integer or null, got ${describeValue(p.lumpVersion)}`);
+  if (!isCountOrNull(p.recordSize)) bad(`recordSize must be a non-negative integer or null, got ${describeValue(p.recordSize)}`);
   if (typeof p.compressed !== 'boolean') bad(`compressed must be true or false, got ${describeValue(p.compressed)}`);
   if (!isStringOrNull(p.reason)) bad(`reason must be a string or null, got ${describeValue(p.reason)}`);
   if (!Array.isArray(p.models) || !p.models.every((m) => typeof m === 'string')) {
@@ -579,25 +693,27 @@ function checkStaticProps(p) {
   if (!Array.isArray(p.modelFiles) || p.modelFiles.length !== p.models.length) {
     bad(`modelFiles must be a list of ${p.models.length} entries (one per model), got ${describeValue(p.modelFiles)}`);
   }
-  for (const [i, f] of p.modelFiles.entries()) {
-    if (!isPlainObject(f) || !['pakfile', 'gameDir', null].includes(/** @type {any} */ (f.foundIn)) ||
+  for (let i = 0; i < p.modelFiles.length; i++) {
+    const f = p.modelFiles[i];
+    if (!isPlainObject(f) || !(f.foundIn === 'pakfile' || f.foundIn === 'gameDir' || f.foundIn === null) ||
       !isVectorOrNull(f.illumPosition) || !isStringOrNull(f.problem)) {
       bad(`modelFiles[${i}] must be { foundIn: "pakfile" | "gameDir" | null, illumPosition: [x, y, z] | null, ` +
         `problem: string | null }, got ${describeValue(f)}`);
     }
   }
   const o = p.lightingOriginSources;
-  if (!isPlainObject(o) || !['stored', 'illumposition', 'fallback'].every((k) => isCount(o[k]))) {
+  if (!isPlainObject(o) || !(isCount(o.stored) && isCount(o.illumposition) && isCount(o.fallback))) {
     bad(`lightingOriginSources must be { stored, illumposition, fallback } counts, got ${describeValue(o)}`);
   }
   if (typeof p.fallback !== 'string') bad(`fallback must be a string, got ${describeValue(p.fallback)}`);
   const b = p.baked;
-  if (!isPlainObject(b) || !['hdr', 'ldr', null].includes(/** @type {any} */ (b.flavour)) || !isCount(b.props) ||
+  if (!isPlainObject(b) || !(b.flavour === 'hdr' || b.flavour === 'ldr' || b.flavour === null) || !isCount(b.props) ||
     !isStringOrNull(b.reason) || !Array.isArray(b.refused) || !Array.isArray(b.missing) || !b.missing.every(isCount)) {
     bad(`baked must be { flavour: "hdr" | "ldr" | null, props, refused: [...], missing: [...], reason }, ` +
       `got ${describeValue(b)}`);
   }
-  for (const [i, r] of b.refused.entries()) {
+  for (let i = 0; i < b.refused.length; i++) {
+    const r = b.refused[i];
     if (!isPlainObject(r) || !isCount(r.prop) || typeof r.file !== 'string' || typeof r.reason !== 'string') {
       bad(`baked.refused[${i}] must be { prop, file, reason }, got ${describeValue(r)}`);
     }
@@ -613,7 +729,8 @@ function checkStaticProps(p) {
  */
 function checkLightingOrigins(list) {
   if (!Array.isArray(list)) fail('manifest', `manifest lightingOrigins must be a list, got ${describeValue(list)}`);
-  for (const [i, e] of list.entries()) {
+  for (let i = 0; i < list.length; i++) {
+    const e = list[i];
     if (!isPlainObject(e) || !isStringOrNull(e.targetname) || !isStringOrNull(e.classname) ||
       typeof e.infoLighting !== 'string' || !isVectorOrNull(e.origin) || !isStringOrNull(e.problem)) {
       fail('manifest', `manifest lightingOrigins[${i}] must be { targetname, classname, infoLighting, origin: ` +
