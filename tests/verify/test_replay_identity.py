@@ -82,11 +82,13 @@ def _trace(sidecar: Path, arrays: Any, points: np.ndarray, *, legacy: bool = Fal
 
 
 class Reads:
-    """Counts read_world calls, BspFile opens and flatten calls while patched in."""
+    """Counts reads of the world (read_world_from), BspFile opens (the build's own and read_world's) and flatten
+    calls while patched in."""
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
         self.read_world = self.opens = self.flatten = 0
-        read_world, flatten, bsp_file = leafcube.build.read_world, leafcube.build.flatten, leafcube.bsp.world.BspFile
+        read_world, flatten = leafcube.build.read_world_from, leafcube.build.flatten
+        bsp_file = leafcube.bsp.world.BspFile
 
         def counted_read_world(*args: Any, **kwargs: Any) -> Any:
             self.read_world += 1
@@ -100,8 +102,9 @@ class Reads:
             self.opens += 1
             return bsp_file(*args, **kwargs)
 
-        monkeypatch.setattr(leafcube.build, "read_world", counted_read_world)
+        monkeypatch.setattr(leafcube.build, "read_world_from", counted_read_world)
         monkeypatch.setattr(leafcube.build, "flatten", counted_flatten)
+        monkeypatch.setattr(leafcube.build, "BspFile", counted_open)
         monkeypatch.setattr(leafcube.bsp.world, "BspFile", counted_open)
 
     @property
