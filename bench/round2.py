@@ -57,6 +57,12 @@ def bench_jobs(paths: list[Path], reps: int, label: str) -> dict[str, Any]:
     codes: dict[int, list[int]] = {1: [], 2: []}
     cpu: dict[int, list[float]] = {1: [], 2: []}
     print(f"[bench] round2: {label}: {len(paths)} maps, --jobs 1 vs 2, {reps} reps", file=sys.stderr, flush=True)
+    # An installed leafcube has its bytecode compiled at install time; this checkout runs with
+    # PYTHONDONTWRITEBYTECODE=1, so without this every timed process would compile the whole package first
+    # (70-150 ms of start-up measured, more than its 17 builds), which no user's batch pays.
+    import compileall
+
+    compileall.compile_dir(str(ROOT / "pipeline" / "leafcube"), quiet=1)
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(reps):
             for jobs in (1, 2) if r % 2 == 0 else (2, 1):
@@ -198,10 +204,14 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
             "≥ 1M lookups/s",
             f"{rate / 1e6:.2f}M/s" if rate else "not measured",
             verdict(rate, 1e6),
-            "lookup() now walks the tree in chunks and samples every point at once grouped by leaf (a leaf with ≥ 64 "
-            "points broadcasts each sample instead of gathering it); start-up, the msgpack read and the one build of "
-            "the BSP are in the figure; on this map uniform points meet ~16 samples each, 18 float64 products and sums "
-            "per sample, which numpy does at about 1M points/s on this machine",
+            "the walk starts most points below the root, at the node a grid cell's box first straddles (the plane "
+            "test is monotonic in each coordinate, so a box's corners bound it: exact); the cubes are summed leaf by "
+            "leaf in channel-major [18, n] blocks on the cores' threads, sample by sample as the spec orders; the "
+            "trace "
+            "is read without copying its arrays. Start-up (~0.3 s of Python, numpy and leafcube imports), the msgpack "
+            "read and the one build of the BSP are in the figure; the rest is the spec's arithmetic, ~16 samples a "
+            "point on this map, 18 float64 products and sums per sample: numpy's broadcast multiply runs at ~0.5-0.7 "
+            "ns an element here, so one core sums ~2M points/s at best",
         ]
     )
     lit = r2.get("replay_lit_open", {})
@@ -216,8 +226,12 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
             else "not measured",
             verdict(lr, 250e3),
             "every one of cs_crackhouse's 161 point lights has radius 0 (reaches everywhere), so no exact culling "
-            "applies: each point ranks and folds ~120-150 candidates, each a dozen float64 numpy steps; the fold now "
-            "adds light by light (one += per light over the pass) instead of a cumulative sum over a [n, m, 18] array",
+            "applies: each point ranks and folds ~83 candidates. Now: [candidates, points] passes (small groups of "
+            "points with similar lists merged, a light outside a point's list masked off), each light kind's terms "
+            "on its own rows, the top four by four argmax rounds (ties to the lower index), the fold's products made "
+            "at once with t and c zeroed where the spec adds nothing (exact: the sum is never -0) and added light by "
+            "light, passes on the cores' threads. What is left is ~35 float64 steps per candidate for the terms and "
+            "36 per candidate for the fold (18 faces x channels, half of them zeros), ~40-50 ns a candidate per core",
         ]
     )
     client = r.get("lighting", {}).get("client", {}).get("maps", {})
@@ -246,8 +260,11 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
             "≥ 0.5×",
             f"{ratio:.2f}×" if ratio else "not measured",
             verdict(ratio, 0.5),
-            "points are grouped by their culled list (equal lists share passes), the fold adds light by light; the "
-            "rest is the spec's per-light terms over [points, candidates] arrays, ~40 numpy steps per pass",
+            "points are grouped by their culled list and small groups merged into passes; lights at style value 0 "
+            "leave the lists (never candidates); per pass the spec's terms over [candidates, points] arrays, the rows "
+            "of each light kind doing its steps, the fold only over the lights some point folds; the lists are made "
+            "for every (leaf, lit) key at once. The lookup it is compared with got faster too (the walk's grid, "
+            "threaded cube sums), so the ratio moves less than either",
         ]
     )
     for key, label in (("batch", "the 17 shared maps"), ("scale", "generated maps")):
@@ -301,10 +318,13 @@ def _why_jobs(b: dict[str, Any], at: str | None) -> str:
     return (
         f"1 job: {cpu['1']:.2f} s of CPU in {wall['1']:.2f} s; 2 jobs: {cpu['2']:.2f} s of CPU in {wall['2']:.2f} s, "
         f"i.e. {cpu['2'] / wall['2']:.2f} CPUs busy of 2: the other sessions on this machine held the rest (load "
-        f"average {at.split('load average ')[-1].rstrip(')') if at else 'see above'}). Each process also pays "
-        "Python and numpy start-up once (~0.3 s: most of the 17 shared maps' time, a map building in 5-20 ms) "
-        "and every sidecar's durable write (temporary file, fsync, rename) waits on the disk: more jobs than CPUs "
-        "overlap those waits (200 generated maps by hand: 3.7 s with 1 job, 2.2 s with 8)"
+        f"average {at.split('load average ')[-1].rstrip(')') if at else 'see above'}). Before any map the process "
+        "starts Python, numpy and leafcube once (~0.19 s of CPU: numpy ~0.08 s, the rest leafcube's and the "
+        "standard library's modules, dataclass creation much of it), the same with 1 or 2 jobs; the 17 builds "
+        "take about as much again (5-30 ms each, ~1 ms of it the sidecar's fsync) and only they run in parallel, "
+        "so 2 jobs gain at most (S + W) / (S + W / 2), ~1.3x, on an idle machine: 1.6x needs the start-up under a "
+        "third of the builds. The workers are forked (one fork and two pipes each, no process-pool imports or "
+        "threads, ~50 ms less than a ProcessPoolExecutor here)"
     )
 
 

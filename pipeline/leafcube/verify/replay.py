@@ -295,38 +295,49 @@ def _name(file_name: str) -> str:
     return repr(text) if not text.isprintable() else text
 
 
+def _rows_differing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """bool [N]: rows of ``a`` and ``b`` ([N, k] float) with any value ``!=`` (NaN differs; -0 == 0). One scan
+    for the whole array and a scatter of the (usually none) differing values, instead of a reduction over
+    each short row."""
+    differ = np.zeros(len(a), dtype=bool)
+    if a.size:
+        differ[np.flatnonzero(a.reshape(len(a), -1) != b.reshape(len(b), -1)) // (a.size // len(a))] = True
+    return differ
+
+
 def compare(arrays: SidecarArrays, trace: Trace, limit: int = 5) -> tuple[dict[str, int], list[Mismatch]]:
     """Count disagreements by stage and keep the first ``limit`` of them."""
     expected = lookup(arrays, trace.positions)
     leaf_bad = expected.leaf != trace.leaf
     lit_bad = ~leaf_bad & (expected.lit != trace.lit)
-    cube_differs = np.any(expected.cube.reshape(-1, 18) != trace.cube.reshape(-1, 18), axis=1)
-    cube_bad = ~leaf_bad & ~lit_bad & cube_differs
-    leaves = np.clip(expected.leaf.astype(np.int64), 0, len(arrays.leafAmbient) - 1)
-    borrowing = arrays.leafAmbient[leaves, 0].astype(np.int64) != leaves
-    stage = np.full(trace.count, "", dtype=object)
-    stage[cube_bad] = "cube"
-    stage[cube_bad & borrowing] = "borrowed leaf"
-    stage[lit_bad] = "lit"
-    stage[leaf_bad] = "leaf"
+    cube_bad = ~leaf_bad & ~lit_bad & _rows_differing(expected.cube, trace.cube)
     props = check_props(arrays, trace)  # None without prop records
+    stages = STAGES if props is None else (PROP_STAGE, *STAGES)
+    code = {name: i + 1 for i, name in enumerate(stages)}  # 0: no mismatch
+    stage = np.zeros(trace.count, dtype=np.int8)
+    bad_cube = np.flatnonzero(cube_bad)
+    leaves = np.clip(expected.leaf[bad_cube].astype(np.int64), 0, len(arrays.leafAmbient) - 1)
+    borrowing = arrays.leafAmbient[leaves, 0].astype(np.int64) != leaves
+    stage[bad_cube] = np.where(borrowing, code["borrowed leaf"], code["cube"])
+    stage[lit_bad] = code["lit"]
+    stage[leaf_bad] = code["leaf"]
     if props is not None:
-        stage[props.bad] = PROP_STAGE  # a prop lit elsewhere than its lighting origin, first of all
+        stage[props.bad] = code[PROP_STAGE]  # a prop lit elsewhere than its lighting origin, first of all
     recorded_lights = None
     if trace.lighting is not None:
-        ok = stage == ""
+        ok = stage == 0
         lights_bad, folded_bad, expected_lights = _compare_lighting(arrays, trace, ok, expected)
-        stage[ok & lights_bad] = "lights"
-        stage[ok & ~lights_bad & folded_bad] = "folded cube"
+        stage[ok & lights_bad] = code["lights"]
+        stage[ok & ~lights_bad & folded_bad] = code["folded cube"]
         recorded_lights = trace.lighting.lights
-    stages = STAGES if props is None else (PROP_STAGE, *STAGES)
-    counts = {name: int(np.count_nonzero(stage == name)) for name in stages}
+    tally = np.bincount(stage, minlength=len(stages) + 1)
+    counts = {name: int(tally[code[name]]) for name in stages}
     shown = []
-    for i in np.flatnonzero(stage != "")[:limit]:
+    for i in np.flatnonzero(stage)[:limit]:
         shown.append(
             Mismatch(
                 index=int(i),
-                stage=str(stage[i]),
+                stage=stages[int(stage[i]) - 1],
                 position=tuple(float(v) for v in trace.positions[i]),  # type: ignore[arg-type]
                 expected_leaf=int(expected.leaf[i]),
                 recorded_leaf=int(trace.leaf[i]),

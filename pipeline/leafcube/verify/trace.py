@@ -61,7 +61,8 @@ _PATTERNS: Final = {  # as in schemas/trace.schema.json
 
 @dataclass(frozen=True)
 class Trace:
-    """A decoded trace; arrays are (N, k) numpy arrays in native byte order."""
+    """A decoded trace; arrays are (N, k) numpy arrays in native byte order (read-only when decoded from a
+    file in that order)."""
 
     format_version: str
     manifest_sha256: str
@@ -168,14 +169,16 @@ def parse_trace(data: bytes, where: str) -> Trace:
 def _bin_array(
     obj: dict[str, Any], key: str, dtype: str, width: int, rows: int, where: str, noun: str = "lookups"
 ) -> np.ndarray:
-    """The bin field ``key`` as a native-order (rows, width) array of ``dtype``, its length checked."""
+    """The bin field ``key`` as a native-order (rows, width) array of ``dtype``, its length checked: a
+    read-only view of the field's bytes when they are already in native order (no copy of a large trace)."""
     blob = obj.get(key)
     if not isinstance(blob, bytes):
         raise TraceError(f"{where}: {key}: expected a bin field, found {type(blob).__name__}")
     expected = rows * width * np.dtype(dtype).itemsize
     if len(blob) != expected:
         raise TraceError(f"{where}: {key}: expected {expected} bytes for {rows} {noun}, found {len(blob)}")
-    return np.frombuffer(blob, dtype=dtype).astype(np.dtype(dtype).newbyteorder("=")).reshape(rows, width)
+    values = np.frombuffer(blob, dtype=dtype)
+    return values.astype(np.dtype(dtype).newbyteorder("="), copy=False).reshape(rows, width)
 
 
 def _parse_lighting(obj: dict[str, Any], count: int, where: str) -> TraceLighting | None:
