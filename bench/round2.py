@@ -246,10 +246,14 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
             (f"median {med_rate / 1e6:.2f}M/s / {crack / 1e6:.2f}M/s" if med_rate and crack else "not measured"),
             f"{verdict(med_rate, 2e6)} / {verdict(crack, 1e6)}",
             "exact culling (per (leaf, lit) lists made lazily from the existing arrays: the two gates, radius spheres "
-            "missing the leaf box, surface lights and narrow spots with the box behind them) removes most lights of "
-            "maps with radii or many surface lights (pcollab ~1.6-1.8×); most shared maps' lights have no radius and "
-            "face every leaf, and the spec's arithmetic alone (a sqrt and four divisions a light) runs at ~10 ns a "
-            "light here: 150 candidates is a 0.65M/s floor on cs_crackhouse",
+            "missing the leaf box, surface lights and narrow spots with the box behind them); this round (bit-"
+            "identical): one candidate array, list entries packed with type, style and a quadratic-only flag, a "
+            "surface or spot light surely outside its cut skipped before its divisions, the top four ranked in "
+            "locals and the fold summed in 18 locals. Measured apart: the walk and the cube alone (lookup.js) take "
+            "~363 ns a point on the median map (a 2.75M/s ceiling before any light) and a call's fixed cost without "
+            "lights ~111 ns; cs_crackhouse's lights have no radius and face every leaf, ~124 candidates a call, "
+            "each a sqrt (~2.6 ns) and four divisions (~1.4 ns each) the spec requires: a ~0.8M/s ceiling",
+
         ]
     )
     py = r.get("lighting", {}).get("python", {}).get(median_map or "", {})
@@ -286,16 +290,7 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
                 _why_jobs(b, r.get("round2", {}).get("measured_at")),
             ]
         )
-    rows.append(
-        [
-            "in-process build vs srctools / sourcepp typed API; sidecar size",
-            "≥ 10× / no slower / ≤ 2%",
-            "see the goals table above",
-            "not addressed in this round",
-            "this round worked on batches, culling, the verifier and the browser's first answer; the build "
-            "path is unchanged (its rows above are re-measured)",
-        ]
-    )
+    rows.extend(_build_and_size_rows(r))
     from bench.report import first_answer_verdict  # the browser row, from the same run's first_answer section
 
     browser = first_answer_verdict(r)
@@ -306,6 +301,49 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
             *(browser if browser is not None else ("not measured in this run", "not measured", "")),
         ]
     )
+    return rows
+
+
+# This round's changes to the build, said once for the three rows that restate the first goals table's
+# figures (bench/report.py goals: the same numbers, from the same run).
+_ROUND2_BUILD = {
+    "in-process build ≥ 10× faster than srctools": (
+        "in-process build vs srctools, median map",
+        "this round: the BSP opened once per build (the world, then the props through it), the solid tree for "
+        "the props' fallback made only when a prop needs it, the entity lump parsed as latin-1 text, the lump "
+        "directory and the tree walk by one tolist() each, a PVS decoded whole. The source sha256 in a thread "
+        "beside the parse measured slower on this 2-core machine (180 vs 204 ms for the 17 builds: the thread "
+        "waits for a core, then for the GIL), so it stays in line. What remains: ",
+    ),
+    "in-process build no slower than sourcepp (typed API)": (
+        "in-process build vs sourcepp's typed API, median map",
+        "the same changes; what remains: ",
+    ),
+    "compressed sidecar": (
+        "sidecar (manifest and buffer, zstd) / BSP, median map",
+        "this round: format 1.3 (only the samples a lookup can reach: zstd buffer median -4%, triggertests -47%, "
+        "pcollab -27%); ",
+    ),
+}
+
+
+def _build_and_size_rows(r: dict[str, Any]) -> list[list[str]]:
+    """The in-process build and size goals of issue 16: the first goals table's rows (same run), restated
+    with what this round changed."""
+    from bench.report import goals
+
+    try:
+        first, _ = goals(r)
+    except (KeyError, TypeError, ZeroDivisionError):
+        first = []
+    rows = []
+    for prefix, (label, changed) in _ROUND2_BUILD.items():
+        row = next((x for x in first if x[0].startswith(prefix)), None)
+        if row is None:
+            rows.append([label, "", "not measured in this run", "not measured", ""])
+            continue
+        _, target, measured, verdict, why = row
+        rows.append([label, target, measured, verdict, changed + why])
     return rows
 
 
