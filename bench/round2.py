@@ -204,14 +204,12 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
             "≥ 1M lookups/s",
             f"{rate / 1e6:.2f}M/s" if rate else "not measured",
             verdict(rate, 1e6),
-            "the walk starts most points below the root, at the node a grid cell's box first straddles (the plane "
+            _why_replay(replayed)
+            + "The walk starts most points below the root, at the node a grid cell's box first straddles (the plane "
             "test is monotonic in each coordinate, so a box's corners bound it: exact); the cubes are summed leaf by "
             "leaf in channel-major [18, n] blocks on the cores' threads, sample by sample as the spec orders; the "
-            "trace "
-            "is read without copying its arrays. Start-up (~0.3 s of Python, numpy and leafcube imports), the msgpack "
-            "read and the one build of the BSP are in the figure; the rest is the spec's arithmetic, ~16 samples a "
-            "point on this map, 18 float64 products and sums per sample: numpy's broadcast multiply runs at ~0.5-0.7 "
-            "ns an element here, so one core sums ~2M points/s at best",
+            "trace is read without copying its arrays. The compare itself is the spec's arithmetic, ~16 samples a "
+            "point on this map, 18 float64 products and sums per sample",
         ]
     )
     lit = r2.get("replay_lit_open", {})
@@ -347,22 +345,47 @@ def _build_and_size_rows(r: dict[str, Any]) -> list[list[str]]:
     return rows
 
 
+def _why_replay(replayed: dict[str, Any]) -> str:
+    """Where the whole-process replay's time goes, from its own row: the in-process compare and the rest."""
+    cli = replayed.get("cli", {})
+    whole, compare = _m(cli.get("seconds")), _m(replayed.get("compare_s"))
+    points = replayed.get("points", 0)
+    if not whole or not compare or not points:
+        return ""
+    return (
+        f"Of the whole process's {whole:.2f} s for {points:,} points the compare in-process is {compare:.2f} s "
+        f"({points / compare / 1e6:.2f}M/s: the first goals table's verifier row); the other {whole - compare:.2f} s "
+        f"are start-up (Python, numpy, leafcube), reading the {cli.get('trace_bytes', 0) / 1e6:.0f} MB msgpack trace "
+        "and building the sidecar from the BSP once, which 1M/s leaves 1 s for in all. "
+    )
+
+
 def _why_jobs(b: dict[str, Any], at: str | None) -> str:
     """The reason of a --jobs row, from its own numbers: how much of each wall time was CPU."""
     wall = {j: _m(b.get("seconds", {}).get(j)) or 0.0 for j in ("1", "2")}
     cpu = {j: _m(b.get("cpu_seconds", {}).get(j)) or 0.0 for j in ("1", "2")}
     if not wall["1"] or not wall["2"]:
         return "not measured"
-    return (
+    load = f"load average {at.split('load average ')[-1].rstrip(')')}" if at else "load average: the run's, above"
+    busy = (
         f"1 job: {cpu['1']:.2f} s of CPU in {wall['1']:.2f} s; 2 jobs: {cpu['2']:.2f} s of CPU in {wall['2']:.2f} s, "
-        f"i.e. {cpu['2'] / wall['2']:.2f} CPUs busy of 2: the other sessions on this machine held the rest (load "
-        f"average {at.split('load average ')[-1].rstrip(')') if at else 'see above'}). Before any map the process "
-        "starts Python, numpy and leafcube once (~0.19 s of CPU: numpy ~0.08 s, the rest leafcube's and the "
-        "standard library's modules, dataclass creation much of it), the same with 1 or 2 jobs; the 17 builds "
-        "take about as much again (5-30 ms each, ~1 ms of it the sidecar's fsync) and only they run in parallel, "
-        "so 2 jobs gain at most (S + W) / (S + W / 2), ~1.3x, on an idle machine: 1.6x needs the start-up under a "
-        "third of the builds. The workers are forked (one fork and two pipes each, no process-pool imports or "
-        "threads, ~50 ms less than a ProcessPoolExecutor here)"
+        f"i.e. {cpu['2'] / wall['2']:.2f} CPUs busy of 2 ({load}). "
+    )
+    maps = int(b.get("maps", 0) or 0)
+    if maps >= 100:
+        return busy + (
+            f"With {maps} maps the one start-up (Python, numpy, leafcube: ~0.2-0.3 s) is a small part and the "
+            "builds run side by side; what 2 jobs do not gain is the parent's share (forking, reading each "
+            "outcome, the progress lines in order) and the machine's other work"
+        )
+    return busy + (
+        "Before any map the process starts Python, numpy and leafcube once (~0.19 s of CPU on the machine it was "
+        "profiled on: numpy ~0.08 s, the rest leafcube's and the standard library's modules, dataclass creation "
+        "much of it), the same with 1 or 2 jobs; the 17 builds take about as much again (5-30 ms each, ~1 ms of "
+        "it the sidecar's fsync) and only they run in parallel, so 2 jobs gain at most (S + W) / (S + W / 2), "
+        "~1.3x, on an idle machine: 1.6x needs the start-up under a third of the builds. The workers are forked "
+        "(one fork and two pipes each, no process-pool imports or threads, ~50 ms less than a "
+        "ProcessPoolExecutor here)"
     )
 
 
