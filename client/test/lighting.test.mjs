@@ -1,11 +1,6 @@
 import assert from 'node:assert/strict';
-import { execFile } from 'node:child_process';
-import { existsSync, readdirSync } from 'node:fs';
-import { mkdtemp, rm } from 'node:fs/promises';
-import { tmpdir } from 'node:os';
 import path from 'node:path';
-import { after, before, describe, it } from 'node:test';
-import { fileURLToPath } from 'node:url';
+import { describe, it } from 'node:test';
 
 import {
   AmbientSidecar,
@@ -35,6 +30,7 @@ import {
   sha256,
   withLights,
 } from './fixture.mjs';
+import { useSharedSidecars } from './shared-maps.mjs';
 
 const good = await buildSidecar(lightTree(randomLights(5, 6), {
   lightStyles: [{ style: 32, pattern: 'mz', startsOn: true, targetnames: ['a'] }],
@@ -997,30 +993,8 @@ describe('computeLighting at the edges of its exact shortcuts', () => {
 // for bit, every field, at points uniform over the map, inside random leaf boxes and at box corners.
 
 describe('computeLighting on the shared maps, against the literal spec', () => {
-  const REPO = fileURLToPath(new URL('../..', import.meta.url));
-  const LEAFCUBE = path.join(REPO, '.venv', 'bin', 'leafcube');
-  const SHARED_MAPS = process.env.LEAFCUBE_SHARED_MAPS ?? path.join(REPO, '..', 'shared', 'maps');
-  const IN_CI = (process.env.CI ?? '').toLowerCase() === 'true';
   const POINTS = 1500;
-  let tmp;
-  let skipReason = null;
-  /** @type {string[]} */
-  let maps = [];
-
-  before(async () => {
-    if (!existsSync(LEAFCUBE) || !existsSync(SHARED_MAPS)) {
-      skipReason = `${LEAFCUBE} or ${SHARED_MAPS} not found (make the .venv; the shared maps sit beside the repo)`;
-      if (IN_CI) throw new Error(skipReason);
-      return;
-    }
-    maps = readdirSync(SHARED_MAPS).filter((f) => f.endsWith('.bsp')).sort();
-    tmp = await mkdtemp(path.join(tmpdir(), 'leafcube-lighting-maps-'));
-    await new Promise((resolve, reject) => {
-      execFile(LEAFCUBE, ['build', ...maps.map((m) => path.join(SHARED_MAPS, m)), '--out-root', tmp, '-q'], { cwd: REPO },
-        (error, _stdout, stderr) => (error ? reject(new Error(`leafcube build failed: ${stderr}`)) : resolve(undefined)));
-    });
-  });
-  after(() => (tmp === undefined ? undefined : rm(tmp, { recursive: true, force: true })));
+  const shared = useSharedSidecars('leafcube-lighting-maps-');
 
   /** The sidecar's arrays as the fixture's Tree (rows of plain numbers), for referenceLighting. */
   function treeOf(sc) {
@@ -1036,14 +1010,14 @@ describe('computeLighting on the shared maps, against the literal spec', () => {
   }
 
   it('matches bit for bit on every shared map, with the default and with animated styles', async (t) => {
-    if (skipReason !== null) return t.skip(skipReason);
-    assert.ok(maps.length >= 10, `${maps.length} maps`);
+    if (shared.skipReason !== null) return t.skip(shared.skipReason);
+    assert.ok(shared.maps.length >= 10, `${shared.maps.length} maps`);
     const { loadSidecar } = await import('../src/node.js');
     let seed = 11;
     const random = () => ((seed = (Math.imul(seed, 1103515245) + 12345) >>> 0) / 2 ** 32);
     const totals = { candidates: 0, folded: 0, maps: 0 };
-    for (const map of maps) {
-      const s = await loadSidecar(path.join(tmp, map.replace(/\.bsp$/, '')));
+    for (const map of shared.maps) {
+      const s = await loadSidecar(path.join(shared.dir, map.replace(/\.bsp$/, '')));
       if (!s.hasLights) continue;
       const tree = treeOf(s);
       const b = tree.leafBounds;

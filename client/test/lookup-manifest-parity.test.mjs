@@ -11,22 +11,15 @@
  */
 
 import assert from 'node:assert/strict';
-import { execFile } from 'node:child_process';
 import { createHash } from 'node:crypto';
-import { existsSync, readdirSync } from 'node:fs';
-import { mkdtemp, readFile, rm } from 'node:fs/promises';
-import { tmpdir } from 'node:os';
+import { readFile } from 'node:fs/promises';
 import path from 'node:path';
-import { after, before, describe, it } from 'node:test';
-import { fileURLToPath } from 'node:url';
+import { describe, it } from 'node:test';
 
 import * as current from '../src/core.js';
 import * as frozen11 from './compat/core-1.1/core.js';
+import { useSharedSidecars } from './shared-maps.mjs';
 
-const REPO = fileURLToPath(new URL('../..', import.meta.url));
-const LEAFCUBE = path.join(REPO, '.venv', 'bin', 'leafcube');
-const SHARED_MAPS = process.env.LEAFCUBE_SHARED_MAPS ?? path.join(REPO, '..', 'shared', 'maps');
-const IN_CI = (process.env.CI ?? '').toLowerCase() === 'true';
 const POINTS = 2000;
 
 /** The outcome of a parse: 'ok', or the refusal's code and reason (the message without its prefix). */
@@ -67,41 +60,23 @@ function edits(c, ambient) {
 }
 
 describe('the parse path on the shared maps, against the frozen 1.1 reader', () => {
-  let tmp;
-  let skipReason = null;
-  /** @type {string[]} */
-  let maps = [];
-
-  before(async () => {
-    if (!existsSync(LEAFCUBE) || !existsSync(SHARED_MAPS)) {
-      skipReason = `${LEAFCUBE} or ${SHARED_MAPS} not found (make the .venv; the shared maps sit beside the repo)`;
-      if (IN_CI) throw new Error(skipReason);
-      return;
-    }
-    maps = readdirSync(SHARED_MAPS).filter((f) => f.endsWith('.bsp')).sort();
-    tmp = await mkdtemp(path.join(tmpdir(), 'leafcube-parse-parity-'));
-    await new Promise((resolve, reject) => {
-      execFile(LEAFCUBE, ['build', ...maps.map((m) => path.join(SHARED_MAPS, m)), '--out-root', tmp, '-q'], { cwd: REPO },
-        (error, _stdout, stderr) => (error ? reject(new Error(`leafcube build failed: ${stderr}`)) : resolve(undefined)));
-    });
-  });
-  after(() => (tmp === undefined ? undefined : rm(tmp, { recursive: true, force: true })));
+  const shared = useSharedSidecars('leafcube-parse-parity-');
 
   /** manifest.json's bytes and arrays.bin of one built map. */
   async function files(map) {
-    const dir = path.join(tmp, map.replace(/\.bsp$/, ''));
+    const dir = path.join(shared.dir, map.replace(/\.bsp$/, ''));
     return { manifest: await readFile(path.join(dir, 'manifest.json')), stored: await readFile(path.join(dir, 'arrays.bin')) };
   }
 
   it('gives the same layout, leaves and cubes bit for bit on every shared map', async (t) => {
-    if (skipReason !== null) return t.skip(skipReason);
-    assert.ok(maps.length >= 10, `${maps.length} maps`);
+    if (shared.skipReason !== null) return t.skip(shared.skipReason);
+    assert.ok(shared.maps.length >= 10, `${shared.maps.length} maps`);
     let seed = 5;
     const random = () => ((seed = (Math.imul(seed, 1103515245) + 12345) >>> 0) / 2 ** 32);
     const a = new Float32Array(18);
     const b = new Float32Array(18);
     let lit = 0;
-    for (const map of maps) {
+    for (const map of shared.maps) {
       const { manifest, stored } = await files(map);
       const now = current.parseSidecar(manifest, stored);
       const old = frozen11.parseSidecar(manifest, stored);
@@ -128,13 +103,13 @@ describe('the parse path on the shared maps, against the frozen 1.1 reader', () 
         if (litNow) lit++;
       }
     }
-    assert.ok(lit > maps.length * POINTS * 0.3, `${lit} lit points`);
+    assert.ok(lit > shared.maps.length * POINTS * 0.3, `${lit} lit points`);
   });
 
   it('accepts and refuses every boundary edit of the index arrays as the old checks did, with their reasons', async (t) => {
-    if (skipReason !== null) return t.skip(skipReason);
+    if (shared.skipReason !== null) return t.skip(shared.skipReason);
     const tally = { ok: 0, refused: 0 };
-    for (const map of maps) {
+    for (const map of shared.maps) {
       const { manifest, stored } = await files(map);
       const layoutNow = current.parseLayout(manifest);
       const layoutOld = frozen11.parseLayout(manifest);
@@ -154,9 +129,9 @@ describe('the parse path on the shared maps, against the frozen 1.1 reader', () 
   });
 
   it('sets manifestSha256 to the sha256 of the manifest bytes on every path', async (t) => {
-    if (skipReason !== null) return t.skip(skipReason);
+    if (shared.skipReason !== null) return t.skip(shared.skipReason);
     const { AmbientSidecarLoader } = await import('../src/loader.js');
-    for (const map of maps.slice(0, 4)) {
+    for (const map of shared.maps.slice(0, 4)) {
       const { manifest, stored } = await files(map);
       const expected = createHash('sha256').update(manifest).digest('hex');
       const layout = current.parseLayout(manifest);
