@@ -231,11 +231,14 @@ def test_hostile_lights_are_folded_term_by_term(real_map: tuple[Path, object], c
     reading of the spec ranks it first.)"""
     bsp, result = real_map
     arrays = result.arrays  # type: ignore[attr-defined]
-    if len(arrays.lightParams) == 0:
-        pytest.skip(f"{bsp.name} has no world lights")
-    hostile = _hostile(arrays, case)
     points = _points(arrays, 600, seed=8)
     values = np.full(L.STYLE_COUNT, 1e300 if case == "infinite" else 1.0)
+    if len(arrays.lightParams) == 0:  # no light to make hostile: the spec's answer is the 1.0 cube, no lights
+        got, base = L.compute_lighting(arrays, points, values), lookup(arrays, points)
+        assert _same_bits(got.cube.reshape(-1, 18), base.cube.reshape(-1, 18)), bsp.name
+        assert np.all(got.lights == -1) and not got.candidates.any(), bsp.name
+        return
+    hostile = _hostile(arrays, case)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         got = L.compute_lighting(hostile, points, values)
         cube, local, scores, candidates = _term_by_term(hostile, points, values)
