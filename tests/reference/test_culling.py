@@ -14,6 +14,7 @@ import pytest
 
 import leafcube.reference.lookup as lookup_module
 from conftest import real_map_params, require_real_maps
+from full_list_lighting import full_list_lighting
 from leafcube.build import build_in_memory
 from leafcube.reference import lighting as L
 from leafcube.reference.lookup import lookup
@@ -33,29 +34,6 @@ def _points(arrays: SidecarArrays, seed: int = 0) -> np.ndarray:
     return np.concatenate([world, inside, corners, face])
 
 
-def _full_list_lighting(arrays: SidecarArrays, points: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, ...]:
-    """compute_lighting without culling: every point with its gated list (the code before culling)."""
-    base = lookup(arrays, points)
-    n = len(points)
-    ambient = base.cube.reshape(n, 18)
-    cube, local = ambient.copy(), np.full((n, 4), -1, dtype=np.int32)
-    scores, candidates = np.zeros((n, 4)), np.zeros(n, dtype=np.int32)
-    lights = L._Lights.from_arrays(arrays)
-    assert lights is not None
-    row, sky = L._list_rows(lights, base.leaf.astype(np.int64))
-    key = (row * 2 + sky) * 2 + base.lit
-    finite = np.all(np.isfinite(points), axis=1)
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        for k in np.unique(key[finite]):
-            members = np.flatnonzero(finite & (key == k))
-            i = members[0]
-            cand = L._gated(lights, int(row[i]), bool(sky[i]), bool(base.lit[i]))
-            for part in range(0, len(members), 256) if cand.size else ():
-                idx = members[part : part + 256]
-                L._rank_and_fold(lights, points[idx], cand, values, ambient[idx], idx, cube, local, scores, candidates)
-    return cube, local, scores, candidates
-
-
 @pytest.mark.parametrize("bsp", real_map_params())
 def test_culled_lighting_is_bit_identical(bsp: Path | None) -> None:
     require_real_maps()
@@ -69,7 +47,7 @@ def test_culled_lighting_is_bit_identical(bsp: Path | None) -> None:
         return
     for values in (L.style_values(result.world.light_styles, 0.0), np.ones(L.STYLE_COUNT)):
         got = L.compute_lighting(arrays, points, values)
-        cube, local, scores, candidates = _full_list_lighting(arrays, points, values)
+        cube, local, scores, candidates = full_list_lighting(arrays, points, values)
         assert np.array_equal(got.cube.reshape(-1, 18).view(np.uint32), cube.view(np.uint32))
         assert np.array_equal(got.lights, local)
         assert np.array_equal(got.scores.view(np.uint64), scores.view(np.uint64))

@@ -17,6 +17,7 @@ import leafcube.reference.lighting as L
 import leafcube.reference.lookup as lookup_module
 import leafcube.reference.threads as threads
 from conftest import real_map_params, require_real_maps
+from full_list_lighting import full_list_lighting
 from leafcube.build import build_in_memory
 from leafcube.reference.lookup import lookup
 from leafcube.sidecar.arrays import SidecarArrays
@@ -205,25 +206,6 @@ def _hostile(arrays: SidecarArrays, case: str) -> SidecarArrays:
     return SidecarArrays(**{**dict(arrays.items()), "lightParams": params})
 
 
-def _term_by_term(arrays: SidecarArrays, points: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Steps 2-4 point by point over each point's whole gated list with :func:`_rank_and_fold` (the fold
-    under the spec's own conditions, term by term): what compute_lighting gave before its fast paths."""
-    base = lookup(arrays, points)
-    n = len(points)
-    ambient = base.cube.reshape(n, 18)
-    cube, local = ambient.copy(), np.full((n, 4), -1, dtype=np.int32)
-    scores, candidates = np.zeros((n, 4)), np.zeros(n, dtype=np.int32)
-    lights = L._Lights.from_arrays(arrays)
-    assert lights is not None
-    row, sky = L._list_rows(lights, base.leaf.astype(np.int64))
-    for i in np.flatnonzero(np.all(np.isfinite(points), axis=1)).tolist():
-        cand = L._gated(lights, int(row[i]), bool(sky[i]), bool(base.lit[i]))
-        if cand.size:
-            idx = np.array([i])
-            L._rank_and_fold(lights, points[idx], cand, values, ambient[idx], idx, cube, local, scores, candidates)
-    return cube, local, scores, candidates
-
-
 @pytest.mark.parametrize("case", ["infinite", "nan sun", "negative"])
 def test_hostile_lights_are_folded_term_by_term(real_map: tuple[Path, object], case: str) -> None:
     """Lights no real map has (:func:`_hostile`) give what the term-by-term fold gives. (With an infinite
@@ -241,7 +223,7 @@ def test_hostile_lights_are_folded_term_by_term(real_map: tuple[Path, object], c
     hostile = _hostile(arrays, case)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         got = L.compute_lighting(hostile, points, values)
-        cube, local, scores, candidates = _term_by_term(hostile, points, values)
+        cube, local, scores, candidates = full_list_lighting(hostile, points, values)
         if case == "negative":
             _assert_lighting_is_plain(hostile, points[:300], values, f"{bsp.name} {case}")
     assert _same_bits(got.cube.reshape(-1, 18), cube)
