@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pytest
@@ -96,6 +98,15 @@ def test_lookup_is_the_plain_spec_at_many_points(real_map: tuple[Path, object]) 
         assert _same_bits(got.cube[i].reshape(18), np.array(cube, np.float32)), where
 
 
+def _apply(setting: dict[str, Any], module: ModuleType, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Patch a test's shortcut setting in: ``threads`` caps the thread pool, every other name is ``module``'s."""
+    for name, value in setting.items():
+        if name == "threads":
+            monkeypatch.setattr(threads, "THREADS", value)
+        else:
+            monkeypatch.setattr(module, name, value)
+
+
 @pytest.mark.parametrize(
     "setting",
     [
@@ -115,11 +126,7 @@ def test_lookup_shortcuts_change_no_bit(
     arrays = result.arrays  # type: ignore[attr-defined]
     points = _points(arrays, 30_000, seed=4)
     default = lookup(arrays, points)
-    for name, value in setting.items():
-        if name == "threads":
-            monkeypatch.setattr(threads, "THREADS", value)
-        else:
-            monkeypatch.setattr(lookup_module, name, value)
+    _apply(setting, lookup_module, monkeypatch)
     other = lookup(arrays, points)
     assert np.array_equal(other.leaf, default.leaf)
     assert np.array_equal(other.lit, default.lit) and np.array_equal(other.solid, default.solid)
@@ -176,8 +183,7 @@ def test_lighting_shortcuts_change_no_bit(
     points = _points(arrays, 3000, seed=6)
     values = _lit_values(result)[0]
     default = L.compute_lighting(arrays, points, values)
-    for name, value in setting.items():
-        monkeypatch.setattr(threads if name == "threads" else L, "THREADS" if name == "threads" else name, value)
+    _apply(setting, L, monkeypatch)
     other = L.compute_lighting(arrays, points, values)
     _assert_same_lighting(other, default)
 

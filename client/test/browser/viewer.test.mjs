@@ -73,36 +73,34 @@ function prepare(name, bsp, buildArgs = []) {
   return parseSidecar(readFileSync(join(dir, 'sidecar', 'manifest.json')), readFileSync(join(dir, 'sidecar', 'arrays.bin')));
 }
 
+/**
+ * A shared map's sidecar and world prepared and served under /<key>/ and /world/<key>/ (added to `mounts`), or,
+ * when its BSP is absent, why its tests skip (in CI an error: CI must run it).
+ * @returns {{ map: { sidecar: unknown, query: string } | null, skipReason: string | null }}
+ */
+function mountMap(mounts, key, name, bsp, what, buildArgs = []) {
+  if (!existsSync(bsp)) {
+    if (IN_CI) throw new Error(`viewer test: ${bsp} not found: CI must run ${what}`);
+    return { map: null, skipReason: `${bsp} not found` };
+  }
+  const map = { sidecar: prepare(name, bsp, buildArgs), query: `?sidecar=/${key}/&world=/world/${key}/${name}.glb&animate=0` };
+  mounts[`/${key}/`] = join(OUT, 'viewer', name, 'sidecar');
+  mounts[`/world/${key}/`] = join(OUT, 'viewer', name);
+  return { map, skipReason: null };
+}
+
 before(async () => {
   const sampleBsp = join(OUT, 'viewer', 'leafcube_sample_walls.bsp');
   mkdirSync(dirname(sampleBsp), { recursive: true });
   execFileSync(PYTHON, ['-m', 'leafcube.testing.faces', sampleBsp], { stdio: ['ignore', 'ignore', 'inherit'] });
   const mounts = { '/sample/': join(OUT, 'viewer', 'sample', 'sidecar'), '/world/sample/': join(OUT, 'viewer', 'sample') };
   maps.sample = { sidecar: prepare('sample', sampleBsp), query: '?sidecar=/sample/&world=/world/sample/sample.glb&animate=0' };
-  if (existsSync(MAP_BSP)) {
-    maps[MAP_NAME] = {
-      sidecar: prepare(MAP_NAME, MAP_BSP),
-      query: `?sidecar=/map/&world=/world/map/${MAP_NAME}.glb&animate=0`,
-    };
-    mounts['/map/'] = join(OUT, 'viewer', MAP_NAME, 'sidecar');
-    mounts['/world/map/'] = join(OUT, 'viewer', MAP_NAME);
-  } else if (IN_CI) {
-    throw new Error(`viewer test: ${MAP_BSP} not found: CI must run the real map`);
-  } else {
-    mapSkipReason = `${MAP_BSP} not found`;
-  }
-  if (existsSync(PROPS_BSP)) {
-    propsMap = {
-      sidecar: prepare(PROPS_MAP, PROPS_BSP, ['--game-dir', SHARED_PROPS]),
-      query: `?sidecar=/props/&world=/world/props/${PROPS_MAP}.glb&animate=0`,
-    };
-    mounts['/props/'] = join(OUT, 'viewer', PROPS_MAP, 'sidecar');
-    mounts['/world/props/'] = join(OUT, 'viewer', PROPS_MAP);
-  } else if (IN_CI) {
-    throw new Error(`viewer test: ${PROPS_BSP} not found: CI must run the props map`);
-  } else {
-    propsSkipReason = `${PROPS_BSP} not found`;
-  }
+  const real = mountMap(mounts, 'map', MAP_NAME, MAP_BSP, 'the real map');
+  maps[MAP_NAME] = real.map;
+  mapSkipReason = real.skipReason;
+  const props = mountMap(mounts, 'props', PROPS_MAP, PROPS_BSP, 'the props map', ['--game-dir', SHARED_PROPS]);
+  propsMap = props.map;
+  propsSkipReason = props.skipReason;
   server = await startServer({ root: CLIENT, mounts });
   browser = await launchChromium();
 });
