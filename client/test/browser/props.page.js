@@ -80,21 +80,7 @@ async function renderBaked(spec) {
   const sidecar = await new AmbientSidecarLoader().loadAsync(spec.url);
   const props = staticPropsOf(sidecar);
   const n = props.bakedVertexCount(spec.prop, 0);
-  const width = Math.ceil(Math.sqrt(n));
-  const rows = Math.ceil(n / width);
-  const position = new Float32Array(3 * n);
-  for (let v = 0; v < n; v++) {
-    position[3 * v] = (v % width) + 0.5 - width / 2;
-    position[3 * v + 1] = rows / 2 - Math.floor(v / width) - 0.5;
-  }
-  const index = [];
-  for (let v = 0; v + width + 1 < n; v++) {
-    if (v % width === width - 1) continue;
-    index.push(v, v + width, v + 1, v + 1, v + width, v + width + 1);
-  }
-  const geometry = new THREE.BufferGeometry();
-  geometry.setAttribute('position', new THREE.BufferAttribute(position, 3));
-  geometry.setIndex(index);
+  const { geometry, width, rows } = vertexGrid(n, false);
   const material = new THREE.MeshBasicMaterial({ vertexColors: true, side: THREE.DoubleSide });
   const mesh = createBakedPropMesh(props, spec.prop, geometry, material);
   const scene = new THREE.Scene();
@@ -118,21 +104,12 @@ async function renderBaked(spec) {
 }
 
 /**
- * Baked prop `prop` at LOD 0 drawn as the engine lights it, on the grid of {@link renderBaked} with a normal per
- * vertex (varied, all towards the camera), MeshLambertMaterial (white) patched with `irradiance: 'vertexColor'`,
- * `vertexColors` false, through createBakedPropMesh with `lighting`. Variants (one readPixels each):
- * - `baked`: `bakedLighting(prop)`, the prop's run-time lighting (its styled lights; none on itemtest);
- * - `lights`: the prop's world lights at its lighting origin (`result(prop)`'s local lights, cube zeroed), standing
- *   in for styled lights so that the local-light term is drawn on top of the vertex colours;
- * - `cube`: the negative control: the patch's default (`irradiance: 'cube'`, a plain patched material) with
- *   `result(prop)` bound: the cube and lights instead of the vertex colours.
- * @param {{ url: string, prop: number }} spec
+ * A grid of `n` vertices, one per pixel of a `width` x `rows` view centred on the origin in the z = 0 plane, joined
+ * by triangles; with `normals`, a normal per vertex (varied, all towards +z).
+ * @param {number} n
+ * @param {boolean} normals
  */
-async function renderBakedLit(spec) {
-  const sidecar = await new AmbientSidecarLoader().loadAsync(spec.url);
-  const props = staticPropsOf(sidecar);
-  const lighting = new StaticPropLighting(sidecar, props);
-  const n = props.bakedVertexCount(spec.prop, 0);
+function vertexGrid(n, normals) {
   const width = Math.ceil(Math.sqrt(n));
   const rows = Math.ceil(n / width);
   const position = new Float32Array(3 * n);
@@ -152,8 +129,28 @@ async function renderBakedLit(spec) {
   }
   const geometry = new THREE.BufferGeometry();
   geometry.setAttribute('position', new THREE.BufferAttribute(position, 3));
-  geometry.setAttribute('normal', new THREE.BufferAttribute(normal, 3));
+  if (normals) geometry.setAttribute('normal', new THREE.BufferAttribute(normal, 3));
   geometry.setIndex(index);
+  return { geometry, width, rows };
+}
+
+/**
+ * Baked prop `prop` at LOD 0 drawn as the engine lights it, on the grid of {@link renderBaked} with a normal per
+ * vertex (varied, all towards the camera), MeshLambertMaterial (white) patched with `irradiance: 'vertexColor'`,
+ * `vertexColors` false, through createBakedPropMesh with `lighting`. Variants (one readPixels each):
+ * - `baked`: `bakedLighting(prop)`, the prop's run-time lighting (its styled lights; none on itemtest);
+ * - `lights`: the prop's world lights at its lighting origin (`result(prop)`'s local lights, cube zeroed), standing
+ *   in for styled lights so that the local-light term is drawn on top of the vertex colours;
+ * - `cube`: the negative control: the patch's default (`irradiance: 'cube'`, a plain patched material) with
+ *   `result(prop)` bound: the cube and lights instead of the vertex colours.
+ * @param {{ url: string, prop: number }} spec
+ */
+async function renderBakedLit(spec) {
+  const sidecar = await new AmbientSidecarLoader().loadAsync(spec.url);
+  const props = staticPropsOf(sidecar);
+  const lighting = new StaticPropLighting(sidecar, props);
+  const n = props.bakedVertexCount(spec.prop, 0);
+  const { geometry, width, rows } = vertexGrid(n, true);
   const r = lighting.result(spec.prop);
   const variants = {
     baked: { irradiance: 'vertexColor', lighting: lighting.bakedLighting(spec.prop) },
@@ -181,7 +178,8 @@ async function renderBakedLit(spec) {
   }
   const result = {
     prop: spec.prop, vertices: n, width, rows, matrixWorld, variants: out,
-    position: Array.from(position), normal: Array.from(normal), glError: renderer.getContext().getError(),
+    position: Array.from(geometry.getAttribute('position').array), normal: Array.from(geometry.getAttribute('normal').array),
+    glError: renderer.getContext().getError(),
   };
   disposeRenderer(renderer);
   return result;
