@@ -421,8 +421,7 @@ function checkLayout(manifest, manifestBytes, format, maxByteLength) {
       }
     }
     const faces = coords.cubeFaceOrder;
-    if (faces !== undefined && !sameStrings(faces, format.cubeFaceOrder) &&
-      JSON.stringify(faces) !== JSON.stringify(format.cubeFaceOrder)) {
+    if (faces !== undefined && !sameElements(faces, format.cubeFaceOrder)) {
       fail('manifest', `coordinates.cubeFaceOrder is ${describeValue(faces)}, it must be ` +
         `${JSON.stringify(format.cubeFaceOrder)}`);
     }
@@ -567,7 +566,7 @@ function checkArray(spec, entry, countValues, alignment, bufferByteLength) {
     count *= n;
   }
   const found = entry.shape;
-  if (!(Array.isArray(found) && (sameNumbers(found, shape) || JSON.stringify(found) === JSON.stringify(shape)))) {
+  if (!sameElements(found, shape)) {
     fail('layout', `arrays.${name}.shape is ${describeValue(found)}, the counts give ${JSON.stringify(shape)}`);
   }
   if (entry.count !== count) fail('layout', `arrays.${name}.count is ${describeValue(entry.count)}, the shape gives ${count}`);
@@ -606,23 +605,12 @@ function hasKey(format, name, version) {
 }
 
 /**
- * Whether `found` is an array of exactly the numbers of `expected`, in order (what the JSON of both agreeing
- * means for a shape, without making the JSON).
- * @param {unknown[]} found
- * @param {number[]} expected
- */
-function sameNumbers(found, expected) {
-  if (found.length !== expected.length) return false;
-  for (let i = 0; i < expected.length; i++) if (found[i] !== expected[i]) return false;
-  return true;
-}
-
-/**
- * Whether `found` is an array of exactly the strings of `expected`, in order.
+ * Whether `found` is an array of exactly the values of `expected`, in order (===: what the JSON of both agreeing
+ * means for a shape or a list of names, without making the JSON).
  * @param {unknown} found
- * @param {ReadonlyArray<string>} expected
+ * @param {ReadonlyArray<number | string>} expected
  */
-function sameStrings(found, expected) {
+function sameElements(found, expected) {
   if (!Array.isArray(found) || found.length !== expected.length) return false;
   for (let i = 0; i < expected.length; i++) if (found[i] !== expected[i]) return false;
   return true;

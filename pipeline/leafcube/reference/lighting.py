@@ -375,7 +375,7 @@ def compute_lighting(
         gate_key = (row * 2 + sky) * 2 + base.lit  # the gated list (and the style mask) of a point
         box = lights.leaf_bounds[leaf]
         inside = finite & np.all((points >= box[:, :3]) & (points <= box[:, 3:]), axis=1)
-        # Inside its leaf's bounds a point gets the leaf's culled list (_reachable), elsewhere the gated one.
+        # Inside its leaf's bounds a point gets the leaf's culled list (_reaches), elsewhere the gated one.
         key = np.where(inside, (leaf * 2 + base.lit) * 2 + 1, gate_key * 2)
         rows = np.flatnonzero(finite)
         # The distinct keys (small integers), ascending, and any one point of each: all its points share
