@@ -7,7 +7,7 @@ Source units; cubes are linear RGB, faces +X, -X, +Y, -Y, +Z, -Z.
 
 Speed without changing a bit (the verifier replays millions of lookups):
 
-- the walk starts each point at a node read from a grid over the points (:func:`_grid_start`): a grid
+- the walk starts each point at a node read from a grid over the points (:class:`_Grid`): a grid
   cell whose box lies wholly on one side of a node's plane sends every point in it the same way, so its
   points start below that node (or in their leaf) and walk only the planes that actually cross the cell;
 - the cubes are sampled leaf by leaf in channel-major ``[18, n]`` arrays, so that every numpy step is one
@@ -254,7 +254,7 @@ def _classify_boxes(
     prep: PreparedArrays, table: _NodeTable, box_lo: np.ndarray, box_hi: np.ndarray, node: np.ndarray
 ) -> np.ndarray:
     """For boxes [K, 3] starting at ``node`` [K]: the node where each box first straddles a plane, or the
-    leaf code (< 0) it lies wholly in (see :func:`_grid_start`)."""
+    leaf code (< 0) it lies wholly in (see :class:`_Grid`)."""
     node = node.copy()
     where = np.arange(len(node))
     for _ in range(len(table.front)):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -48,15 +49,10 @@ class SidecarFiles:
         return self.files[MANIFEST_NAME]
 
 
-# dtype.name is computed in Python by numpy at every access (~10 us): a build asks it of ~25 arrays.
-_DTYPE_NAMES: dict[np.dtype, str] = {}
-
-
+@functools.cache
 def _dtype_name(dtype: np.dtype) -> str:
-    name = _DTYPE_NAMES.get(dtype)
-    if name is None:
-        name = _DTYPE_NAMES.setdefault(dtype, dtype.name)
-    return name
+    """``dtype.name``, which numpy computes in Python at every access (~10 us): a build asks it of ~25 arrays."""
+    return dtype.name
 
 
 def layout_buffer(arrays: SidecarArrays, version: str | None = None) -> tuple[bytes, dict[str, ArrayInfo]]:
