@@ -328,7 +328,11 @@ def goals(r: dict[str, Any]) -> tuple[list[list[str]], dict[str, Any]]:
         m = rates[first]
         facts["replay_median_map"] = (first, m)
         whole = [s for s in r.get("speedups", []) if s["case"].startswith("lookup.lookup")]
-        gains = ", ".join(f"{s['original_s'] / s['candidate_s']:.2f}× on {Path(s['map']).stem}" for s in whole)
+        gains = ", ".join(
+            f"{g:.2f}× on {Path(s['map']).stem}{' (slower)' if g < 1 else ''}"
+            for s in whole
+            for g in [s["original_s"] / s["candidate_s"]]
+        )
         rows.append(
             [
                 "verifier replay ≥ 1M lookups/s",
@@ -340,7 +344,11 @@ def goals(r: dict[str, Any]) -> tuple[list[list[str]], dict[str, Any]]:
                 "now sampled over all points at once grouped by leaf (a leaf holding ≥ 64 of them broadcasts each "
                 "sample instead of gathering it); on real maps uniform points land in leaves with ~16 samples, "
                 "each sample 18 float64 products and sums per point"
-                + (f". Section 7's per-node plane table speeds the whole lookup up {gains}" if gains else ""),
+                + (
+                    f". Section 7's per-node plane table (a candidate, not applied) against the lookup: {gains}"
+                    if gains
+                    else ""
+                ),
             ]
         )
     return rows, facts
@@ -569,7 +577,7 @@ def render_lighting(r: dict[str, Any]) -> list[str]:
         lines += [
             "Bytes of `leafVis`, `lightParams`, `lightInfo`, `clusterLights`, `visibleLights` as stored "
             "(uncompressed), and the sidecar buffer laid out (`layout_buffer`) with them and without them "
-            "(`layout_buffer(arrays, \"1.0\")`: the same arrays as a 1.0 buffer), both compressed "
+            '(`layout_buffer(arrays, "1.0")`: the same arrays as a 1.0 buffer), both compressed '
             f"with zstd level {r['zstd_level']} as `encode_sidecar` does. Growth = with − without; `of BSP` = "
             "the zstd growth as a share of the BSP file. The manifest (JSON, not compressed; in section 3) is "
             "not counted here. The sizes of section 3 already include these arrays.",
@@ -762,10 +770,14 @@ def first_answer_verdict(r: dict[str, Any]) -> tuple[str, str, str] | None:
     sent = ("sidecar-br", "sidecar-fzstd", "bsp-range", "bsp-whole")
     byte_parts = [f"{k} {nbytes(ok[k]['coldBytes']['median'])}" for k in sent if k in ok]
     measured = "; ".join(parts) + "; bytes: " + ", ".join(byte_parts)
-    verdict = "met (from the first fetch), warm and cold" if all(met) else (
-        "missed "
-        + " and ".join(w for w, m in zip(("cold", "warm"), met, strict=True) if not m)
-        + " (from the first fetch)"
+    verdict = (
+        "met (from the first fetch), warm and cold"
+        if all(met)
+        else (
+            "missed "
+            + " and ".join(w for w, m in zip(("cold", "warm"), met, strict=True) if not m)
+            + " (from the first fetch)"
+        )
     )
     if len(mem) == 3:
         slow = [

@@ -223,13 +223,12 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
             if lr
             else "not measured",
             verdict(lr, 250e3),
-            "every one of cs_crackhouse's 161 point lights has radius 0 (reaches everywhere), so no exact culling "
-            "applies: each point ranks and folds ~83 candidates. Now: [candidates, points] passes (small groups of "
-            "points with similar lists merged, a light outside a point's list masked off), each light kind's terms "
-            "on its own rows, the top four by four argmax rounds (ties to the lower index), the fold's products made "
-            "at once with t and c zeroed where the spec adds nothing (exact: the sum is never -0) and added light by "
-            "light, passes on the cores' threads. What is left is ~35 float64 steps per candidate for the terms and "
-            "36 per candidate for the fold (18 faces x channels, half of them zeros), ~40-50 ns a candidate per core",
+            "cs_crackhouse's lights have no radius (they reach everywhere), so no exact culling applies. Now: "
+            "[candidates, points] passes (small groups of points with similar lists merged, a light outside a "
+            "point's list masked off), each light kind's terms on its own rows, the top four by four argmax rounds "
+            "(ties to the lower index), the fold's products made at once with t and c zeroed where the spec adds "
+            "nothing (exact: the sum is never -0) and added light by light, passes on the cores' threads. "
+            + _per_candidate(lr, _m(lit.get("per_s", {}).get("cube")), lit.get("candidates_per_point"), 250e3),
         ]
     )
     client = r.get("lighting", {}).get("client", {}).get("maps", {})
@@ -247,11 +246,7 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
             "missing the leaf box, surface lights and narrow spots with the box behind them); this round (bit-"
             "identical): one candidate array, list entries packed with type, style and a quadratic-only flag, a "
             "surface or spot light surely outside its cut skipped before its divisions, the top four ranked in "
-            "locals and the fold summed in 18 locals. Measured apart: the walk and the cube alone (lookup.js) take "
-            "~363 ns a point on the median map (a 2.75M/s ceiling before any light) and a call's fixed cost without "
-            "lights ~111 ns; cs_crackhouse's lights have no radius and face every leaf, ~124 candidates a call, "
-            "each a sqrt (~2.6 ns) and four divisions (~1.4 ns each) the spec requires: a ~0.8M/s ceiling",
-
+            "locals and the fold summed in 18 locals. " + _node_ceilings(client, shared),
         ]
     )
     py = r.get("lighting", {}).get("python", {}).get(median_map or "", {})
@@ -279,13 +274,15 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
                 f"`leafcube build ... --jobs 2` vs `--jobs 1`, {label} ({b.get('maps', '?')} maps, whole process)",
                 "≥ 1.6×" if key == "batch" else "maps/s and peak memory",
                 (
-                    f"{sp:.2f}× ({(_m(mps.get('1')) or 0):.0f} vs {(_m(mps.get('2')) or 0):.0f} maps/s; peak RSS "
-                    f"{peak.get('1', 0) / 1024:.0f} / {peak.get('2', 0) / 1024:.0f} MiB)"
+                    f"{sp:.2f}× (the median of {b.get('reps', '?')} paired repetitions' ratios, range "
+                    f"{_lo_hi(b.get('speedup_2_over_1'))}; medians apart {(_m(mps.get('1')) or 0):.0f} vs "
+                    f"{(_m(mps.get('2')) or 0):.0f} maps/s; peak RSS {peak.get('1', 0) / 1024:.0f} / "
+                    f"{peak.get('2', 0) / 1024:.0f} MiB)"
                 )
                 if sp
                 else "not measured",
                 verdict(sp, 1.6) if key == "batch" else "measured",
-                _why_jobs(b, r.get("round2", {}).get("measured_at")),
+                _why_jobs(b, r),
             ]
         )
     rows.extend(_build_and_size_rows(r))
@@ -296,10 +293,26 @@ def goal_rows(r: dict[str, Any]) -> list[list[str]]:
         [
             "browser: first computeLighting answer, pcollab (bench/first_answer)",
             "no slower than a lazy BSP reader, warm and cold",
-            *(browser if browser is not None else ("not measured in this run", "not measured", "")),
+            *(browser if browser is not None else ("not measured in this run", "not measured", _not_run(r))),
         ]
     )
     return rows
+
+
+def _lo_hi(summary: Any) -> str:
+    """'min–max' of a summary dict, two decimals."""
+    if not isinstance(summary, dict) or "min" not in summary:
+        return "?"
+    return f"{summary['min']:.2f}–{summary['max']:.2f}×"
+
+
+def _not_run(r: dict[str, Any]) -> str:
+    """Why the browser row has no figure: the first_answer section's own error, the line that names the cause."""
+    fa = r.get("first_answer") or {}
+    text = str(fa.get("error") or fa.get("skipped") or "the section did not run")
+    lines = [x.strip() for x in text.splitlines() if x.strip()]
+    cause = next((x for x in lines if "Error" in x or "missing" in x or "exist" in x), lines[0] if lines else text)
+    return cause[:300]
 
 
 # This round's changes to the build, said once for the three rows that restate the first goals table's
@@ -310,8 +323,8 @@ _ROUND2_BUILD = {
         "this round: the BSP opened once per build (the world, then the props through it), the solid tree for "
         "the props' fallback made only when a prop needs it, the entity lump parsed as latin-1 text, the lump "
         "directory and the tree walk by one tolist() each, a PVS decoded whole. The source sha256 in a thread "
-        "beside the parse measured slower on this 2-core machine (180 vs 204 ms for the 17 builds: the thread "
-        "waits for a core, then for the GIL), so it stays in line. What remains: ",
+        "beside the parse was tried by hand and was slower on this 2-core machine (the thread waits for a core, then "
+        "for the GIL); that trial is not kept, so it gives no figure here. What remains: ",
     ),
     "in-process build no slower than sourcepp (typed API)": (
         "in-process build vs sourcepp's typed API, median map",
@@ -319,8 +332,7 @@ _ROUND2_BUILD = {
     ),
     "compressed sidecar": (
         "sidecar (manifest and buffer, zstd) / BSP, median map",
-        "this round: format 1.3 (only the samples a lookup can reach: zstd buffer median -4%, triggertests -47%, "
-        "pcollab -27%); ",
+        "`bench/side_by_side.py --base REV` gives each map's size before and after this round; ",
     ),
 }
 
@@ -360,33 +372,78 @@ def _why_replay(replayed: dict[str, Any]) -> str:
     )
 
 
-def _why_jobs(b: dict[str, Any], at: str | None) -> str:
-    """The reason of a --jobs row, from its own numbers: how much of each wall time was CPU."""
+def _why_jobs(b: dict[str, Any], r: dict[str, Any]) -> str:
+    """The reason of a --jobs row, from the run's own numbers: how much of each wall time was CPU, and the
+    one start-up (``import leafcube.build`` in a fresh process) against the maps' in-process builds."""
     wall = {j: _m(b.get("seconds", {}).get(j)) or 0.0 for j in ("1", "2")}
     cpu = {j: _m(b.get("cpu_seconds", {}).get(j)) or 0.0 for j in ("1", "2")}
     if not wall["1"] or not wall["2"]:
         return "not measured"
+    at = r.get("round2", {}).get("measured_at")
     load = f"load average {at.split('load average ')[-1].rstrip(')')}" if at else "load average: the run's, above"
     busy = (
         f"1 job: {cpu['1']:.2f} s of CPU in {wall['1']:.2f} s; 2 jobs: {cpu['2']:.2f} s of CPU in {wall['2']:.2f} s, "
         f"i.e. {cpu['2'] / wall['2']:.2f} CPUs busy of 2 ({load}). "
     )
+    from bench.report import PIPELINE_KEY
+
+    start = _m(r.get("process", {}).get("baseline", {}).get(PIPELINE_KEY))
     maps = int(b.get("maps", 0) or 0)
     if maps >= 100:
         return busy + (
-            f"With {maps} maps the one start-up (Python, numpy, leafcube: ~0.2-0.3 s) is a small part and the "
-            "builds run side by side; what 2 jobs do not gain is the parent's share (forking, reading each "
-            "outcome, the progress lines in order) and the machine's other work"
+            f"With {maps} maps the one start-up (`import leafcube.build` in a fresh process: "
+            + (f"{start:.2f} s" if start else "not measured")
+            + ") is a small part and the builds run side by side; what 2 jobs do not gain is the parent's share "
+            "(forking, reading each outcome, the progress lines in order) and the machine's other work"
         )
+    shared = [m["name"] for m in r.get("maps", []) if m["kind"] == "shared"]
+    builds = [_m(r.get("inprocess", {}).get(n, {}).get("leafcube", {}).get("build")) for n in shared]
+    work = sum(x for x in builds if x) if all(builds) and builds else None
+    if not start or not work:
+        return busy + "The start-up and the builds' own times were not both measured in this run"
     return busy + (
-        "Before any map the process starts Python, numpy and leafcube once (~0.19 s of CPU on the machine it was "
-        "profiled on: numpy ~0.08 s, the rest leafcube's and the standard library's modules, dataclass creation "
-        "much of it), the same with 1 or 2 jobs; the 17 builds take about as much again (5-30 ms each, ~1 ms of "
-        "it the sidecar's fsync) and only they run in parallel, so 2 jobs gain at most (S + W) / (S + W / 2), "
-        "~1.3x, on an idle machine: 1.6x needs the start-up under a third of the builds. The workers are forked "
-        "(one fork and two pipes each, no process-pool imports or threads, ~50 ms less than a "
-        "ProcessPoolExecutor here)"
+        f"Before any map the process starts Python, numpy and leafcube once (`import leafcube.build` in a fresh "
+        f"process: S = {start:.2f} s), the same with 1 or 2 jobs; the {len(builds)} maps' in-process builds take "
+        f"W = {work:.2f} s together and only they run in parallel, so 2 jobs gain at most (S + W) / (S + W / 2) = "
+        f"{(start + work) / (start + work / 2):.2f}x here: 1.6x needs W at least 3x S. The workers are forked "
+        "(one fork and two pipes each, no process-pool imports or threads)"
     )
+
+
+def _per_candidate(rate: float | None, cube: float | None, candidates: float | None, goal: float) -> str:
+    """What each candidate light costs at ``rate`` lookups/s beyond the cube-only ``cube`` rate, and what
+    ``goal`` would leave it: from the run's own figures."""
+    if not rate or not cube or not candidates or 1 / goal <= 1 / cube:
+        return ""
+    spent = (1 / rate - 1 / cube) / candidates
+    allowed = (1 / goal - 1 / cube) / candidates
+    return (
+        f"Measured here: {spent * 1e9:.0f} ns of wall time per candidate ({candidates:.0f} a point) beyond the "
+        f"cube-only replay; {goal / 1e3:.0f}k/s would leave {allowed * 1e9:.0f} ns"
+    )
+
+
+def _node_ceilings(client: dict[str, Any], shared: list[str]) -> str:
+    """The Node row's limits from the same run's lighting section: the walk and the cube alone (cubePerS on
+    the same points), and what a candidate light costs on cs_crackhouse."""
+    uniform = {n: client.get(n, {}).get("sets", {}).get("uniform", {}) for n in shared}
+    cubes = [_m(u.get("cubePerS")) for u in uniform.values() if u.get("cubePerS")]
+    text = ""
+    if cubes:
+        text += (
+            f"The walk and the cube alone run at a median {float(np.median(cubes)) / 1e6:.2f}M/s on the same points: "
+            "the ceiling before any light. "
+        )
+    crack = uniform.get("cs_crackhouse", {})
+    rate, cube, cands = _m(crack.get("lightingPerS")), _m(crack.get("cubePerS")), crack.get("candidatesPerCall")
+    if rate and cube and cands:
+        spent = (1 / rate - 1 / cube) / cands
+        text += (
+            f"cs_crackhouse's lights have no radius and face every leaf: {cands:.0f} candidates a call, "
+            f"{spent * 1e9:.1f} ns each (a sqrt and four divisions among them, as the spec requires); 1M/s would "
+            f"leave {(1e-6 - 1 / cube) / cands * 1e9:.1f} ns"
+        )
+    return text
 
 
 def render_rows(r: dict[str, Any]) -> list[str]:

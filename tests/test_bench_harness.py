@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import importlib.util
+import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -183,3 +184,21 @@ def test_make_consistency_writes_the_file_the_report_links_to() -> None:
     recipe = (ROOT / "Makefile").read_text().split("\nconsistency:", 1)[1].split("\n\n", 1)[0]
     assert f"--output bench/{report.CONSISTENCY_FILE}" in recipe
     assert "results.md" not in recipe
+
+
+def test_side_by_side_unpacks_a_revision_and_renders_its_committed_figures(tmp_path: Path) -> None:
+    """bench/side_by_side.py: the old tree it times is the revision's pipeline and client, and the README's
+    old-against-new figures (bench/side_by_side.json) render as the ratios of the numbers stored."""
+    sbs = _bench_module("side_by_side")
+    tree = sbs.unpack("HEAD", tmp_path / "old")
+    assert (tree / "pipeline" / "leafcube" / "build.py").is_file()
+    assert (tree / "client" / "src" / "core.js").is_file()
+    assert (tree / "client" / "node_modules").resolve() == (ROOT / "client" / "node_modules").resolve()
+    figures = json.loads((ROOT / "bench" / "side_by_side.json").read_text())
+    text = sbs.render(figures)
+    for name, t in figures["build_s"].items():
+        assert f"| {name} | {t['old'] * 1e3:.0f} ms | {t['new'] * 1e3:.0f} ms | {t['old'] / t['new']:.2f}x |" in text
+    for name, calls in figures["node_per_s"].items():
+        for call, v in calls.items():
+            assert f"| {name} | {call} | {v['old'] / 1e6:.2f}M/s | {v['new'] / 1e6:.2f}M/s |" in text
+    assert f"{figures['replay']['points']:,} points" in text
