@@ -71,6 +71,25 @@ async function renderInstances(spec) {
 }
 
 /**
+ * Renders `mesh` alone, seen from a camera that rides with it (its matrix is the prop's placement): orthographic,
+ * one pixel a unit over the `width` x `rows` grid, looking down the model's +z axis.
+ * @param {THREE.WebGLRenderer} renderer
+ * @param {THREE.Mesh} mesh
+ * @param {number} width
+ * @param {number} rows
+ */
+function renderFromProp(renderer, mesh, width, rows) {
+  const scene = new THREE.Scene();
+  scene.add(mesh);
+  const camera = new THREE.OrthographicCamera(-width / 2, width / 2, rows / 2, -rows / 2, 0.5, 20);
+  camera.position.set(0, 0, 10);
+  mesh.add(camera);
+  mesh.frustumCulled = false;
+  scene.updateMatrixWorld(true);
+  renderer.render(scene, camera);
+}
+
+/**
  * Baked prop `prop` at LOD 0 as createBakedPropMesh makes it: a geometry of its N baked vertices (vertex v at the
  * centre of pixel (v % width, v / width) of a width x rows grid in the model's x, y plane, triangles over every whole
  * cell), MeshBasicMaterial with vertexColors, seen orthographically down the model's +z axis at one pixel a unit.
@@ -83,16 +102,8 @@ async function renderBaked(spec) {
   const { geometry, width, rows } = vertexGrid(n, false);
   const material = new THREE.MeshBasicMaterial({ vertexColors: true, side: THREE.DoubleSide });
   const mesh = createBakedPropMesh(props, spec.prop, geometry, material);
-  const scene = new THREE.Scene();
-  scene.add(mesh);
-  // The camera rides with the prop (its matrix is the prop's placement): looking down the model's +z at the grid.
-  const camera = new THREE.OrthographicCamera(-width / 2, width / 2, rows / 2, -rows / 2, 0.5, 20);
-  camera.position.set(0, 0, 10);
-  mesh.add(camera);
-  mesh.frustumCulled = false;
-  scene.updateMatrixWorld(true);
   const renderer = makeRenderer(width, rows);
-  renderer.render(scene, camera);
+  renderFromProp(renderer, mesh, width, rows);
   const color = mesh.geometry.getAttribute('color');
   const result = {
     prop: spec.prop, vertices: n, width, rows, pixels: readPixels(renderer),
@@ -164,14 +175,7 @@ async function renderBakedLit(spec) {
     const options = v.irradiance === undefined ? {} : { irradiance: v.irradiance };
     const material = patchAmbientCubeMaterial(new THREE.MeshLambertMaterial({ color: 0xffffff, side: THREE.DoubleSide }), options);
     const mesh = createBakedPropMesh(props, spec.prop, geometry, material, { lighting: v.lighting });
-    const scene = new THREE.Scene();
-    scene.add(mesh);
-    const camera = new THREE.OrthographicCamera(-width / 2, width / 2, rows / 2, -rows / 2, 0.5, 20);
-    camera.position.set(0, 0, 10);
-    mesh.add(camera);
-    mesh.frustumCulled = false;
-    scene.updateMatrixWorld(true);
-    renderer.render(scene, camera);
+    renderFromProp(renderer, mesh, width, rows);
     matrixWorld = mesh.matrixWorld.toArray();
     out[name] = { pixels: readPixels(renderer), lighting: resultToJson(v.lighting), bound: getBoundAmbientCube(mesh) !== undefined };
     material.dispose();

@@ -184,6 +184,32 @@ async function probePixels(viewer) {
 
 const mean3 = (v) => (v[0] + v[1] + v[2]) / 3;
 
+/**
+ * A new page on the viewer for `map`, collecting page errors, console errors and warnings (not SwiftShader's
+ * performance notes) and HTTP errors in `problems`; `opened` settles once the viewer is ready or has failed
+ * (the caller awaits it inside its try, so the page is closed either way).
+ */
+async function openViewer(map) {
+  const viewer = await browser.context.newPage();
+  const problems = [];
+  viewer.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
+  viewer.on('console', (m) => {
+    if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
+    if (m.type() === 'error' || m.type() === 'warning') problems.push(`${m.type()}: ${m.text()}`);
+  });
+  viewer.on('response', (r) => {
+    if (r.status() >= 400) problems.push(`http ${r.status()}: ${r.url()}`);
+  });
+  const opened = (async () => {
+    await viewer.setViewportSize({ width: WIDTH, height: HEIGHT });
+    await viewer.goto(new URL(`viewer/${map.query}`, server.url).href);
+    await viewer.waitForFunction(() => window.leafcubeViewer?.ready === true || window.leafcubeViewer?.error,
+      null, { timeout: 60_000 });
+  })();
+  opened.catch(() => {}); // awaited by the caller; this keeps an early rejection from being reported unhandled
+  return { viewer, problems, opened };
+}
+
 describe('the viewer (make view) with the world preview', () => {
   for (const which of ['sample', MAP_NAME]) {
     it(`${which}: draws the lit world, the probe gets brighter where the map is brighter, clicks place it`, async (t) => {
@@ -192,21 +218,9 @@ describe('the viewer (make view) with the world preview', () => {
         t.skip(mapSkipReason);
         return;
       }
-      const viewer = await browser.context.newPage();
-      const problems = [];
-      viewer.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
-      viewer.on('console', (m) => {
-        if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
-        if (m.type() === 'error' || m.type() === 'warning') problems.push(`${m.type()}: ${m.text()}`);
-      });
-      viewer.on('response', (r) => {
-        if (r.status() >= 400) problems.push(`http ${r.status()}: ${r.url()}`);
-      });
+      const { viewer, problems, opened } = await openViewer(map);
       try {
-        await viewer.setViewportSize({ width: WIDTH, height: HEIGHT });
-        await viewer.goto(new URL(`viewer/${map.query}`, server.url).href);
-        await viewer.waitForFunction(() => window.leafcubeViewer?.ready === true || window.leafcubeViewer?.error,
-          null, { timeout: 60_000 });
+        await opened;
         const first = await viewer.evaluate(viewerState);
         assert.equal(first.error, null);
         assert.equal(first.world.error, null);
@@ -409,18 +423,9 @@ describe('the viewer\'s static props', () => {
       const lighting = new StaticPropLighting(map.sidecar, props);
       assert.ok(props.count > 0, `${which} has props`);
       if (which === PROPS_MAP) assert.equal(props.manifestInfo.lightingOriginSources.illumposition, props.count, 'built with --game-dir');
-      const viewer = await browser.context.newPage();
-      const problems = [];
-      viewer.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
-      viewer.on('console', (m) => {
-        if (/GL Driver Message \(OpenGL, Performance/.test(m.text())) return;
-        if (m.type() === 'error' || m.type() === 'warning') problems.push(`${m.type()}: ${m.text()}`);
-      });
+      const { viewer, problems, opened } = await openViewer(map);
       try {
-        await viewer.setViewportSize({ width: WIDTH, height: HEIGHT });
-        await viewer.goto(new URL(`viewer/${map.query}`, server.url).href);
-        await viewer.waitForFunction(() => window.leafcubeViewer?.ready === true || window.leafcubeViewer?.error,
-          null, { timeout: 60_000 });
+        await opened;
         const state = await viewer.evaluate(viewerState);
         assert.equal(state.error, null);
         assert.equal(state.propsError, null);
