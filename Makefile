@@ -22,6 +22,7 @@ help:
 	@echo "make sidecars MAPS=dir OUT=dir  build every MAPS/*.bsp into OUT/<map>/ (make -j safe)"
 	@echo "make verify                   every shared map: build, JS lookups (100k points + entities), replay"
 	@echo "make test-browser             the real-browser test alone (installs Debian chromium if missing)"
+	@echo "make chromium                 install Debian's chromium if /usr/bin/chromium is missing (test-browser, bench)"
 	@echo "make view [MAP=x.bsp] [PORT=8000]  build a map's sidecar and world preview, serve the viewer on 127.0.0.1"
 	@echo "make bench                    benchmarks against peers and the floor -> bench/results.md"
 	@echo "make fuzz [FUZZ_SECONDS=60]   atheris fuzzing of the BSP reader and sidecar build"
@@ -120,6 +121,7 @@ bench:
 		|| { $(PY) -m pip install --quiet --disable-pip-version-check -e '.[test]' && $(PY) bench/install_peers.py; }
 	test -d client/node_modules || (cd client && npm ci --no-audit --no-fund --loglevel=error) \
 		|| echo "bench: client dependencies not installed; the client rows will say so" >&2
+	$(MAKE) --no-print-directory chromium || echo "bench: no Chromium; the browser rows will say why they were not measured" >&2
 	$(PY) bench/run.py
 
 clean:
@@ -169,23 +171,26 @@ view: $(STAMP) client/node_modules/.package-lock.json
 DEBIAN_CHROMIUM := /usr/bin/chromium
 CHROMIUM ?= $(DEBIAN_CHROMIUM)
 APT_GET := DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600
-test-browser: $(STAMP) client/node_modules/.package-lock.json
+.PHONY: chromium
+chromium:
 	@test -x $(CHROMIUM) || { \
-	  [ "$(CHROMIUM)" = "$(DEBIAN_CHROMIUM)" ] || { echo "test-browser: CHROMIUM=$(CHROMIUM) is not an executable" >&2; exit 1; }; \
-	  echo "test-browser: $(CHROMIUM) is missing: installing Debian's chromium and the packages it depends on," \
+	  [ "$(CHROMIUM)" = "$(DEBIAN_CHROMIUM)" ] || { echo "chromium: CHROMIUM=$(CHROMIUM) is not an executable" >&2; exit 1; }; \
+	  echo "chromium: $(CHROMIUM) is missing: installing Debian's chromium and the packages it depends on," \
 	    "nothing else (apt-get install --no-install-recommends chromium; apt lists them below)"; \
 	  updated=no; \
 	  for try in $$(seq 60); do \
 	    if out=$$($(APT_GET) update 2>&1); then updated=yes; break; fi; \
 	    case "$$out" in \
-	      *"Could not get lock"*) echo "test-browser: another apt holds the package lists; waiting ($$try/60)";; \
+	      *"Could not get lock"*) echo "chromium: another apt holds the package lists; waiting ($$try/60)";; \
 	      *) printf '%s\n' "$$out" >&2; exit 1;; \
 	    esac; \
 	    sleep 10; \
 	  done; \
-	  [ $$updated = yes ] || { echo "test-browser: apt's package lists stayed locked for 10 minutes" >&2; exit 1; }; \
+	  [ $$updated = yes ] || { echo "chromium: apt's package lists stayed locked for 10 minutes" >&2; exit 1; }; \
 	  $(APT_GET) install -y --no-install-recommends chromium; \
 	}
+
+test-browser: $(STAMP) client/node_modules/.package-lock.json chromium
 	cd client && LEAFCUBE_CHROMIUM=$(CHROMIUM) node --test --test-concurrency=1 test/browser/*.test.mjs
 
 # --- fuzzing: coverage-guided atheris (libFuzzer) runs of the BSP reader, FUZZ_SECONDS long -----------------
