@@ -68,6 +68,7 @@ test-client: $(STAMP) client/node_modules/.package-lock.json
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check pipeline tests scripts bench fuzz
+	$(VENV)/bin/ruff format --check --quiet pipeline tests scripts bench fuzz
 	$(VENV)/bin/mypy
 
 # --- sidecars as pattern rules ----------------------------------------------------------------------

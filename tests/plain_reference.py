@@ -326,9 +326,7 @@ class PlainBsp:
                 if len(raw_samples) % AMBIENT_SAMPLE_SIZE:
                     raise ValueError(f"lump {sample_lump}: length not a multiple of 28")
                 result["layout"] = "indexed"
-                result["index"] = [
-                    struct.unpack_from("<HH", raw_index, o) for o in range(0, len(raw_index), 4)
-                ]
+                result["index"] = [struct.unpack_from("<HH", raw_index, o) for o in range(0, len(raw_index), 4)]
                 samples = []
                 for o in range(0, len(raw_samples), AMBIENT_SAMPLE_SIZE):
                     q = struct.unpack_from("<3B", raw_samples, o + CUBE_SIZE)

@@ -45,9 +45,7 @@ def split_plane_points(bsp, per_node: int = 4, seed: int = 0) -> np.ndarray:
         if axis is None or normal[axis] == 0.0:
             continue
         coord = dist if normal[axis] == 1.0 else (-dist if normal[axis] == -1.0 else dist / normal[axis])
-        pts = rng.uniform(
-            np.asarray(mins, dtype=np.float64), np.asarray(maxs, dtype=np.float64), size=(per_node, 3)
-        )
+        pts = rng.uniform(np.asarray(mins, dtype=np.float64), np.asarray(maxs, dtype=np.float64), size=(per_node, 3))
         pts[:, axis] = coord
         on_plane.append(pts)
     parts = on_plane

@@ -423,7 +423,7 @@ def test_head_of_inspect_is_quiet(tmp_path: Path) -> None:
     bsp, _, _ = _sample(tmp_path)
     command = " ".join([*LEAFCUBE, "inspect", str(bsp), "--json"])
     done = subprocess.run(
-        ["bash", "-c", f"set -o pipefail; {command} | head -1; echo \"status ${{PIPESTATUS[0]}}\" >&2"],
+        ["bash", "-c", f'set -o pipefail; {command} | head -1; echo "status ${{PIPESTATUS[0]}}" >&2'],
         capture_output=True,
         text=True,
         timeout=120,

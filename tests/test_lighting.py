@@ -345,7 +345,11 @@ def test_the_lights_come_from_the_cubes_flavour(
 ) -> None:
     lamp = point_light((300.0, 300.0, 200.0))
     built = build_map(
-        quad_tree(), BOX, hdr=hdr_side, lights=[lamp] * ldr_lights, hdr_lights=[lamp] * hdr_lights  # type: ignore[arg-type]
+        quad_tree(),
+        BOX,
+        hdr=hdr_side,
+        lights=[lamp] * ldr_lights,
+        hdr_lights=[lamp] * hdr_lights,  # type: ignore[arg-type]
     )
     path = tmp_path / "flavours.bsp"
     path.write_bytes(built.data)

@@ -73,9 +73,7 @@ def test_real_map_lookups_match_plain_reference(bsp: Path | None, tmp_path: Path
             cube = np.zeros_like(cube)
         np.testing.assert_array_equal(got["leaf"], leaf, err_msg=f"{bsp.name} {flavour}: leaf")
         np.testing.assert_array_equal(got["lit"], lit, err_msg=f"{bsp.name} {flavour}: lit")
-        np.testing.assert_array_equal(
-            got["cube"].reshape(-1, 18), cube, err_msg=f"{bsp.name} {flavour}: cube"
-        )
+        np.testing.assert_array_equal(got["cube"].reshape(-1, 18), cube, err_msg=f"{bsp.name} {flavour}: cube")
         if built is not None:
             assert lit.any()
 

@@ -144,6 +144,7 @@ def _dtype_name(descr: Any) -> str:
 
 def _read_npy(path: Path, data: bytes) -> np.ndarray:
     """The (N, 3) points of the .npy file ``data`` (its magic checked) as float64."""
+
     def damaged(why: str) -> LeafcubeError:
         return LeafcubeError(f"{path}: a damaged .npy header ({why}); {POINTS_EXPECTED}")
 
@@ -182,8 +183,7 @@ def _read_npy(path: Path, data: bytes) -> np.ndarray:
     expected = header_end + shape[0] * 3 * dtype.itemsize
     if len(data) < expected:
         raise LeafcubeError(
-            f"{path}: the .npy file is truncated ({len(data):,} bytes, its header says {expected:,}); "
-            f"{POINTS_EXPECTED}"
+            f"{path}: the .npy file is truncated ({len(data):,} bytes, its header says {expected:,}); {POINTS_EXPECTED}"
         )
     if len(data) > expected:
         raise LeafcubeError(

@@ -179,13 +179,8 @@ def test_big_endian_header_and_pack() -> None:
 
 
 def test_entities_text() -> None:
-    text = entities_text(
-        [{"classname": "worldspawn"}, {"classname": "info_player_start", "origin": "16 32 8"}]
-    )
-    assert (
-        text
-        == b'{\n"classname" "worldspawn"\n}\n{\n"classname" "info_player_start"\n"origin" "16 32 8"\n}\n\x00'
-    )
+    text = entities_text([{"classname": "worldspawn"}, {"classname": "info_player_start", "origin": "16 32 8"}])
+    assert text == b'{\n"classname" "worldspawn"\n}\n{\n"classname" "info_player_start"\n"origin" "16 32 8"\n}\n\x00'
     with pytest.raises(ValueError):
         entities_text([{"classname": 'bad"quote'}])
 
@@ -219,9 +214,7 @@ def test_lzma_round_trip_and_header(data: bytes) -> None:
     ident, actual, lzma_size = struct.unpack_from("<4sII", blob)
     assert ident == b"LZMA" and actual == len(data) and lzma_size == len(blob) - s.LZMA_HEADER_SIZE
     # The 5 property bytes match what the .lzma (alone) format writes for the same encoder settings.
-    alone = lzma.compress(
-        data, format=lzma.FORMAT_ALONE, filters=[{"id": lzma.FILTER_LZMA1, "dict_size": 1 << 20}]
-    )
+    alone = lzma.compress(data, format=lzma.FORMAT_ALONE, filters=[{"id": lzma.FILTER_LZMA1, "dict_size": 1 << 20}])
     assert blob[12:17] == alone[:5]
     assert valve_lzma_decompress(blob) == data
     assert valve_lzma_compress(data) == blob  # deterministic
@@ -315,9 +308,7 @@ def test_tree_numbering_bounds_and_planes() -> None:
     assert len(planes) == 8  # 3 node planes + 1 extra, each with its flipped twin
     for even in range(0, len(planes), 2):
         twin = planes[even + 1]
-        assert (
-            np.array_equal(twin["normal"], -planes[even]["normal"]) and twin["dist"] == -planes[even]["dist"]
-        )
+        assert np.array_equal(twin["normal"], -planes[even]["normal"]) and twin["dist"] == -planes[even]["dist"]
         assert twin["type"] == planes[even]["type"]
     assert list(planes["type"][::2]) == [0, 4, 0, 2]  # (0.6, 0.8, 0) is "mostly Y": PLANE_ANYY
     zeros = planes["normal"] == 0
@@ -435,9 +426,7 @@ def test_flavours(ldr: str, hdr: str, present: set[int]) -> None:
 
 def test_placeholder_truth() -> None:
     m = build_map(two_room_tree(), BOX, hdr="placeholder")
-    assert all(
-        leaf.hdr is not None and leaf.hdr.count == 1 and leaf.hdr.first == leaf.index for leaf in m.leaves
-    )
+    assert all(leaf.hdr is not None and leaf.hdr.count == 1 and leaf.hdr.first == leaf.index for leaf in m.leaves)
     assert m.ambient_at((200, 10, 10), "hdr") is not None
     assert np.all(m.ambient_at((200, 10, 10), "hdr") == 0)
 
@@ -518,9 +507,7 @@ def test_bad_designs(tree: Split, message: str) -> None:
 
 def test_entities_and_error_leaf() -> None:
     ents = [{"classname": "worldspawn"}, {"classname": "info_player_start", "origin": "16 32 8"}]
-    m = build_map(
-        two_room_tree(), BOX, entities=ents, error_leaf=Leaf(contents=1, cluster=0, samples=Borrow("east"))
-    )
+    m = build_map(two_room_tree(), BOX, entities=ents, error_leaf=Leaf(contents=1, cluster=0, samples=Borrow("east")))
     assert lump_bytes(m.data, 0) == entities_text(ents)
     index = lump_array(m.data, 52, s.DLEAF_AMBIENT_INDEX_T)
     assert tuple(index[0]) == (0, m.names["east"])

@@ -378,4 +378,3 @@ def test_decompression_bomb_is_cheap(tmp_path: Path) -> None:
     assert vis is not None and vis.pvs.shape == (clusters, clusters)
     assert vis.pvs[:, 8::16].all() and not vis.pvs[:, 0::16].any()
     assert elapsed < 3.0, elapsed
-

@@ -148,6 +148,4 @@ def test_client_matches_python_on_every_shared_map(bsp: Path | None, tmp_path: P
         ]
     )
     _trace_and_compare(node, bsp, tmp_path / "sidecar", result.arrays, points, tmp_path)
-    _trace_and_compare(
-        node, bsp, tmp_path / "sidecar", result.arrays, points, tmp_path, lighting=["--time", "0.65"]
-    )
+    _trace_and_compare(node, bsp, tmp_path / "sidecar", result.arrays, points, tmp_path, lighting=["--time", "0.65"])

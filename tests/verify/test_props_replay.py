@@ -134,8 +134,6 @@ def test_designed_props_round_trip_through_compare(tmp_path: Path) -> None:
     assert counts[PROP_STAGE] == 6 and shown[0].expected_position == [11.0, 21.0, 151.0]
 
 
-
-
 def test_replay_needs_the_game_folder_the_props_were_built_with(tmp_path: Path) -> None:
     bsp = SHARED_PROPS / "maps" / "elc_servers.bsp"
     require_shared_props(bsp)

@@ -127,9 +127,7 @@ def read_side(bsp: BspFile, flavour: Flavour, leaf_count: int) -> AmbientSide | 
     index = bsp.lump_array(index_lump, DLEAF_AMBIENT_INDEX_T)
     samples = bsp.lump_array(sample_lump, DLEAF_AMBIENT_LIGHTING_T)
     if len(index) != leaf_count:
-        raise BspFormatError(
-            f"{bsp.where(index_lump)}: expected one entry per leaf ({leaf_count}), found {len(index)}"
-        )
+        raise BspFormatError(f"{bsp.where(index_lump)}: expected one entry per leaf ({leaf_count}), found {len(index)}")
     counts = index["ambientSampleCount"].astype(np.int64)
     firsts = index["firstAmbientSample"].astype(np.int64)
     return _side(flavour, "indexed", counts, firsts, samples, (index_lump, sample_lump), has_lightmaps(bsp, flavour))
@@ -182,9 +180,7 @@ def resolve_borrowing(side: AmbientSide, where: str) -> ResolvedAmbient:
     out_of_range = np.flatnonzero(borrowing & (lender >= leaf_count))
     if out_of_range.size:
         i = int(out_of_range[0])
-        raise BspFormatError(
-            f"{where}: leaf {i} borrows ambient light from leaf {lender[i]}, of {leaf_count}"
-        )
+        raise BspFormatError(f"{where}: leaf {i} borrows ambient light from leaf {lender[i]}, of {leaf_count}")
     lender_in = np.where(borrowing, lender, leaves)
     chained = np.flatnonzero(borrowing & ~own[lender_in])
     if chained.size:

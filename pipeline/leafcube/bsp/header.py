@@ -53,9 +53,7 @@ def parse_header(data: bytes, file_name: str, file_size: int) -> BspHeader:
     for a BSP of another version.
     """
     if len(data) < 8:
-        raise BspFormatError(
-            f"{file_name}: truncated: expected a 1036-byte BSP header, found {len(data)} bytes"
-        )
+        raise BspFormatError(f"{file_name}: truncated: expected a 1036-byte BSP header, found {len(data)} bytes")
     ident = data[:4]
     if ident == b"VBSP":
         byte_order: ByteOrder = "little"
@@ -75,9 +73,7 @@ def parse_header(data: bytes, file_name: str, file_size: int) -> BspHeader:
         )
     # L4D2 stores version first; its entity lump then has version 0 where the standard order has a
     # non-zero offset (lump data never starts at offset 0).
-    first_field = int(
-        np.frombuffer(data, dtype="<i4" if byte_order == "little" else ">i4", count=1, offset=8)[0]
-    )
+    first_field = int(np.frombuffer(data, dtype="<i4" if byte_order == "little" else ">i4", count=1, offset=8)[0])
     lump_order: LumpOrder = "l4d2" if version == 21 and first_field == 0 else "standard"
     dtype = LUMP_T_L4D2 if lump_order == "l4d2" else LUMP_T
     if byte_order == "big":

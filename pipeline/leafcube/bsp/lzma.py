@@ -64,9 +64,7 @@ def decompress_lump(
         )
     payload = blob[LZMA_HEADER_SIZE:]
     if lzma_size > len(payload):
-        raise BspFormatError(
-            f"{where}: LZMA header declares {lzma_size} compressed bytes, only {len(payload)} present"
-        )
+        raise BspFormatError(f"{where}: LZMA header declares {lzma_size} compressed bytes, only {len(payload)} present")
     properties = bytearray(blob[12:17])
     if properties[0] >= 9 * 5 * 5:
         raise BspFormatError(f"{where}: corrupt LZMA data: property byte {properties[0]} is not a valid lc/lp/pb")
@@ -84,7 +82,5 @@ def decompress_lump(
         raise BspFormatError(f"{where}: corrupt LZMA data: {exc}") from None
     # Short output: the stream ended (or broke off) before the declared size.
     if len(out) != actual_size:
-        raise BspFormatError(
-            f"{where}: LZMA data inflates to {len(out)} bytes, header declares {actual_size}"
-        )
+        raise BspFormatError(f"{where}: LZMA data inflates to {len(out)} bytes, header declares {actual_size}")
     return out

@@ -501,9 +501,7 @@ class _Outputs:
 _Group = tuple[np.ndarray, np.ndarray]  # (a candidate list, ascending light indices; its points' rows)
 
 
-def _passes(
-    groups: list[_Group], light_count: int
-) -> Iterable[tuple[np.ndarray, np.ndarray, list[_Group]]]:
+def _passes(groups: list[_Group], light_count: int) -> Iterable[tuple[np.ndarray, np.ndarray, list[_Group]]]:
     """The passes over ``groups``: (columns, point rows, the groups in it). A large group is its own
     passes (cut to :data:`_PASS_ELEMENTS`); small ones are merged in list order while the union of their
     lists stays within :data:`_MERGE_SLACK` of the largest and the pass within its element budget."""
@@ -604,7 +602,15 @@ def _light_pass(
         for cand, group_rows in groups:
             idx = group_rows
             _rank_and_fold(
-                lights, all_points[idx], cand, values, all_ambient[idx], idx, out.cube, out.local, out.scores,
+                lights,
+                all_points[idx],
+                cand,
+                values,
+                all_ambient[idx],
+                idx,
+                out.cube,
+                out.local,
+                out.scores,
                 out.candidates,
             )
         return

@@ -447,9 +447,7 @@ def recorded_options(out_dir: str | os.PathLike[str]) -> tuple[str | None, str |
     )
 
 
-def compare_sidecar(
-    files: SidecarFiles, out_dir: str | os.PathLike[str], *, any_zstd_level: bool = False
-) -> list[str]:
+def compare_sidecar(files: SidecarFiles, out_dir: str | os.PathLike[str], *, any_zstd_level: bool = False) -> list[str]:
     """What differs between ``files`` and the sidecar on disk (empty: the same). Writes nothing.
 
     The same means byte-identical, except with ``any_zstd_level`` (the level the sidecar was

@@ -107,9 +107,7 @@ def with_faces(built: BuiltMap, faces: Sequence[DesignedFace], models: Sequence[
     return write_bsp(face_lumps(built, faces, models), version=built.version)
 
 
-def face_lumps(
-    built: BuiltMap, faces: Sequence[DesignedFace], models: Sequence[int] | None = None
-) -> dict[int, Lump]:
+def face_lumps(built: BuiltMap, faces: Sequence[DesignedFace], models: Sequence[int] | None = None) -> dict[int, Lump]:
     """Every lump of :func:`with_faces`'s file (``built``'s own with the face lumps added), for
     tests that change one before writing."""
     planes = list(built.planes.tolist())

@@ -184,9 +184,7 @@ def _tree() -> Split:
         _DIAGONAL,
         1792 * math.sqrt(0.5),
         _wall("room_b_corner", "room_b"),
-        _room(
-            "room_b", "cool", [(32, 32, 128), (224, 32, 128), (32, 224, 128), (128, 128, 240), (128, 128, 16)]
-        ),
+        _room("room_b", "cool", [(32, 32, 128), (224, 32, 128), (32, 224, 128), (128, 128, 240), (128, 128, 16)]),
     )
     east = Split(X, 1088, Split(Y, 512, _wall("room_b_north_wall", "room_b"), room_b), middle)
     west = Split(Y, 512, _wall("room_a_north_wall", "room_a_west"), room_a)
