@@ -480,14 +480,11 @@ def _candidate_lists(
     return lists, list_of_key, gate_mask[gate_of_key]
 
 
-# Points x candidate columns of one pass. A pass costs ~100 numpy calls whatever its size, so small passes pay
-# that overhead many times; large ones spill their [m, n] temporaries (a dozen) out of the caches. Measured on
-# the shared maps (50,000 points, 2 threads, alternated): 1 << 16 elements and merging groups under 1,024
-# points beat 1 << 15 and 256 on every map, by 10-35%.
-_PASS_ELEMENTS: Final = 1 << 16
+# Points x candidate columns of one pass: its [m, n] temporaries (a dozen) stay within the L2 and L3 caches.
+_PASS_ELEMENTS: Final = 1 << 15
 _FOLD_ELEMENTS: Final = 1 << 16  # fold products made at once (512 KiB of float64)
 _SORT_MAX: Final = 16  # candidate columns up to which a row sort ranks faster than four argmax rounds
-_MERGE_MAX_POINTS: Final = 1024  # groups smaller than this are merged with their neighbours into passes
+_MERGE_MAX_POINTS: Final = 256  # groups smaller than this are merged with their neighbours into passes
 _MERGE_SLACK: Final = 1.5  # a merged pass's columns: at most this times its largest own list
 
 
