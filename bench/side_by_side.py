@@ -3,13 +3,16 @@ an absolute rate moves with the machine (README "Speed and size", the issue note
 
     .venv/bin/python bench/side_by_side.py --base REV [--out FILE.json] [--reps N] [--quick]
 
-REV's pipeline/ and client/src/ are unpacked (git archive) into a temporary folder and timed against the
-working tree's, the two alternated within every repetition (medians):
+REV's pipeline/ and client/src/ are unpacked (git archive) into a temporary folder and timed against a copy
+of the working tree's (neither with a bytecode cache), the two alternated within every repetition (medians):
 
 - whole-process ``leafcube build`` of each measured map (``PYTHONPATH`` picks the tree);
 - Node: ``findLeaf``, ``sampleAmbientCube`` and ``computeLighting`` over the same points, each client on the
   sidecar its own pipeline builds (bench/side_by_side.mjs);
 - the zstd sidecar (buffer and manifest) each pipeline builds, per shared map;
+- Python: ``lookup`` and ``compute_lighting`` (the goal's ratio of their rates) on uniform points of the median
+  map, and ``compute_lighting`` on cs_crackhouse's open leafs (the lit replay's points), each tree in a process
+  of its own, the two alternated;
 - the working tree alone: ``leafcube replay`` of a 2,000,000-point trace on 2000_csgo (the issue's goal), with
   the start-up (``import leafcube.cli``) and the trace read timed apart.
 """
@@ -20,6 +23,7 @@ import argparse
 import hashlib
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -54,6 +58,17 @@ def unpack(rev: str, into: Path) -> Path:
     return into
 
 
+def snapshot(into: Path) -> Path:
+    """The working tree's pipeline/ and client/src/ copied under ``into`` without bytecode caches, so both
+    trees start alike: a tree with an up-to-date ``__pycache__`` would skip the ~0.1 s of compiling that the
+    unpacked one pays in every process (PYTHONDONTWRITEBYTECODE keeps it from ever writing one)."""
+    skip = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    shutil.copytree(ROOT / "pipeline", into / "pipeline", ignore=skip)
+    shutil.copytree(ROOT / "client" / "src", into / "client" / "src", ignore=skip)
+    (into / "client" / "node_modules").symlink_to(ROOT / "client" / "node_modules")
+    return into
+
+
 def build(tree: Path, bsp: Path, out: Path, *extra: str) -> float:
     """Seconds of one whole-process ``leafcube build`` with ``tree``'s pipeline."""
     env = dict(os.environ, PYTHONPATH=str(tree / "pipeline"))
@@ -67,6 +82,62 @@ def zstd_size(folder: Path) -> int:
     """Bytes a client fetches of a zstd sidecar: the buffer as stored and the manifest at zstd level 19."""
     manifest = (folder / "manifest.json").read_bytes()
     return (folder / "arrays.bin.zst").stat().st_size + len(zstandard.ZstdCompressor(level=19).compress(manifest))
+
+
+# One tree's Python lighting timings, run with that tree's pipeline on PYTHONPATH; prints JSON.
+_PY_LIGHTING = r"""
+import json, sys, time
+import numpy as np
+from leafcube.bsp.world import read_world
+from leafcube.build import build_in_memory
+from leafcube.reference.lighting import compute_lighting, style_values
+from leafcube.reference.lookup import lookup
+
+maps, points, reps = json.loads(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+out = {}
+for name, (path, where) in maps.items():
+    built = build_in_memory(path)
+    arrays, values = built.arrays, style_values(built.world.light_styles, 0.0)  # as make bench
+    rng = np.random.default_rng(0)
+    if where == "open":  # inside open leafs' boxes, as bench/round2.py's lit replay
+        leaves = np.flatnonzero((arrays.leafContents & 1) == 0)
+        box = arrays.leafBounds[leaves[rng.integers(0, len(leaves), points)]].astype(np.float64)
+        pts = box[:, :3] + rng.random((points, 3)) * (box[:, 3:] - box[:, :3])
+    else:  # uniform in the world model's bounds: bench/run.py's uniform_points, the lighting goal's points
+        w = read_world(path)
+        pts = rng.uniform(w.world_mins.astype(np.float64), w.world_maxs.astype(np.float64), size=(points, 3))
+    compute_lighting(arrays, pts, values)  # warm-up
+    times = {"lookup": [], "lighting": []}
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        lookup(arrays, pts)
+        t1 = time.perf_counter()
+        compute_lighting(arrays, pts, values)
+        times["lookup"].append(t1 - t0)
+        times["lighting"].append(time.perf_counter() - t1)
+    out[name] = {k: float(np.median(v)) for k, v in times.items()}
+print(json.dumps(out))
+"""
+PY_LIGHTING_MAPS = {"2000_csgo": "uniform", "cs_crackhouse": "open"}
+
+
+def python_lighting(trees: dict[str, Path], reps: int, points: int) -> dict[str, dict[str, dict[str, list[float]]]]:
+    """Per map and tree: the medians of ``lookup`` and ``compute_lighting`` seconds, one process per tree and
+    round, the trees alternated round by round."""
+    maps = {m: (str(MAPS / f"{m}.bsp"), where) for m, where in PY_LIGHTING_MAPS.items()}
+    out: dict[str, dict[str, dict[str, list[float]]]] = {
+        m: {n: {"lookup": [], "lighting": []} for n in trees} for m in maps
+    }
+    for r in range(reps):
+        log(f"Python lighting, round {r + 1} of {reps}")
+        for name in list(trees) if r % 2 == 0 else list(trees)[::-1]:
+            env = dict(os.environ, PYTHONPATH=str(trees[name] / "pipeline"))
+            run = subprocess.run([PY, "-c", _PY_LIGHTING, json.dumps(maps), str(points), "3"], env=env,
+                                 check=True, capture_output=True, text=True)  # fmt: skip
+            for m, t in json.loads(run.stdout).items():
+                for k, v in t.items():
+                    out[m][name][k].append(v)
+    return out
 
 
 def replay_goal(tmp: Path, reps: int) -> dict[str, Any]:
@@ -124,7 +195,7 @@ def main() -> int:
     out: dict[str, Any] = {"base": args.base, "head": head.stdout.strip()}
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        trees = {"old": unpack(args.base, tmp / "old"), "new": ROOT}
+        trees = {"old": unpack(args.base, tmp / "old"), "new": snapshot(tmp / "new")}
         # Sizes, and each tree's sidecars for the Node timings.
         sizes: dict[str, dict[str, int]] = {}
         for bsp in maps:
@@ -154,6 +225,9 @@ def main() -> int:
         node = subprocess.run(["node", str(ROOT / "bench" / "side_by_side.mjs")], input=json.dumps(jobs),
                               capture_output=True, text=True, check=True)  # fmt: skip
         out["node_per_s"] = json.loads(node.stdout)
+        py = python_lighting(trees, reps, 20_000 if args.quick else 50_000)
+        out["python_lighting_s"] = {m: {n: {k: median(v) for k, v in t.items()} for n, t in by.items()}
+                                    for m, by in py.items()}  # fmt: skip
         if not args.quick:
             log("whole-process replay, 2M points")
             out["replay"] = replay_goal(tmp, max(3, reps // 3))
@@ -173,6 +247,14 @@ def render(out: dict[str, Any]) -> str:
         for call, v in calls.items():
             rates = f"{v['old'] / 1e6:.2f}M/s | {v['new'] / 1e6:.2f}M/s | {v['new'] / v['old']:.2f}x"
             lines.append(f"| {m} | {call} | {rates} |")
+    if "python_lighting_s" in out:
+        lines += ["", "| map | Python | old | new | ratio |", "|---|---|---|---|---|"]
+        for m, by in out["python_lighting_s"].items():
+            o, n = by["old"], by["new"]
+            lines.append(f"| {m} | compute_lighting | {o['lighting'] * 1e3:.0f} ms | {n['lighting'] * 1e3:.0f} ms | "
+                         f"{o['lighting'] / n['lighting']:.2f}x |")  # fmt: skip
+            lines.append(f"| {m} | its rate / lookup's | {o['lookup'] / o['lighting']:.2f}x | "
+                         f"{n['lookup'] / n['lighting']:.2f}x | |")  # fmt: skip
     ratios = {m: s["new"] / s["bsp"] for m, s in out["sizes"].items()}
     old = {m: s["old"] / s["bsp"] for m, s in out["sizes"].items()}
     lines += ["", f"zstd sidecar / BSP, median over {len(ratios)} maps: old {100 * median(list(old.values())):.2f}%, "

@@ -188,17 +188,23 @@ def test_make_consistency_writes_the_file_the_report_links_to() -> None:
 
 def test_side_by_side_unpacks_a_revision_and_renders_its_committed_figures(tmp_path: Path) -> None:
     """bench/side_by_side.py: the old tree it times is the revision's pipeline and client, and the README's
-    old-against-new figures (bench/side_by_side.json) render as the ratios of the numbers stored."""
+    old-against-new figures (bench/side_by_side.json, and the code against itself in side_by_side_null.json)
+    render as the ratios of the numbers stored."""
     sbs = _bench_module("side_by_side")
     tree = sbs.unpack("HEAD", tmp_path / "old")
     assert (tree / "pipeline" / "leafcube" / "build.py").is_file()
     assert (tree / "client" / "src" / "core.js").is_file()
     assert (tree / "client" / "node_modules").resolve() == (ROOT / "client" / "node_modules").resolve()
-    figures = json.loads((ROOT / "bench" / "side_by_side.json").read_text())
-    text = sbs.render(figures)
-    for name, t in figures["build_s"].items():
-        assert f"| {name} | {t['old'] * 1e3:.0f} ms | {t['new'] * 1e3:.0f} ms | {t['old'] / t['new']:.2f}x |" in text
-    for name, calls in figures["node_per_s"].items():
-        for call, v in calls.items():
-            assert f"| {name} | {call} | {v['old'] / 1e6:.2f}M/s | {v['new'] / 1e6:.2f}M/s |" in text
-    assert f"{figures['replay']['points']:,} points" in text
+    for stored in ("side_by_side.json", "side_by_side_null.json"):  # against the round's base, and itself
+        figures = json.loads((ROOT / "bench" / stored).read_text())
+        text = sbs.render(figures)
+        for name, t in figures["build_s"].items():
+            old, new = t["old"], t["new"]
+            assert f"| {name} | {old * 1e3:.0f} ms | {new * 1e3:.0f} ms | {old / new:.2f}x |" in text
+        for name, calls in figures["node_per_s"].items():
+            for call, v in calls.items():
+                assert f"| {name} | {call} | {v['old'] / 1e6:.2f}M/s | {v['new'] / 1e6:.2f}M/s |" in text
+        for name, by in figures["python_lighting_s"].items():
+            o, n = by["old"]["lighting"], by["new"]["lighting"]
+            assert f"| {name} | compute_lighting | {o * 1e3:.0f} ms | {n * 1e3:.0f} ms | {o / n:.2f}x |" in text
+        assert f"{figures['replay']['points']:,} points" in text
