@@ -872,7 +872,8 @@ def render(r: dict[str, Any], out_dir: Path) -> None:
         "about one of the CPUs busy)."
         + (f" Environment: {', '.join(f'{k}={v}' for k, v in mach['env'].items())}" if mach.get("env") else "")
         + (
-            " (so Python writes no bytecode cache for pipeline/: every `leafcube` process compiles it, about 10 ms)."
+            " (Python writes no bytecode cache itself; `bench/run.py` compiles pipeline/ once before any timing, as "
+            "an install would, so no timed process compiles the package)."
             if mach.get("env", {}).get("PYTHONDONTWRITEBYTECODE")
             else ""
         ),

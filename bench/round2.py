@@ -57,12 +57,7 @@ def bench_jobs(paths: list[Path], reps: int, label: str) -> dict[str, Any]:
     codes: dict[int, list[int]] = {1: [], 2: []}
     cpu: dict[int, list[float]] = {1: [], 2: []}
     print(f"[bench] round2: {label}: {len(paths)} maps, --jobs 1 vs 2, {reps} reps", file=sys.stderr, flush=True)
-    # An installed leafcube has its bytecode compiled at install time; this checkout runs with
-    # PYTHONDONTWRITEBYTECODE=1, so without this every timed process would compile the whole package first
-    # (70-150 ms of start-up measured, more than its 17 builds), which no user's batch pays.
-    import compileall
-
-    compileall.compile_dir(str(ROOT / "pipeline" / "leafcube"), quiet=1)
+    # bench/run.py (or this file's trial) ran compile_package() before any timing: no timed process compiles.
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(reps):
             for jobs in (1, 2) if r % 2 == 0 else (2, 1):
@@ -462,6 +457,9 @@ def render_rows(r: dict[str, Any]) -> list[str]:
 
 if __name__ == "__main__":  # a trial: python -m bench.round2 (quick) and print the rows
     sys.path.insert(0, str(ROOT))
+    from bench.tools import compile_package
+
+    compile_package()
     maps = sorted((ROOT.parent / "shared" / "maps").glob("*.bsp"))
     crack = next((str(p) for p in maps if p.stem == "cs_crackhouse"), None)
     print(json.dumps(measure(maps, crack, quick=True), indent=1, default=float))

@@ -50,7 +50,7 @@ ROOT = BENCH.parent
 sys.path.insert(0, str(ROOT))
 
 from bench import maps as genmaps  # noqa: E402
-from bench.tools import PEER_DIST, PEERS  # noqa: E402
+from bench.tools import PEER_DIST, PEERS, compile_package  # noqa: E402
 
 from leafcube.bsp.lumps import BspFile  # noqa: E402
 from leafcube.bsp.world import read_world  # noqa: E402
@@ -971,6 +971,7 @@ def main() -> int:
     max_reps = 3 if args.quick else 7
     results: dict[str, Any] = {"errors": {}, "elapsed_s": {}, "quick": args.quick, "zstd_level": ZSTD_LEVEL}
     results["machine"] = machine_info()
+    compile_package()  # no timed process compiles leafcube first
     log(f"machine: {results['machine']['cpu']}, {results['machine']['nproc']} cpus")
 
     shared = sorted(SHARED_MAPS.glob("*.bsp")) if SHARED_MAPS.is_dir() else []

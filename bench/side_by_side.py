@@ -4,7 +4,8 @@ an absolute rate moves with the machine (README "Speed and size", the issue note
     .venv/bin/python bench/side_by_side.py --base REV [--out FILE.json] [--reps N] [--quick]
 
 REV's pipeline/ and client/src/ are unpacked (git archive) into a temporary folder and timed against a copy
-of the working tree's (neither with a bytecode cache), the two alternated within every repetition (medians):
+of the working tree's, both compiled to bytecode afresh (as an install would), the two alternated within every
+repetition (medians):
 
 - whole-process ``leafcube build`` of each measured map (``PYTHONPATH`` picks the tree);
 - Node: ``findLeaf``, ``sampleAmbientCube`` and ``computeLighting`` over the same points, each client on the
@@ -20,6 +21,7 @@ of the working tree's (neither with a bytecode cache), the two alternated within
 from __future__ import annotations
 
 import argparse
+import compileall
 import hashlib
 import json
 import os
@@ -60,8 +62,8 @@ def unpack(rev: str, into: Path) -> Path:
 
 def snapshot(into: Path) -> Path:
     """The working tree's pipeline/ and client/src/ copied under ``into`` without bytecode caches, so both
-    trees start alike: a tree with an up-to-date ``__pycache__`` would skip the ~0.1 s of compiling that the
-    unpacked one pays in every process (PYTHONDONTWRITEBYTECODE keeps it from ever writing one)."""
+    trees start alike (a stale or missing ``__pycache__`` in one would cost it ~0.1 s of compiling in every
+    process)."""
     skip = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
     shutil.copytree(ROOT / "pipeline", into / "pipeline", ignore=skip)
     shutil.copytree(ROOT / "client" / "src", into / "client" / "src", ignore=skip)
@@ -196,6 +198,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         trees = {"old": unpack(args.base, tmp / "old"), "new": snapshot(tmp / "new")}
+        for tree in trees.values():  # as an install would: no timed process compiles its package first
+            compileall.compile_dir(str(tree / "pipeline" / "leafcube"), quiet=1)
         # Sizes, and each tree's sidecars for the Node timings.
         sizes: dict[str, dict[str, int]] = {}
         for bsp in maps:

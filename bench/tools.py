@@ -14,16 +14,28 @@ decoded with numpy: the cheapest way to finish the job with that library.
 
 from __future__ import annotations
 
+import compileall
 import lzma
 import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from leafcube.bsp import structs as S
+
+PIPELINE_PACKAGE = Path(__file__).resolve().parent.parent / "pipeline" / "leafcube"
+
+
+def compile_package() -> None:
+    """Compile the checkout's leafcube to bytecode once, before any timing. An installed leafcube is compiled at
+    install time; without this every timed process would compile the package first (70-150 ms of start-up,
+    which no user pays), also under PYTHONDONTWRITEBYTECODE=1, which only stops Python writing the cache."""
+    compileall.compile_dir(str(PIPELINE_PACKAGE), quiet=1)
+
 
 Spec = dict[str, Any]  # what run.py tells every tool about a map (from leafcube's own reading)
 
