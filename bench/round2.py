@@ -99,6 +99,16 @@ def generated_batch(count: int) -> list[Path]:
     return paths
 
 
+def open_leaf_points(arrays: Any, points: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(the open leafs, float64 [points, 3]): each point uniform in the box of an open leaf picked at random."""
+    open_leaves = np.flatnonzero((arrays.leafContents & 1) == 0)
+    bounds = arrays.leafBounds[open_leaves].astype(np.float64)
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, len(open_leaves), points)
+    pts = bounds[pick, :3] + rng.random((points, 3)) * (bounds[pick, 3:] - bounds[pick, :3])
+    return open_leaves, pts
+
+
 def bench_replay_lit_open(path: str, points: int, reps: int) -> dict[str, Any]:
     """compare() of a lit trace vs a cube-only trace of the same points, all inside open leafs' boxes."""
     import hashlib
@@ -111,11 +121,7 @@ def bench_replay_lit_open(path: str, points: int, reps: int) -> dict[str, Any]:
 
     b = build_in_memory(path)
     arrays = b.arrays
-    open_leaves = np.flatnonzero((arrays.leafContents & 1) == 0)
-    bounds = arrays.leafBounds[open_leaves].astype(np.float64)
-    rng = np.random.default_rng(0)
-    pick = rng.integers(0, len(open_leaves), points)
-    pts = bounds[pick, :3] + rng.random((points, 3)) * (bounds[pick, 3:] - bounds[pick, :3])
+    open_leaves, pts = open_leaf_points(arrays, points)
     values = style_values(b.world.light_styles, 0.0)
     res = compute_lighting(arrays, pts, values)
     sha = hashlib.sha256(b.files.manifest_bytes).hexdigest()
@@ -393,7 +399,7 @@ def _why_jobs(b: dict[str, Any], r: dict[str, Any]) -> str:
         )
     shared = [m["name"] for m in r.get("maps", []) if m["kind"] == "shared"]
     builds = [_m(r.get("inprocess", {}).get(n, {}).get("leafcube", {}).get("build")) for n in shared]
-    work = sum(x for x in builds if x) if all(builds) and builds else None
+    work = sum(builds) if builds and all(builds) else None
     if not start or not work:
         return busy + "The start-up and the builds' own times were not both measured in this run"
     return busy + (
@@ -405,13 +411,22 @@ def _why_jobs(b: dict[str, Any], r: dict[str, Any]) -> str:
     )
 
 
+def _candidate_cost(
+    rate: float | None, cube: float | None, candidates: float | None, goal: float
+) -> tuple[float, float] | None:
+    """(seconds each candidate light costs at ``rate`` lookups/s beyond the cube-only ``cube`` rate, the
+    seconds ``goal`` lookups/s would leave it); None when a figure is missing."""
+    if not rate or not cube or not candidates:
+        return None
+    return (1 / rate - 1 / cube) / candidates, (1 / goal - 1 / cube) / candidates
+
+
 def _per_candidate(rate: float | None, cube: float | None, candidates: float | None, goal: float) -> str:
-    """What each candidate light costs at ``rate`` lookups/s beyond the cube-only ``cube`` rate, and what
-    ``goal`` would leave it: from the run's own figures."""
-    if not rate or not cube or not candidates or 1 / goal <= 1 / cube:
+    """The lit replay's per-candidate cost and what ``goal`` would leave it, from the run's own figures."""
+    cost = _candidate_cost(rate, cube, candidates, goal)
+    if cost is None or cost[1] <= 0:
         return ""
-    spent = (1 / rate - 1 / cube) / candidates
-    allowed = (1 / goal - 1 / cube) / candidates
+    spent, allowed = cost
     return (
         f"Measured here: {spent * 1e9:.0f} ns of wall time per candidate ({candidates:.0f} a point) beyond the "
         f"cube-only replay; {goal / 1e3:.0f}k/s would leave {allowed * 1e9:.0f} ns"
@@ -430,13 +445,14 @@ def _node_ceilings(client: dict[str, Any], shared: list[str]) -> str:
             "the ceiling before any light. "
         )
     crack = uniform.get("cs_crackhouse", {})
-    rate, cube, cands = _m(crack.get("lightingPerS")), _m(crack.get("cubePerS")), crack.get("candidatesPerCall")
-    if rate and cube and cands:
-        spent = (1 / rate - 1 / cube) / cands
+    cands = crack.get("candidatesPerCall")
+    cost = _candidate_cost(_m(crack.get("lightingPerS")), _m(crack.get("cubePerS")), cands, 1e6)
+    if cost is not None:
+        spent, allowed = cost
         text += (
             f"cs_crackhouse's lights have no radius and face every leaf: {cands:.0f} candidates a call, "
             f"{spent * 1e9:.1f} ns each (a sqrt and four divisions among them, as the spec requires); 1M/s would "
-            f"leave {(1e-6 - 1 / cube) / cands * 1e9:.1f} ns"
+            f"leave {allowed * 1e9:.1f} ns"
         )
     return text
 

@@ -34,6 +34,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import zstandard
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -86,28 +87,21 @@ def zstd_size(folder: Path) -> int:
     return (folder / "arrays.bin.zst").stat().st_size + len(zstandard.ZstdCompressor(level=19).compress(manifest))
 
 
-# One tree's Python lighting timings, run with that tree's pipeline on PYTHONPATH; prints JSON.
+# One tree's Python lighting timings on points given as .npy files, run with that tree's pipeline on PYTHONPATH;
+# prints JSON.
 _PY_LIGHTING = r"""
 import json, sys, time
 import numpy as np
-from leafcube.bsp.world import read_world
 from leafcube.build import build_in_memory
 from leafcube.reference.lighting import compute_lighting, style_values
 from leafcube.reference.lookup import lookup
 
-maps, points, reps = json.loads(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+maps, reps = json.loads(sys.argv[1]), int(sys.argv[2])
 out = {}
-for name, (path, where) in maps.items():
+for name, (path, points) in maps.items():
     built = build_in_memory(path)
     arrays, values = built.arrays, style_values(built.world.light_styles, 0.0)  # as make bench
-    rng = np.random.default_rng(0)
-    if where == "open":  # inside open leafs' boxes, as bench/round2.py's lit replay
-        leaves = np.flatnonzero((arrays.leafContents & 1) == 0)
-        box = arrays.leafBounds[leaves[rng.integers(0, len(leaves), points)]].astype(np.float64)
-        pts = box[:, :3] + rng.random((points, 3)) * (box[:, 3:] - box[:, :3])
-    else:  # uniform in the world model's bounds: bench/run.py's uniform_points, the lighting goal's points
-        w = read_world(path)
-        pts = rng.uniform(w.world_mins.astype(np.float64), w.world_maxs.astype(np.float64), size=(points, 3))
+    pts = np.load(points)
     compute_lighting(arrays, pts, values)  # warm-up
     times = {"lookup": [], "lighting": []}
     for _ in range(reps):
@@ -120,13 +114,32 @@ for name, (path, where) in maps.items():
     out[name] = {k: float(np.median(v)) for k, v in times.items()}
 print(json.dumps(out))
 """
+# The median map on the lighting goal's points (bench/run.py's uniform_points) and cs_crackhouse on the lit
+# replay's (bench/round2.py's open_leaf_points).
 PY_LIGHTING_MAPS = {"2000_csgo": "uniform", "cs_crackhouse": "open"}
 
 
-def python_lighting(trees: dict[str, Path], reps: int, points: int) -> dict[str, dict[str, dict[str, list[float]]]]:
+def python_lighting(
+    trees: dict[str, Path], tmp: Path, reps: int, points: int
+) -> dict[str, dict[str, dict[str, list[float]]]]:
     """Per map and tree: the medians of ``lookup`` and ``compute_lighting`` seconds, one process per tree and
-    round, the trees alternated round by round."""
-    maps = {m: (str(MAPS / f"{m}.bsp"), where) for m, where in PY_LIGHTING_MAPS.items()}
+    round, the trees alternated round by round, every tree on the same points (made here once)."""
+    sys.path.insert(0, str(ROOT))
+    from bench.round2 import open_leaf_points
+    from bench.run import uniform_points
+
+    from leafcube.build import build_in_memory
+
+    maps = {}
+    for m, where in PY_LIGHTING_MAPS.items():
+        bsp = str(MAPS / f"{m}.bsp")
+        pts = (
+            uniform_points(bsp, points)
+            if where == "uniform"
+            else open_leaf_points(build_in_memory(bsp).arrays, points)[1]
+        )
+        np.save(tmp / f"{m}.points.npy", pts)
+        maps[m] = (bsp, str(tmp / f"{m}.points.npy"))
     out: dict[str, dict[str, dict[str, list[float]]]] = {
         m: {n: {"lookup": [], "lighting": []} for n in trees} for m in maps
     }
@@ -134,7 +147,7 @@ def python_lighting(trees: dict[str, Path], reps: int, points: int) -> dict[str,
         log(f"Python lighting, round {r + 1} of {reps}")
         for name in list(trees) if r % 2 == 0 else list(trees)[::-1]:
             env = dict(os.environ, PYTHONPATH=str(trees[name] / "pipeline"))
-            run = subprocess.run([PY, "-c", _PY_LIGHTING, json.dumps(maps), str(points), "3"], env=env,
+            run = subprocess.run([PY, "-c", _PY_LIGHTING, json.dumps(maps), "3"], env=env,
                                  check=True, capture_output=True, text=True)  # fmt: skip
             for m, t in json.loads(run.stdout).items():
                 for k, v in t.items():
@@ -229,7 +242,7 @@ def main() -> int:
         node = subprocess.run(["node", str(ROOT / "bench" / "side_by_side.mjs")], input=json.dumps(jobs),
                               capture_output=True, text=True, check=True)  # fmt: skip
         out["node_per_s"] = json.loads(node.stdout)
-        py = python_lighting(trees, reps, 20_000 if args.quick else 50_000)
+        py = python_lighting(trees, tmp, reps, 20_000 if args.quick else 50_000)
         out["python_lighting_s"] = {m: {n: {k: median(v) for k, v in t.items()} for n, t in by.items()}
                                     for m, by in py.items()}  # fmt: skip
         if not args.quick:
