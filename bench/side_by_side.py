@@ -195,6 +195,18 @@ def replay_goal(tmp: Path, reps: int) -> dict[str, Any]:
     }
 
 
+def own_output(path: Path) -> bool:
+    """Whether ``--out`` may be written: a new file, or an earlier run's figures (a JSON object with this
+    script's "base", "head" and "build_s" keys)."""
+    if not path.exists():
+        return True
+    try:
+        earlier = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(earlier, dict) and {"base", "head", "build_s"} <= earlier.keys()
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", required=True, help="the old code: a commit (e.g. the last landed one)")
@@ -203,6 +215,8 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="3 repetitions, Node on 50,000 points, no replay")
     args = ap.parse_args()
     reps = 3 if args.quick else args.reps
+    if args.out is not None and not own_output(args.out):
+        raise SystemExit(f"side_by_side: --out {args.out} exists and is not this script's output; not replacing it")
     maps = sorted(MAPS.glob("*.bsp"))
     if not maps:
         raise SystemExit(f"side_by_side: no maps in {MAPS}")
@@ -249,7 +263,7 @@ def main() -> int:
             log("whole-process replay, 2M points")
             out["replay"] = replay_goal(tmp, max(3, reps // 3))
     if args.out:
-        args.out.write_text(json.dumps(out, indent=1) + "\n")
+        args.out.write_text(json.dumps(out, indent=1) + "\n")  # checked before the run: see own_output
     print(render(out))
     return 0
 

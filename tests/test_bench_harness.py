@@ -208,3 +208,13 @@ def test_side_by_side_unpacks_a_revision_and_renders_its_committed_figures(tmp_p
             o, n = by["old"]["lighting"], by["new"]["lighting"]
             assert f"| {name} | compute_lighting | {o * 1e3:.0f} ms | {n * 1e3:.0f} ms | {o / n:.2f}x |" in text
         assert f"{figures['replay']['points']:,} points" in text
+
+
+def test_side_by_side_replaces_only_its_own_output(tmp_path: Path) -> None:
+    sbs = _bench_module("side_by_side")
+    assert sbs.own_output(tmp_path / "new.json")
+    assert sbs.own_output(ROOT / "bench" / "side_by_side.json")
+    for name, text in (("notes.txt", "my notes"), ("other.json", '{"base": 1}'), ("list.json", "[1, 2]")):
+        (tmp_path / name).write_text(text)
+        assert not sbs.own_output(tmp_path / name), name
+    assert not sbs.own_output(tmp_path)  # a folder
